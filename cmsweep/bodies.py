@@ -1,0 +1,118 @@
+"""Bodies: an MJCF model plus a short TOML description of what the chaos elements drive and read.
+
+The description (mjcf/NAME.toml) names the actuators that are chaos elements (in ring order),
+for each sensor kind the actuator quantity it reads and its normalisation, and the body whose
+centre of mass is the global variable. `load_body` turns it into arrays of indices and
+normalisation constants that both backends use, so a new body needs no new rollout code.
+"""
+
+import dataclasses
+import pathlib
+import tomllib
+
+import mujoco
+import numpy as np
+
+MJCF_DIR = pathlib.Path(__file__).resolve().parent.parent / "mjcf"
+SENSOR_QUANTITIES = ("actuator_length", "actuator_force")
+
+
+class BodyError(ValueError):
+    """A body description that cannot be used (unknown model, bad field)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorSpec:
+    quantity: str            # a per-actuator field of mjData: actuator_length or actuator_force
+    offset: np.ndarray       # (N,) float64
+    scale: np.ndarray        # (N,) float64
+    clamp_s_in: bool         # footnote 3
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Body:
+    name: str
+    mj_model: mujoco.MjModel
+    tc: float
+    substeps: int                      # physics steps per chaos step
+    actuator_ids: np.ndarray           # (N,) int
+    ctrl_low: np.ndarray               # (N,) control range of those actuators
+    ctrl_high: np.ndarray
+    sensors: dict                      # sensor kind -> SensorSpec
+    global_body_id: int
+    global_origin: np.ndarray          # (2,)
+
+    @property
+    def n_elements(self):
+        return len(self.actuator_ids)
+
+    def sensor_raw(self, data, kind):
+        """s_raw of every element from an mjData or mjx.Data (arrays or JAX arrays)."""
+        spec = self.sensors[kind]
+        q = getattr(data, spec.quantity)[self.actuator_ids]
+        return (q - spec.offset) / spec.scale
+
+    def global_xy(self, data):
+        """(x, y) of the global body's centre of mass on the base plane."""
+        return data.xipos[self.global_body_id, :2] - self.global_origin
+
+
+def available_models():
+    return sorted(p.stem for p in MJCF_DIR.glob("*.toml"))
+
+
+def _actuator_quantity(model, act_id, name):
+    lmin, lmax = model.actuator_lengthrange[act_id]
+    values = {"lmin": lmin, "lmax": lmax, "lspan": lmax - lmin,
+              "force": model.actuator_gainprm[act_id, 2]}
+    if name not in values:
+        raise BodyError(f"unknown quantity {name!r} in sensor normalisation; expected one of {sorted(values)}")
+    return values[name]
+
+
+def _resolve(model, act_ids, expr):
+    """A normalisation constant per element: a number, 'name', or 'number * name'."""
+    if isinstance(expr, (int, float)):
+        return np.full(len(act_ids), float(expr))
+    factor, _, name = expr.rpartition("*")
+    factor = float(factor) if factor.strip() else 1.0
+    return np.array([factor * _actuator_quantity(model, i, name.strip()) for i in act_ids])
+
+
+def load_body(name, tc=None):
+    """Load mjcf/NAME.toml and its MJCF. tc overrides the description's chaos period."""
+    desc_path = MJCF_DIR / f"{name}.toml"
+    if not desc_path.exists():
+        raise BodyError(f"unknown model {name!r}; available: {', '.join(available_models())}")
+    desc = tomllib.loads(desc_path.read_text())
+    model = mujoco.MjModel.from_xml_path(str(MJCF_DIR / desc["mjcf"]))
+
+    tc = float(desc["tc"] if tc is None else tc)
+    substeps = int(round(tc / model.opt.timestep))
+    if substeps < 1 or abs(substeps * model.opt.timestep - tc) > 1e-9:
+        raise BodyError(f"tc = {tc} is not a whole number of physics steps of {model.opt.timestep} s")
+
+    act_ids = []
+    for act in desc["elements"]["actuators"]:
+        i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, act)
+        if i < 0:
+            raise BodyError(f"{name}: actuator {act!r} not in {desc['mjcf']}")
+        act_ids.append(i)
+    act_ids = np.array(act_ids)
+
+    sensors = {}
+    for kind, spec in desc.get("sensors", {}).items():
+        if spec["quantity"] not in SENSOR_QUANTITIES:
+            raise BodyError(f"{name}: sensor {kind}: quantity must be one of {SENSOR_QUANTITIES}")
+        sensors[kind] = SensorSpec(spec["quantity"], _resolve(model, act_ids, spec["offset"]),
+                                   _resolve(model, act_ids, spec["scale"]), bool(spec.get("clamp_s_in", False)))
+
+    gbody = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, desc["global"]["body"])
+    if gbody < 0:
+        raise BodyError(f"{name}: global body {desc['global']['body']!r} not in {desc['mjcf']}")
+
+    limited = model.actuator_ctrllimited[act_ids].astype(bool)
+    low = np.where(limited, model.actuator_ctrlrange[act_ids, 0], -np.inf)
+    high = np.where(limited, model.actuator_ctrlrange[act_ids, 1], np.inf)
+    return Body(name, model, tc, substeps, act_ids, low, high, sensors, gbody,
+                np.asarray(desc["global"].get("origin", [0.0, 0.0]), dtype=np.float64))

@@ -1,0 +1,75 @@
+"""Per-instance parameters as an explicit pytree, and the static choices that select code.
+
+`Params` holds everything that varies between instances of a batch (a, eps1, eps2, the gains and
+the initial element states); `Setup` holds what is fixed for a compiled rollout (body, rule,
+sensor kind, number of chaos steps). A batch is a `Params` whose leaves have a leading axis.
+"""
+
+import dataclasses
+
+import jax
+import numpy as np
+
+from .chaos import RULES
+from .interface import GAIN_NAMES, Gains
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Params:
+    a: float
+    eps1: float
+    eps2: float
+    gains: Gains
+    u0: np.ndarray        # (N,) initial element states
+
+
+@dataclasses.dataclass(frozen=True)
+class Setup:
+    model: str
+    rule: str
+    sensor: str
+    n_steps: int
+    tc: float | None = None     # None: the body description's Tc
+
+
+class InputError(ValueError):
+    """Invalid user input; the CLI prints it as one line and exits 2."""
+
+
+def initial_u(seed, n):
+    """Initial element states, uniform in (0, 1) (section 2.2), reproducible from the seed."""
+    return np.random.default_rng(seed).uniform(0.0, 1.0, n)
+
+
+def check(setup, a, eps1, eps2):
+    if setup.rule not in RULES:
+        raise InputError(f"unknown rule {setup.rule!r}; expected one of {', '.join(RULES)}")
+    if not 0.0 < a <= 2.0:
+        raise InputError(f"a = {a} is outside (0, 2]")
+    for name, e in (("eps1", eps1), ("eps2", eps2)):
+        if not 0.0 <= e <= 1.0:
+            raise InputError(f"{name} = {e} is outside [0, 1]")
+    if setup.n_steps < 1:
+        raise InputError(f"steps = {setup.n_steps} must be at least 1")
+
+
+def make_params(a, eps1, eps2, gains, seed, n):
+    return Params(float(a), float(eps1), float(eps2), gains, initial_u(seed, n))
+
+
+def stack(params_list, dtype=np.float32):
+    """Stack single-instance Params into a batch with canonical dtypes (so that every call with
+    the same batch size hits the same compiled function)."""
+    return jax.tree_util.tree_map(lambda *xs: np.stack([np.asarray(x, dtype) for x in xs]), *params_list)
+
+
+def unstack(batch, i):
+    return jax.tree_util.tree_map(lambda x: np.asarray(x)[i], batch)
+
+
+def gains_with(gains, **overrides):
+    unknown = set(overrides) - set(GAIN_NAMES)
+    if unknown:
+        raise InputError(f"unknown gain(s) {sorted(unknown)}; expected {GAIN_NAMES}")
+    return dataclasses.replace(gains, **{k: float(v) for k, v in overrides.items() if v is not None})

@@ -1,0 +1,55 @@
+"""Direct measures of order in a run: rhythmicity of the global variable and clusters of elements.
+
+Rhythmicity of (x, y) over a window of chaos steps is the largest normalised autocorrelation at
+lags 2..max_lag, with x and y weighted by their variances (so the axis that moves dominates).
+A periodic swing scores 1; the bare logistic map at a = 1.6 scores about 0.5 at lag 2, so the
+threshold for "rhythmic" is 0.8 by default (see README: how "rhythmic" was measured).
+Lag 1 is excluded because a slowly drifting signal is trivially correlated with itself at lag 1.
+All functions take NumPy arrays with any leading batch axes.
+"""
+
+import numpy as np
+
+RHYTHMIC = 0.8
+
+
+def autocorrelation(v, max_lag):
+    """Normalised autocorrelation of v (..., T) at lags 0..max_lag (biased estimator)."""
+    v = v - v.mean(axis=-1, keepdims=True)
+    var = (v * v).mean(axis=-1)
+    T = v.shape[-1]
+    ac = np.stack([(v[..., : T - k] * v[..., k:]).sum(axis=-1) / T for k in range(max_lag + 1)], axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return ac / var[..., None], var
+
+
+def rhythmicity(xy, start=150, stop=None, max_lag=60):
+    """Largest variance-weighted autocorrelation of (x, y) at lags 2..max_lag in steps [start, stop).
+
+    xy: (..., n_steps, 2). Returns (...,) in [-1, 1]; NaN where the window is constant (no motion)
+    or non-finite.
+    """
+    w = np.moveaxis(np.asarray(xy, dtype=np.float64)[..., start:stop, :], -1, -2)  # (..., 2, T)
+    max_lag = min(max_lag, w.shape[-1] - 2)
+    ac, var = autocorrelation(w, max_lag)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        weighted = (ac * var[..., None]).sum(axis=-2) / var.sum(axis=-1)[..., None]
+    return np.nanmax(np.where(np.isfinite(weighted[..., 2:]), weighted[..., 2:], np.nan), axis=-1) \
+        if np.isfinite(weighted[..., 2:]).any() else np.full(weighted.shape[:-1], np.nan)
+
+
+def count_clusters(u_out, last=50, tol=1e-3):
+    """Number of groups of elements whose u_out over the last `last` steps agree within tol.
+
+    u_out: (n_steps, N). Elements are grouped by single linkage on the max-abs difference of
+    their recent trajectories: N clusters means no synchronisation, 1 means all in step.
+    """
+    traj = np.asarray(u_out, dtype=np.float64)[-last:].T  # (N, last)
+    n = traj.shape[0]
+    dist = np.abs(traj[:, None, :] - traj[None, :, :]).max(axis=-1)
+    label = np.arange(n)
+    for i in range(n):          # union-find by relabelling: N is small (12-48)
+        for j in range(i + 1, n):
+            if dist[i, j] <= tol and label[i] != label[j]:
+                label[label == label[j]] = label[i]
+    return len(np.unique(label))

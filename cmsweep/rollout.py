@@ -1,0 +1,82 @@
+"""The coupled rollout in MJX: a `lax.scan` over chaos steps, each holding the motor command for
+Tc/dt physics substeps, then reading the sensors and updating the elements.
+
+`make_rollout` returns the one jit(vmap(...)) of the package: it maps over a batch of `Params`
+(leading axis) with the MJX model shared. Calling it again with new values of the same shapes
+reuses the compiled code.
+"""
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from mujoco import mjx
+
+from . import chaos, physics
+from .interface import element_output, motor_command, sensor_value
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Trace:
+    """Per chaos step n (the state after the command of step n was held for Tc)."""
+
+    xy: np.ndarray          # (..., n_steps, 2) global variable
+    u_out: np.ndarray       # (..., n_steps, N) element outputs u_out that drove step n
+    diverged: np.ndarray    # (...,) bool: a non-finite state appeared
+
+
+def physics_chaos_step(mx, body, d, ctrl):
+    """Hold ctrl for body.substeps MJX steps (zero-order hold)."""
+    ctrl = jnp.clip(ctrl, body.ctrl_low, body.ctrl_high)
+    d = d.replace(ctrl=d.ctrl.at[body.actuator_ids].set(ctrl))
+    d, _ = jax.lax.scan(lambda d, _: (physics.step(mx, d), None), d, None, length=body.substeps)
+    return d
+
+
+def initial_data(mx):
+    """The model's reference pose, at rest, with float32 leaves (no weak types)."""
+    d = mjx.make_data(mx)
+    return jax.tree_util.tree_map(lambda x: x.astype(jnp.float32) if jnp.issubdtype(x.dtype, jnp.floating) else x, d)
+
+
+def coupled_step(mx, body, setup, params, carry):
+    """One chaos step of one instance: carry = (mjx.Data, u, diverged)."""
+    d, u, bad = carry
+    g = params.gains
+    d = physics_chaos_step(mx, body, d, motor_command(u, g))
+    s_raw = body.sensor_raw(d, setup.sensor)
+    s = sensor_value(s_raw, g, body.sensors[setup.sensor].clamp_s_in)
+    bad = bad | ~jnp.all(jnp.isfinite(d.qpos)) | ~jnp.all(jnp.isfinite(d.qvel))
+    record = (body.global_xy(d), element_output(u, g))
+    u_next = chaos.update(setup.rule, u, s, params.a, params.eps1, params.eps2)
+    return (d, u_next, bad), record
+
+
+def rollout_one(body, setup, mx, params):
+    d0 = initial_data(mx)
+    u0 = jnp.asarray(params.u0, jnp.float32)
+    carry = (d0, u0, jnp.array(False))
+    step = functools.partial(coupled_step, mx, body, setup, params)
+    # A diverging instance keeps running (its NaNs stay in its own lane of the batch) and is flagged.
+    (_, _, bad), (xy, u_out) = jax.lax.scan(lambda c, _: step(c), carry, None, length=setup.n_steps)
+    return Trace(xy=xy, u_out=u_out, diverged=bad)
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled(body, setup):
+    return jax.jit(jax.vmap(functools.partial(rollout_one, body, setup), in_axes=(None, 0)))
+
+
+def make_rollout(body, setup):
+    """A function batch_params -> Trace (NumPy arrays), compiled once per (body, setup)."""
+    mx = mjx.put_model(body.mj_model)
+    fn = _compiled(body, setup)
+
+    def run(batch):
+        return jax.tree_util.tree_map(np.asarray, fn(mx, batch))
+
+    run.jitted = fn
+    return run
