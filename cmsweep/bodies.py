@@ -7,6 +7,7 @@ normalisation constants that both backends use, so a new body needs no new rollo
 """
 
 import dataclasses
+import functools
 import pathlib
 import tomllib
 
@@ -79,8 +80,12 @@ def _resolve(model, act_ids, expr):
     return np.array([factor * _actuator_quantity(model, i, name.strip()) for i in act_ids])
 
 
+@functools.lru_cache(maxsize=None)
 def load_body(name, tc=None):
-    """Load mjcf/NAME.toml and its MJCF. tc overrides the description's chaos period."""
+    """Load mjcf/NAME.toml and its MJCF. tc overrides the description's chaos period.
+
+    Cached: the same (name, tc) gives the same Body, so compiled rollouts are shared. Treat the
+    Body and its mj_model as read-only."""
     desc_path = MJCF_DIR / f"{name}.toml"
     if not desc_path.exists():
         raise BodyError(f"unknown model {name!r}; available: {', '.join(available_models())}")

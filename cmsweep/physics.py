@@ -12,9 +12,8 @@ otherwise does what mjx.step does. It relies on MJX internals, hence the exact m
 import jax
 import jax.numpy as jnp
 import mujoco
-from mujoco import mjx
-from mujoco.mjx._src import derivative, smooth, support
-from mujoco.mjx._src import forward as mjx_forward
+
+from ._mjx import derivative, mjx, mjx_forward, support
 
 _muscle_gain_dvel = jax.vmap(jax.grad(support.muscle_gain, argnums=1))
 
@@ -22,7 +21,7 @@ _muscle_gain_dvel = jax.vmap(jax.grad(support.muscle_gain, argnums=1))
 def muscle_velocity_derivative(m, d):
     """d qfrc_actuator / d qvel from the muscles' force-velocity curves, (nv, nv)."""
     is_muscle = jnp.asarray(m.actuator_gaintype == mujoco.mjtGain.mjGAIN_MUSCLE)
-    dgain = _muscle_gain_dvel(d.actuator_length, d.actuator_velocity, m.actuator_lengthrange,
+    dgain = _muscle_gain_dvel(d.actuator_length, d._impl.actuator_velocity, m.actuator_lengthrange,
                               m.actuator_acc0, m.actuator_gainprm)
     # muscles act through their activation state (the last act of each actuator)
     act = d.act[m.actuator_actadr + m.actuator_actnum - 1]

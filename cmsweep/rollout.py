@@ -12,9 +12,8 @@ import functools
 import jax
 import jax.numpy as jnp
 import numpy as np
-from mujoco import mjx
-
 from . import chaos, physics
+from ._mjx import mjx
 from .interface import element_output, motor_command, sensor_value
 
 

@@ -1,0 +1,126 @@
+"""Command line: `python -m cmsweep run | verify`.
+
+Errors in the input are reported as one line on stderr with exit code 2, before anything runs
+or is written.
+"""
+
+import argparse
+import pathlib
+import sys
+
+from .bodies import BodyError, available_models, load_body
+from .params import InputError, Setup, check, gains_with
+from .presets import PRESETS, default_gains
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2 (argparse would print the whole usage)
+        raise InputError(message)
+
+
+def _add_run(sub):
+    p = sub.add_parser("run", help="one instance, per-step trace to parquet and a trajectory/cluster plot")
+    p.add_argument("--preset", choices=sorted(PRESETS), help="start from a paper experiment (flags override it)")
+    p.add_argument("--model", help="body: " + ", ".join(available_models()))
+    p.add_argument("--rule", help="update rule A, B or C")
+    p.add_argument("--sensor", help="sensor kind the elements read (tension, length)")
+    p.add_argument("--a", type=float)
+    p.add_argument("--eps1", type=float)
+    p.add_argument("--eps2", type=float)
+    p.add_argument("--seed", type=int, default=0, help="initial u ~ U(0, 1) from this seed")
+    p.add_argument("--steps", type=int, default=310, help="chaos steps")
+    p.add_argument("--tc", type=float, help="chaos period in s (default: the body's)")
+    p.add_argument("--backend", choices=("mjx", "cpu"), default="mjx",
+                   help="mjx: the batched JAX engine (float32); cpu: exact path, MuJoCo C + NumPy float64")
+    for name in ("g_u", "o_u", "g_uout", "o_uout", "g_sin", "o_sin", "g_s", "o_s"):
+        p.add_argument("--" + name.replace("_", "-"), dest=name, type=float, help=f"interface {name}")
+    p.add_argument("--out", required=True, help="output parquet file; the plot goes beside it (.png)")
+    p.add_argument("--no-plot", action="store_true")
+
+
+def _add_verify(sub):
+    p = sub.add_parser("verify", help="MJX vs CPU MuJoCo agreement on a set of instances; exit 1 on failure")
+    p.add_argument("--cases", default="fig3,fig4,fig5,fig6", help="comma list of presets")
+    p.add_argument("--seeds", type=int, default=4)
+    p.add_argument("--steps", type=int, default=310)
+
+
+def parser():
+    p = _Parser(prog="python -m cmsweep", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add_run(sub)
+    _add_verify(sub)
+    return p
+
+
+def _cmd_run(args):
+    from .output import check_writable, trace_frame, write_parquet
+    from .single import describe, run_single
+
+    base = PRESETS[args.preset] if args.preset else PRESETS["fig4"]
+    model = args.model or base.model
+    if model not in available_models():
+        raise InputError(f"unknown model {model!r}; available: {', '.join(available_models())}")
+    rule, sensor = args.rule or base.rule, args.sensor or base.sensor
+    a = base.a if args.a is None else args.a
+    eps1 = base.eps1 if args.eps1 is None else args.eps1
+    eps2 = base.eps2 if args.eps2 is None else args.eps2
+    setup = Setup(model, rule, sensor, args.steps, args.tc)
+    check(setup, a, eps1, eps2)
+    gains = base.gains if args.preset or (args.sensor in (None, base.sensor)) else default_gains(model, sensor)
+    gains = gains_with(gains, **{k: getattr(args, k) for k in ("g_u", "o_u", "g_uout", "o_uout", "g_sin", "o_sin", "g_s", "o_s")})
+    body = load_body(model, args.tc)
+    if sensor not in body.sensors:
+        raise InputError(f"model {model} has no sensor {sensor!r}; it has {', '.join(body.sensors)}")
+    out = check_writable(args.out)
+    png = out.with_suffix(".png")
+    if not args.no_plot:
+        check_writable(png)
+
+    body, params, trace = run_single(setup, a, eps1, eps2, gains, args.seed, args.backend, body)
+    meta = describe(setup, params, args.backend, args.seed) | {"tc": body.tc, "diverged": bool(trace.diverged)}
+    write_parquet(trace_frame(trace, body.tc), out, meta)
+    msg = f"wrote {out} ({setup.n_steps} steps, backend {args.backend}{', DIVERGED' if trace.diverged else ''})"
+    if not args.no_plot:
+        from .plots import trajectory_and_clusters
+        title = (f"{model}, Type-{rule}, {sensor}, a={a}, eps1={eps1}, eps2={eps2}, seed={args.seed}, "
+                 f"{args.backend}")
+        trajectory_and_clusters(trace.xy, trace.u_out, title, png)
+        msg += f" and {png}"
+    print(msg)
+    return 0
+
+
+def _cmd_verify(args):
+    from .verify import all_ok, format_table, verify
+
+    cases = [c.strip() for c in args.cases.split(",") if c.strip()]
+    unknown = [c for c in cases if c not in PRESETS]
+    if unknown:
+        raise InputError(f"unknown case(s) {unknown}; presets: {', '.join(sorted(PRESETS))}")
+    if args.seeds < 1 or args.steps < 1:
+        raise InputError("--seeds and --steps must be at least 1")
+    results = verify(cases, tuple(range(args.seeds)), args.steps)
+    print(format_table(results))
+    ok = all_ok(results)
+    print("agreement: " + ("PASS" if ok else "FAIL"))
+    return 0 if ok else 1
+
+
+def main(argv=None):
+    try:
+        args = parser().parse_args(argv)
+        if args.command == "run":
+            _validate_early(args)
+            return _cmd_run(args)
+        return _cmd_verify(args)
+    except (InputError, BodyError) as e:
+        print(f"cmsweep: error: {e}", file=sys.stderr)
+        return 2
+
+
+def _validate_early(args):
+    if args.rule is not None and args.rule not in ("A", "B", "C"):
+        raise InputError(f"unknown rule {args.rule!r}; expected one of A, B, C")
+    if args.model is not None and args.model not in available_models():
+        raise InputError(f"unknown model {args.model!r}; available: {', '.join(available_models())}")

@@ -1,0 +1,158 @@
+"""Agreement of the batched MJX engine with the exact path (MuJoCo C, float64).
+
+Three checks per instance:
+  one_step   from the same state (reached by the exact path after `warmup` chaos steps) and the
+             same motor commands, one chaos step of physics (Tc/dt substeps): max |dq| over
+             qpos, qvel and muscle activations;
+  horizon    closed loop from the same initial u: the number of chaos steps before the (x, y)
+             traces first differ by more than `xy_tol` (chaos separates float32 from float64);
+  stats      over the whole run (steps >= 10): range of x and y, mean |x|, mean |y|, and the
+             dominant period (the lag of the autocorrelation peak).
+Once chaos has separated the two traces, one run may settle into a rhythm a few steps before the
+other, so single-run statistics are shown but judged per case over its seeds: the seed means of
+range and mean |x|, |y| within STAT_RTOL, and the most common dominant period equal.
+"""
+
+import dataclasses
+import functools
+
+import jax
+import numpy as np
+
+from . import exact
+from ._mjx import mjx
+from .bodies import load_body
+from .exact import run_exact
+from .interface import motor_command
+from .params import Setup, make_params, stack, unstack
+from .presets import PRESETS
+from .rhythm import autocorrelation, rhythmicity
+from .rollout import make_rollout, physics_chaos_step
+
+# Thresholds: float32 physics over one chaos step stays within ~1e-5 of float64 (measured);
+# 1e-4 leaves room for other cards. xy_tol = 1 mm is ~1 % of the link's swing.
+ONE_STEP_TOL = 1e-4
+XY_TOL = 1e-3
+MIN_HORIZON = 10
+STAT_RTOL = 0.25
+
+
+@dataclasses.dataclass
+class Agreement:
+    name: str
+    seed: int
+    one_step: float
+    horizon: int
+    n_steps: int
+    stats_cpu: dict
+    stats_mjx: dict
+
+    @property
+    def ok(self):
+        return self.one_step <= ONE_STEP_TOL and self.horizon >= min(MIN_HORIZON, self.n_steps)
+
+
+def run_statistics(xy, skip=10):
+    w = xy[skip:]
+    r = float(rhythmicity(xy, skip))
+    v = np.moveaxis(w, -1, 0)
+    ac, var = autocorrelation(v, min(60, len(w) - 2))
+    weighted = (ac * var[:, None]).sum(0) / max(var.sum(), 1e-300)
+    period = int(np.argmax(weighted[2:]) + 2) if len(weighted) > 2 else 0
+    return {"range_x": float(np.ptp(w[:, 0])), "range_y": float(np.ptp(w[:, 1])),
+            "mean_abs_x": float(np.mean(np.abs(w[:, 0]))), "mean_abs_y": float(np.mean(np.abs(w[:, 1]))),
+            "rhythmicity": r, "period": period}
+
+
+def ensemble_statistics(stats):
+    """Seed means of the amplitude statistics and the most common period, over one case's runs."""
+    out = {k: float(np.mean([s[k] for s in stats])) for k in ("range_x", "range_y", "mean_abs_x", "mean_abs_y")}
+    periods = [s["period"] for s in stats]
+    out["period"] = max(set(periods), key=periods.count)
+    return out
+
+
+def statistics_agree(a, b):
+    for key in ("range_x", "range_y", "mean_abs_x", "mean_abs_y"):
+        scale = max(abs(a[key]), abs(b[key]), 1e-6)
+        if abs(a[key] - b[key]) > STAT_RTOL * scale:
+            return False
+    return a["period"] == b["period"]
+
+
+def cases_agree(results):
+    """Per case name: (ensemble cpu, ensemble mjx, agree)."""
+    out = {}
+    for name in dict.fromkeys(r.name for r in results):
+        rs = [r for r in results if r.name == name]
+        ec, em = ensemble_statistics([r.stats_cpu for r in rs]), ensemble_statistics([r.stats_mjx for r in rs])
+        out[name] = (ec, em, statistics_agree(ec, em))
+    return out
+
+
+def all_ok(results):
+    return all(r.ok for r in results) and all(ok for _, _, ok in cases_agree(results).values())
+
+
+@functools.lru_cache(maxsize=None)
+def _mjx_chaos_step(body):
+    return jax.jit(functools.partial(physics_chaos_step, body=body))
+
+
+def one_step_error(body, setup, params, warmup=5):
+    """Max abs difference of (qpos, qvel, act) after one chaos step from a shared state."""
+    data = exact.new_data(body)
+    u = np.asarray(params.u0, np.float64)
+    g = params.gains
+    for _ in range(warmup):   # reach a moving state with open-loop commands of the run's own u
+        exact.physics_chaos_step(body, data, motor_command(u, g))
+        u = 1.0 - params.a * u**2
+    ctrl = motor_command(u, g)
+    mx = mjx.put_model(body.mj_model)
+    dx = mjx.put_data(body.mj_model, data)
+    dx = _mjx_chaos_step(body)(mx, d=dx, ctrl=np.asarray(ctrl, np.float32))
+    exact.physics_chaos_step(body, data, ctrl)
+    return max(float(np.max(np.abs(np.asarray(getattr(dx, f)) - getattr(data, f)))) for f in ("qpos", "qvel", "act"))
+
+
+def horizon(xy_a, xy_b, tol=XY_TOL):
+    bad = np.flatnonzero(~(np.abs(xy_a - xy_b).max(axis=1) <= tol))
+    return int(bad[0]) if len(bad) else len(xy_a)
+
+
+def verify(presets=("fig3", "fig4", "fig5", "fig6"), seeds=(0, 1), n_steps=310):
+    """Run every (preset, seed) on both backends; MJX runs each preset as one batch."""
+    results = []
+    for name in presets:
+        e = PRESETS[name]
+        setup = Setup(e.model, e.rule, e.sensor, n_steps)
+        body = load_body(e.model)
+        plist = [make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in seeds]
+        batch = make_rollout(body, setup)(stack(plist))
+        for k, (seed, p) in enumerate(zip(seeds, plist)):
+            cpu = run_exact(body, setup, p)
+            gpu = unstack(batch, k)
+            sc, sm = run_statistics(cpu.xy), run_statistics(gpu.xy)
+            results.append(Agreement(name, seed, one_step_error(body, setup, p), horizon(cpu.xy, gpu.xy),
+                                     n_steps, sc, sm))
+    return results
+
+
+def format_table(results):
+    head = (f"{'case':<6} {'seed':>4} {'1-step |dq|':>11} {'horizon':>8} "
+            f"{'range x cpu/mjx':>16} {'mean|x| cpu/mjx':>16} {'period cpu/mjx':>14} {'r cpu/mjx':>10}  ok")
+    lines = [head]
+    for r in results:
+        c, m = r.stats_cpu, r.stats_mjx
+        lines.append(f"{r.name:<6} {r.seed:>4} {r.one_step:>11.2e} {r.horizon:>4}/{r.n_steps:<3} "
+                     f"{c['range_x']:>7.3f}/{m['range_x']:<7.3f} {c['mean_abs_x']:>7.4f}/{m['mean_abs_x']:<7.4f}  "
+                     f"{c['period']:>5}/{m['period']:<5} {c['rhythmicity']:>4.2f}/{m['rhythmicity']:<4.2f}  "
+                     f"{'yes' if r.ok else 'NO'}")
+    lines.append("")
+    lines.append(f"{'case':<6} {'seed-mean range x cpu/mjx':>26} {'range y':>15} {'mean|x|':>15} "
+                 f"{'mean|y|':>15} {'modal period':>12}  ok")
+    for name, (c, m, ok) in cases_agree(results).items():
+        lines.append(f"{name:<6} {c['range_x']:>17.3f}/{m['range_x']:<8.3f} {c['range_y']:>7.3f}/{m['range_y']:<7.3f} "
+                     f"{c['mean_abs_x']:>7.4f}/{m['mean_abs_x']:<7.4f} {c['mean_abs_y']:>7.4f}/{m['mean_abs_y']:<7.4f} "
+                     f"{c['period']:>5}/{m['period']:<6}  {'yes' if ok else 'NO'}")
+    return "\n".join(lines)

@@ -1,0 +1,38 @@
+"""Section 3.1.2 of the paper, measured on the exact path (CPU MuJoCo, 310 chaos steps):
+no feedback -> chaotic, unclustered; tension Type-A -> rhythmic later, clustered;
+length Type-B -> rhythmic from the start. Rhythmic = rhythmicity > 0.8 (cmsweep.rhythm)."""
+
+import numpy as np
+
+from cmsweep.exact import run_exact
+from cmsweep.params import Setup
+from cmsweep.presets import PRESETS
+from cmsweep.rhythm import RHYTHMIC, count_clusters, rhythmicity
+from conftest import preset_params
+
+
+def _runs(body, name, seeds):
+    e = PRESETS[name]
+    setup = Setup(e.model, e.rule, e.sensor, 310)
+    return [run_exact(body, setup, preset_params(name, s, body)) for s in seeds]
+
+
+def test_no_feedback_is_chaotic_and_unclustered(body):
+    for tr in _runs(body, "fig3", range(5)):
+        assert rhythmicity(tr.xy, 150) < RHYTHMIC
+        assert count_clusters(tr.u_out) == 12
+
+
+def test_tension_type_a_becomes_rhythmic_with_clusters(body):
+    runs = _runs(body, "fig4", range(10))
+    late = np.array([rhythmicity(tr.xy, 150) for tr in runs])
+    clusters = np.array([count_clusters(tr.u_out) for tr in runs])
+    ordered = late > RHYTHMIC
+    assert ordered.sum() >= 5                       # measured 7/10 seeds
+    assert (clusters[ordered] < 12).all()           # ordered runs are clustered
+
+
+def test_length_type_b_is_rhythmic_from_the_start(body):
+    for tr in _runs(body, "fig5", range(5)):
+        assert rhythmicity(tr.xy, 10, 110) > RHYTHMIC
+        assert rhythmicity(tr.xy, 150) > RHYTHMIC

@@ -1,0 +1,70 @@
+import mujoco
+import numpy as np
+import pytest
+
+from cmsweep import chaos_np, exact
+from cmsweep.bodies import BodyError, load_body
+from cmsweep.interface import motor_command, sensor_value
+from conftest import preset_params
+from cmsweep.presets import PRESETS
+
+
+def test_muscle_joint_structure(body):
+    m = body.mj_model
+    assert body.n_elements == 12 and body.substeps == 21
+    assert m.opt.timestep == 0.01
+    assert m.jnt_type[0] == mujoco.mjtJoint.mjJNT_BALL and m.jnt_range[0, 1] == pytest.approx(0.5)
+    assert all(m.actuator_gaintype[body.actuator_ids] == mujoco.mjtGain.mjGAIN_MUSCLE)
+    # isotropic: fibre attachment azimuths 30 degrees apart
+    upper = [m.site(f"t{i}").pos for i in range(12)]
+    az = np.degrees(np.arctan2([p[1] for p in upper], [p[0] for p in upper])) % 360
+    np.testing.assert_allclose(np.diff(az), 30.0, atol=0.01)
+
+
+def _tilt(theta, phi):
+    return [np.cos(theta / 2), -np.sin(theta / 2) * np.sin(phi), np.sin(theta / 2) * np.cos(phi), 0.0]
+
+
+def test_length_sensor_spans_minus_one_to_zero_over_the_cone(body):
+    d = mujoco.MjData(body.mj_model)
+    raws = []
+    for theta in np.linspace(0, 0.5, 6):
+        for phi in np.linspace(0, 2 * np.pi, 24, endpoint=False):
+            d.qpos[:] = _tilt(theta, phi)
+            mujoco.mj_forward(body.mj_model, d)
+            raws.append(body.sensor_raw(d, "length"))
+    raws = np.array(raws)
+    assert raws.min() >= -1.01 and raws.max() <= 0.01
+    assert raws.min() < -0.95 and raws.max() > -0.05     # the whole range is used
+
+
+def test_global_variable_is_upper_com_on_base_plane(body):
+    d = mujoco.MjData(body.mj_model)
+    d.qpos[:] = _tilt(0.5, 0.0)          # tilt toward +x
+    mujoco.mj_forward(body.mj_model, d)
+    x, y = body.global_xy(d)
+    com_height = body.mj_model.body_ipos[body.global_body_id][2]
+    assert x == pytest.approx(com_height * np.sin(0.5), rel=1e-6) and abs(y) < 1e-9
+
+
+def test_tension_readings_fall_in_the_gains_window(body):
+    """The tension gains (-2.5, 3.0) respond to s_raw in (0.8, 1.6); a Fig. 4 run must use that
+    window and both clamps, or the normalisation is wrong for the paper's gains."""
+    e = PRESETS["fig4"]
+    raws = []
+    for seed in range(3):
+        p = preset_params("fig4", seed, body)
+        d, u = exact.new_data(body), p.u0.copy()
+        for _ in range(60):
+            exact.physics_chaos_step(body, d, motor_command(u, e.gains))
+            raw = body.sensor_raw(d, "tension")
+            raws.append(raw)
+            u = chaos_np.update("A", u, sensor_value(raw, e.gains, True), e.a, e.eps1, e.eps2)
+    raws = np.concatenate(raws)
+    assert np.mean((raws > 0.8) & (raws < 1.6)) > 0.1
+    assert np.mean(raws <= 0.8) > 0.05 and np.mean(raws >= 1.6) > 0.05
+
+
+def test_unknown_model():
+    with pytest.raises(BodyError, match="unknown model"):
+        load_body("no_such_body")

@@ -1,0 +1,80 @@
+"""The batched MJX rollout: against a loop of single rollouts, against CPU MuJoCo, recompilation."""
+
+import functools
+
+import jax
+import numpy as np
+import pytest
+
+from cmsweep import exact, physics
+from cmsweep._mjx import mjx
+from cmsweep.exact import run_exact
+from cmsweep.params import stack, unstack
+from cmsweep.rollout import make_rollout, rollout_one
+from cmsweep.verify import horizon, one_step_error
+from conftest import SHORT, preset_params
+
+
+@pytest.fixture(scope="module")
+def fig4_batch(body, fig4_setup):
+    plist = [preset_params("fig4", s, body) for s in range(3)]
+    run = make_rollout(body, fig4_setup)
+    return plist, run, run(stack(plist))
+
+
+def test_physics_step_matches_mujoco_c(body, rng):
+    """21 MJX substeps from rest with random activations track mj_step to float32 precision."""
+    m = body.mj_model
+    d = exact.new_data(body)
+    d.ctrl[:] = rng.uniform(0, 1, m.nu)
+    mx, dx = mjx.put_model(m), mjx.put_data(m, d)
+    step = jax.jit(physics.step)
+    for _ in range(body.substeps):
+        exact.mujoco.mj_step(m, d)
+        dx = step(mx, dx)
+    for f in ("qpos", "qvel", "act"):
+        np.testing.assert_allclose(np.asarray(getattr(dx, f)), getattr(d, f), atol=1e-4)
+
+
+def test_one_chaos_step_agrees_from_a_moving_state(body, fig4_setup):
+    p = preset_params("fig4", 0, body)
+    assert one_step_error(body, fig4_setup, p) < 1e-4
+
+
+def test_batched_equals_loop_of_single_rollouts(body, fig4_setup, fig4_batch):
+    plist, _, batch = fig4_batch
+    single = jax.jit(functools.partial(rollout_one, body, fig4_setup))
+    mx = mjx.put_model(body.mj_model)
+    for k, p in enumerate(plist):
+        one = jax.tree_util.tree_map(np.asarray, single(mx, unstack(stack([p]), 0)))
+        got = unstack(batch, k)
+        # vmapped and unbatched programs fuse float32 ops differently: last-bit differences that
+        # the chaos amplifies (measured: u_out up to 4e-4 and x, y up to 2e-5 by step 12).
+        np.testing.assert_allclose(got.u_out[:3], one.u_out[:3], atol=1e-5)
+        np.testing.assert_allclose(got.u_out, one.u_out, atol=2e-3)
+        np.testing.assert_allclose(got.xy, one.xy, atol=2e-4)
+
+
+def test_closed_loop_tracks_cpu_over_initial_horizon(body, fig4_setup, fig4_batch):
+    plist, _, batch = fig4_batch
+    for k, p in enumerate(plist):
+        cpu = run_exact(body, fig4_setup, p)
+        assert horizon(cpu.xy, unstack(batch, k).xy, tol=1e-3) == SHORT
+
+
+def test_second_call_compiles_nothing(body, fig4_setup, fig4_batch):
+    plist, run, _ = fig4_batch
+    before = run.jitted._cache_size()
+    new = [preset_params("fig4", s, body) for s in (7, 8, 9)]
+    new = [type(p)(1.5, 0.1, 0.2, p.gains, p.u0) for p in new]
+    out = run(stack(new))
+    assert run.jitted._cache_size() == before == 1
+    assert np.isfinite(out.xy).all()
+
+
+def test_diverging_instance_is_flagged_and_isolated(body, fig4_setup, fig4_batch):
+    plist, run, batch = fig4_batch
+    bad = type(plist[1])(plist[1].a, plist[1].eps1, plist[1].eps2, plist[1].gains, np.full(12, np.nan))
+    out = run(stack([plist[0], bad, plist[2]]))
+    assert list(out.diverged) == [False, True, False]
+    np.testing.assert_array_equal(out.xy[[0, 2]], batch.xy[[0, 2]])
