@@ -45,11 +45,18 @@ def _add_verify(sub):
     p.add_argument("--steps", type=int, default=310)
 
 
+def _add_behaviour(sub):
+    p = sub.add_parser("behaviour", help="section 3.1.2 claims as fractions over seeds")
+    p.add_argument("--seeds", type=int, default=20)
+    p.add_argument("--backend", choices=("mjx", "cpu"), default="cpu")
+
+
 def parser():
     p = _Parser(prog="python -m cmsweep", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_run(sub)
     _add_verify(sub)
+    _add_behaviour(sub)
     return p
 
 
@@ -113,6 +120,12 @@ def main(argv=None):
         if args.command == "run":
             _validate_early(args)
             return _cmd_run(args)
+        if args.command == "behaviour":
+            if args.seeds < 1:
+                raise InputError("--seeds must be at least 1")
+            from .behaviour import table
+            print(table(range(args.seeds), args.backend))
+            return 0
         return _cmd_verify(args)
     except (InputError, BodyError) as e:
         print(f"cmsweep: error: {e}", file=sys.stderr)

@@ -53,3 +53,23 @@ def count_clusters(u_out, last=50, tol=1e-3):
             if dist[i, j] <= tol and label[i] != label[j]:
                 label[label == label[j]] = label[i]
     return len(np.unique(label))
+
+
+def sliding_rhythmicity(xy, window=40, hop=10, start=10, max_lag=20):
+    """Rhythmicity of (x, y) in windows [t, t + window) for t = start, start + hop, ...
+    Returns (starts, values)."""
+    n = np.asarray(xy).shape[-2]
+    starts = np.arange(start, n - window + 1, hop)
+    vals = np.stack([rhythmicity(xy, t, t + window, max_lag) for t in starts], axis=-1)
+    return starts, vals
+
+
+def rhythm_onset(xy, threshold=RHYTHMIC, **window_args):
+    """First chaos step from which every sliding window is rhythmic to the end of the run, or -1.
+    For one run: xy (n_steps, 2)."""
+    starts, vals = sliding_rhythmicity(xy, **window_args)
+    ok = np.nan_to_num(vals, nan=0.0) > threshold
+    if not ok[-1]:
+        return -1
+    last_bad = np.flatnonzero(~ok)
+    return int(starts[0] if len(last_bad) == 0 else starts[last_bad[-1] + 1])

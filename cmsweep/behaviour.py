@@ -1,0 +1,62 @@
+"""Section 3.1.2 of the paper as measured fractions over seeds (`python -m cmsweep behaviour`).
+
+Per run (310 chaos steps): rhythmicity of (x, y) early (steps 10-110) and late (150-310), the
+onset step of lasting rhythm (cmsweep.rhythm.rhythm_onset), and the number of element clusters
+at the end. Rhythmic means rhythmicity > cmsweep.rhythm.RHYTHMIC.
+"""
+
+import numpy as np
+
+from .bodies import load_body
+from .exact import run_exact
+from .params import Setup, make_params, stack
+from .presets import PRESETS
+from .rhythm import RHYTHMIC, count_clusters, rhythm_onset, rhythmicity
+from .rollout import make_rollout
+
+CASES = {
+    "fig3": "no feedback: chaotic, no clusters",
+    "fig4": "tension Type-A: chaotic first, then rhythmic, clustered",
+    "fig5": "length Type-B: rhythmic from the start",
+    "fig6": "length Type-A: rhythmic, direction switches",
+}
+
+
+def traces(name, seeds, backend, n_steps=310):
+    e = PRESETS[name]
+    setup = Setup(e.model, e.rule, e.sensor, n_steps)
+    body = load_body(e.model)
+    plist = [make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in seeds]
+    if backend == "cpu":
+        return [run_exact(body, setup, p) for p in plist]
+    batch = make_rollout(body, setup)(stack(plist))
+    return [type(batch)(batch.xy[k], batch.u_out[k], batch.diverged[k]) for k in range(len(plist))]
+
+
+def summarise(runs):
+    early = np.array([rhythmicity(t.xy, 10, 110) for t in runs])
+    late = np.array([rhythmicity(t.xy, 150) for t in runs])
+    onset = np.array([rhythm_onset(t.xy) for t in runs])
+    clusters = np.array([count_clusters(t.u_out) for t in runs])
+    r_late = late > RHYTHMIC
+    return {
+        "n": len(runs),
+        "rhythmic_early": int((early > RHYTHMIC).sum()),
+        "rhythmic_late": int(r_late.sum()),
+        "median_onset": float(np.median(onset[onset >= 0])) if (onset >= 0).any() else float("nan"),
+        "median_r_early": float(np.median(early)),
+        "median_r_late": float(np.median(late)),
+        "median_clusters": float(np.median(clusters)),
+        "clustered": int((clusters < 12).sum()),
+    }
+
+
+def table(seeds, backend):
+    lines = [f"{'case':<5} {'claim':<55} {'rhythmic early':>14} {'late':>6} {'onset':>6} "
+             f"{'r early/late':>12} {'clusters':>8} {'clustered':>9}"]
+    for name, claim in CASES.items():
+        s = summarise(traces(name, seeds, backend))
+        lines.append(f"{name:<5} {claim:<55} {s['rhythmic_early']:>8}/{s['n']:<5} {s['rhythmic_late']:>3}/{s['n']:<3}"
+                     f"{s['median_onset']:>6.0f} {s['median_r_early']:>6.2f}/{s['median_r_late']:<5.2f}"
+                     f"{s['median_clusters']:>8.0f} {s['clustered']:>5}/{s['n']}")
+    return "\n".join(lines)
