@@ -11,7 +11,8 @@ from .bodies import load_body
 from .exact import run_exact
 from .params import Setup, make_params, stack
 from .presets import PRESETS
-from .rhythm import RHYTHMIC, count_clusters, rhythm_onset, rhythmicity
+from .clusters import count_clusters
+from .rhythm import RHYTHMIC, rhythm_onset, rhythmicity
 from .rollout import make_rollout
 
 CASES = {

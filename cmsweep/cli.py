@@ -51,13 +51,93 @@ def _add_behaviour(sub):
     p.add_argument("--backend", choices=("mjx", "cpu"), default="cpu")
 
 
+def _add_lyap(sub):
+    p = sub.add_parser("lyap", help="Lyapunov spectrum of a time series (TISEAN lyap_spec method)")
+    p.add_argument("file", help="one-column text file, or a parquet file with --column")
+    p.add_argument("-m", type=int, default=2, help="embedding dimension (default 2)")
+    p.add_argument("-k", type=int, default=30, help="number of nearest neighbours (default 30)")
+    p.add_argument("--column", help="parquet column to read (e.g. x)")
+    p.add_argument("--backend", choices=("numpy", "jax"), default="numpy",
+                   help="numpy: float64 reference; jax: the batched float32 estimator")
+
+
+def _add_coupled_map(sub, kind, eq):
+    p = sub.add_parser(kind, help=f"the pure {kind.upper()} {eq}: cluster count and phase")
+    p.add_argument("--a", type=float, required=True)
+    p.add_argument("--eps", type=float, required=True)
+    p.add_argument("--n", type=int, default=12, help="number of elements")
+    p.add_argument("--seed", type=int, default=0, help="first seed; --ics seeds from here")
+    p.add_argument("--ics", type=int, default=1, help="initial conditions (the phase needs several)")
+    p.add_argument("--steps", type=int, default=3000)
+    p.add_argument("--tol", type=float, default=1e-3, help="cluster tolerance on |x_i - x_j|")
+
+
 def parser():
     p = _Parser(prog="python -m cmsweep", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_run(sub)
     _add_verify(sub)
     _add_behaviour(sub)
+    _add_lyap(sub)
+    _add_coupled_map(sub, "gcm", "eq. (2)")
+    _add_coupled_map(sub, "cml", "eq. (1)")
     return p
+
+
+def _read_series(path, column):
+    import numpy as np
+
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise InputError(f"cannot read {path}: no such file")
+    if path.suffix == ".parquet":
+        import pandas as pd
+        df = pd.read_parquet(path)
+        if column is None or column not in df.columns:
+            raise InputError(f"give --column, one of {', '.join(map(str, df.columns))}")
+        return df[column].to_numpy(dtype=float)
+    try:
+        x = np.loadtxt(path, ndmin=2, comments="#")
+    except ValueError as e:
+        raise InputError(f"cannot read {path} as numbers: {str(e).splitlines()[0]}")
+    col = 0 if column is None else int(column) - 1
+    if x.size == 0 or not 0 <= col < x.shape[1]:
+        raise InputError(f"{path} has no column {col + 1}")
+    return x[:, col]
+
+
+def _cmd_lyap(args):
+    from .lyapunov import SeriesError, lyap_spec_batch, lyap_spec_np
+
+    x = _read_series(args.file, args.column)
+    try:
+        if args.backend == "numpy":
+            lam, singular = lyap_spec_np(x, args.m, args.k)
+        else:
+            lam, singular = (v[0] for v in lyap_spec_batch(x[None, :], args.m, args.k))
+    except SeriesError as e:
+        raise InputError(str(e))
+    if singular:
+        print("cmsweep: singular local fit (exactly repeating data?); no exponents", file=sys.stderr)
+        return 1
+    print(f"{len(x) - args.m} " + " ".join(f"{v:e}" for v in lam))
+    return 0
+
+
+def _cmd_coupled_map(args):
+    from .clusters import count_clusters, iterate, phase
+
+    if not 0.0 < args.a <= 2.0:
+        raise InputError(f"a = {args.a} is outside (0, 2]")
+    if not 0.0 <= args.eps <= 1.0:
+        raise InputError(f"eps = {args.eps} is outside [0, 1]")
+    if args.n < 3 or args.ics < 1 or args.steps < 50:
+        raise InputError("need --n >= 3, --ics >= 1, --steps >= 50")
+    counts = [count_clusters(iterate(args.command, args.a, args.eps, args.n, args.seed + i, args.steps),
+                             tol=args.tol) for i in range(args.ics)]
+    print(f"{args.command.upper()} a={args.a} eps={args.eps} N={args.n}: clusters per IC "
+          f"{' '.join(map(str, counts))}; phase: {phase(counts, args.n)}")
+    return 0
 
 
 def _cmd_run(args):
@@ -126,6 +206,10 @@ def main(argv=None):
             from .behaviour import table
             print(table(range(args.seeds), args.backend))
             return 0
+        if args.command == "lyap":
+            return _cmd_lyap(args)
+        if args.command in ("gcm", "cml"):
+            return _cmd_coupled_map(args)
         return _cmd_verify(args)
     except (InputError, BodyError) as e:
         print(f"cmsweep: error: {e}", file=sys.stderr)

@@ -1,4 +1,4 @@
-"""Direct measures of order in a run: rhythmicity of the global variable and clusters of elements.
+"""Rhythmicity of the global variable of a run.
 
 Rhythmicity of (x, y) over a window of chaos steps is the largest normalised autocorrelation at
 lags 2..max_lag, with x and y weighted by their variances (so the axis that moves dominates).
@@ -36,23 +36,6 @@ def rhythmicity(xy, start=150, stop=None, max_lag=60):
         weighted = (ac * var[..., None]).sum(axis=-2) / var.sum(axis=-1)[..., None]
     return np.nanmax(np.where(np.isfinite(weighted[..., 2:]), weighted[..., 2:], np.nan), axis=-1) \
         if np.isfinite(weighted[..., 2:]).any() else np.full(weighted.shape[:-1], np.nan)
-
-
-def count_clusters(u_out, last=50, tol=1e-3):
-    """Number of groups of elements whose u_out over the last `last` steps agree within tol.
-
-    u_out: (n_steps, N). Elements are grouped by single linkage on the max-abs difference of
-    their recent trajectories: N clusters means no synchronisation, 1 means all in step.
-    """
-    traj = np.asarray(u_out, dtype=np.float64)[-last:].T  # (N, last)
-    n = traj.shape[0]
-    dist = np.abs(traj[:, None, :] - traj[None, :, :]).max(axis=-1)
-    label = np.arange(n)
-    for i in range(n):          # union-find by relabelling: N is small (12-48)
-        for j in range(i + 1, n):
-            if dist[i, j] <= tol and label[i] != label[j]:
-                label[label == label[j]] = label[i]
-    return len(np.unique(label))
 
 
 def sliding_rhythmicity(xy, window=40, hop=10, start=10, max_lag=20):

@@ -43,27 +43,35 @@ def _random_unit(z, seed=0):
     return jax.tree_util.tree_map(lambda x: x / n, v)
 
 
+def benettin(chaos_map, aux0, z0, n_steps, skip, seed=0):
+    """Maximal Lyapunov exponent of z -> chaos_map(aux, z) = (z', aux') by one tangent vector,
+    pushed with jax.jvp and renormalised every step; mean ln growth over steps [skip, n_steps).
+    aux carries what is not part of the state (solver warm start, flags). Returns (lambda, aux)."""
+
+    def step(carry, _):
+        aux, z, v = carry
+        z1, v1, aux1 = jax.jvp(functools.partial(chaos_map, aux), (z,), (v,), has_aux=True)
+        growth = _norm(v1)
+        v1 = jax.tree_util.tree_map(lambda x: x / growth, v1)
+        return (aux1, z1, v1), jnp.log(growth)
+
+    (aux, _, _), logs = jax.lax.scan(step, (aux0, z0, _random_unit(z0, seed)), None, length=n_steps)
+    return jnp.mean(logs[skip:]), aux
+
+
 def tangent_exponent_one(body, setup, skip, mx, params):
     """(lambda_true, diverged) of one instance; jit/vmap over params at the caller."""
     d0 = initial_data(mx)
     u0 = jnp.asarray(params.u0, jnp.float32)
 
-    def chaos_map(d_aux, z):
+    def chaos_map(aux, z):
+        d_prev, bad = aux
         qpos, qvel, act, u = z
-        d = d_aux.replace(qpos=qpos, qvel=qvel, act=act)
-        (d1, u1, bad), _ = coupled_step(mx, body, setup, params, (d, u, jnp.array(False)))
-        return _state(d1, u1), (d1, bad)
+        d = d_prev.replace(qpos=qpos, qvel=qvel, act=act)
+        (d1, u1, bad1), _ = coupled_step(mx, body, setup, params, (d, u, bad))
+        return _state(d1, u1), (d1, bad1)
 
-    def step(carry, _):
-        d, u, v, bad = carry
-        (_, _, _, u1), v1, (d1, bad1) = jax.jvp(functools.partial(chaos_map, d), (_state(d, u),), (v,), has_aux=True)
-        growth = _norm(v1)
-        v1 = jax.tree_util.tree_map(lambda x: x / growth, v1)
-        return (d1, u1, v1, bad | bad1), jnp.log(growth)
-
-    carry = (d0, u0, _random_unit(_state(d0, u0)), jnp.array(False))
-    (_, _, _, bad), logs = jax.lax.scan(step, carry, None, length=setup.n_steps)
-    lam = jnp.mean(logs[skip:])
+    lam, (_, bad) = benettin(chaos_map, (d0, jnp.array(False)), _state(d0, u0), setup.n_steps, skip)
     return jnp.where(bad, jnp.nan, lam), bad
 
 

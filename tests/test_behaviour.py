@@ -7,7 +7,8 @@ import numpy as np
 from cmsweep.exact import run_exact
 from cmsweep.params import Setup
 from cmsweep.presets import PRESETS
-from cmsweep.rhythm import RHYTHMIC, count_clusters, rhythmicity
+from cmsweep.clusters import count_clusters
+from cmsweep.rhythm import RHYTHMIC, rhythmicity
 from conftest import preset_params
 
 

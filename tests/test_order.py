@@ -1,0 +1,52 @@
+"""Orderliness classes on synthetic signals and on the paper's runs; the paper's measure."""
+
+import numpy as np
+import pytest
+
+from cmsweep.behaviour import traces
+from cmsweep.order import classify, paper_measure
+
+TC = 0.21
+
+
+def linear(angle, n=310, period=4.0, amp=0.1):
+    s = amp * np.cos(2 * np.pi * np.arange(n) / period)
+    return np.stack([s * np.cos(angle), s * np.sin(angle)], axis=1)
+
+
+def test_synthetic_classes():
+    rng = np.random.default_rng(0)
+    steady = linear(0.3)
+    switch = np.concatenate([linear(0.3)[:150], linear(1.6)[150:]])
+    breaks = np.concatenate([linear(0.3)[:150], 0.1 * rng.normal(size=(160, 2))])
+    late = np.concatenate([0.1 * rng.normal(size=(100, 2)), linear(0.8)[100:]])
+    assert classify(steady, TC) == ("A", pytest.approx(10 * TC))
+    assert classify(switch, TC)[0] == "B"
+    assert classify(breaks, TC)[0] == "B"
+    cls, onset = classify(late, TC)
+    assert cls == "A" and 100 * TC <= onset <= 130 * TC
+    assert classify(rng.normal(size=(310, 2)), TC) == ("C", pytest.approx(np.nan, nan_ok=True))
+    x, chaos = 0.3, []
+    for _ in range(700):
+        x = 1 - 1.6 * x * x
+        chaos.append(x)
+    assert classify(np.stack([chaos[-310:], chaos[-311:-1]], axis=1), TC)[0] == "C"
+
+
+def test_paper_runs_classified_as_the_paper_describes():
+    fig3 = [classify(t.xy, TC)[0] for t in traces("fig3", range(6), "cpu")]
+    fig4 = [classify(t.xy, TC) for t in traces("fig4", range(10), "cpu")]
+    fig5 = [classify(t.xy, TC) for t in traces("fig5", range(6), "cpu")]
+    assert fig3 == ["C"] * 6                                   # no feedback: chaotic
+    a4 = [o for c, o in fig4 if c == "A"]
+    assert len(a4) >= 5 and np.median(a4) > 2 * TC * 10        # tension: order after a chaotic start
+    assert all(c == "A" and o <= 3.0 for c, o in fig5)         # length Type-B: from the start
+
+
+def test_paper_measure_flags_and_orders():
+    rng = np.random.default_rng(1)
+    xy = np.stack([linear(0.5, period=2.0), 0.1 * rng.normal(size=(310, 2)), np.full((310, 2), np.nan)])
+    m = paper_measure(xy)
+    assert list(m["lyap_singular"]) == [True, False, False]
+    assert list(m["ordered"]) == [True, True, False]      # noise: lambda_max < 0, "ordered" (misleads)
+    assert np.isnan(m["lyap_max"][[0, 2]]).all() and m["lyap_max"][1] < 0
