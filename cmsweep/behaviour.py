@@ -1,17 +1,19 @@
 """Section 3.1.2 of the paper as measured fractions over seeds (`python -m cmsweep behaviour`).
 
 Per run (310 chaos steps): rhythmicity of (x, y) early (steps 10-110) and late (150-310), the
-onset step of lasting rhythm (cmsweep.rhythm.rhythm_onset), and the number of element clusters
-at the end. Rhythmic means rhythmicity > cmsweep.rhythm.RHYTHMIC.
+onset step of lasting rhythm (cmsweep.rhythm.rhythm_onset), the number of element clusters at
+the end, and (with --measures) the orderliness class, the paper's time-series Lyapunov verdict
+and the tangent-space exponent of the whole system. Rhythmic: rhythmicity > rhythm.RHYTHMIC.
 """
 
 import numpy as np
 
 from .bodies import load_body
 from .exact import run_exact
-from .params import Setup, make_params, stack
+from .params import Setup, make_params, stack, unstack
 from .presets import PRESETS
 from .clusters import count_clusters
+from .measures import analyse
 from .rhythm import RHYTHMIC, rhythm_onset, rhythmicity
 from .rollout import make_rollout
 
@@ -23,15 +25,15 @@ CASES = {
 }
 
 
-def traces(name, seeds, backend, n_steps=310):
+def traces(name, seeds, backend, n_steps=310, tangent=False):
     e = PRESETS[name]
     setup = Setup(e.model, e.rule, e.sensor, n_steps)
     body = load_body(e.model)
     plist = [make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in seeds]
     if backend == "cpu":
         return [run_exact(body, setup, p) for p in plist]
-    batch = make_rollout(body, setup)(stack(plist))
-    return [type(batch)(batch.xy[k], batch.u_out[k], batch.diverged[k]) for k in range(len(plist))]
+    batch = make_rollout(body, setup, tangent)(stack(plist))
+    return [unstack(batch, k) for k in range(len(plist))]
 
 
 def summarise(runs):
@@ -61,3 +63,27 @@ def table(seeds, backend):
                      f"{s['median_onset']:>6.0f} {s['median_r_early']:>6.2f}/{s['median_r_late']:<5.2f}"
                      f"{s['median_clusters']:>8.0f} {s['clustered']:>5}/{s['n']}")
     return "\n".join(lines)
+
+
+def measures_table(seeds):
+    """Class counts, the paper's time-series verdict and the tangent exponent per case (MJX)."""
+    lines = [f"{'case':<5} {'A/B/C':>9} {'median onset s':>14} {'TS ordered':>10} {'TS singular':>11} "
+             f"{'TS lmax med':>11} {'true lmax med':>13} {'true <= delta':>13} {'sign agree':>10}"]
+    for name in CASES:
+        runs = traces(name, seeds, "mjx", tangent=True)
+        batch = stack_traces(runs)
+        m = analyse(batch, load_body(PRESETS[name].model).tc)
+        n = len(runs)
+        cls = m["order_class"]
+        abc = "/".join(str(int((cls == c).sum())) for c in "ABC")
+        onset = np.nanmedian(m["order_onset_s"]) if np.isfinite(m["order_onset_s"]).any() else float("nan")
+        agree = int((m["ordered"] == m["true_ordered"]).sum())
+        lines.append(f"{name:<5} {abc:>9} {onset:>14.1f} {int(m['ordered'].sum()):>6}/{n:<3} "
+                     f"{int(m['lyap_singular'].sum()):>7}/{n:<3} {np.nanmedian(m['lyap_max']) if np.isfinite(m['lyap_max']).any() else float('nan'):>11.3f} "
+                     f"{np.nanmedian(m['lyap_true']):>13.3f} {int(m['true_ordered'].sum()):>9}/{n:<3} {agree:>6}/{n}")
+    return "\n".join(lines)
+
+
+def stack_traces(runs):
+    import jax
+    return jax.tree_util.tree_map(lambda *xs: np.stack(xs), *runs)

@@ -49,6 +49,8 @@ def _add_behaviour(sub):
     p = sub.add_parser("behaviour", help="section 3.1.2 claims as fractions over seeds")
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--backend", choices=("mjx", "cpu"), default="cpu")
+    p.add_argument("--measures", action="store_true",
+                   help="also the class, the paper's Lyapunov verdict and the tangent exponent (MJX)")
 
 
 def _add_lyap(sub):
@@ -72,12 +74,40 @@ def _add_coupled_map(sub, kind, eq):
     p.add_argument("--tol", type=float, default=1e-3, help="cluster tolerance on |x_i - x_j|")
 
 
+def _add_grid(sub):
+    p = sub.add_parser("grid", help="a sweep over (a, eps, ...) x ICs: parquet rows and the Fig. 7 maps")
+    p.add_argument("--spec", help="sweep spec TOML (sweeps/NAME.toml); flags override it")
+    p.add_argument("--preset", choices=sorted(PRESETS), help="paper experiment to start from (default fig7)")
+    p.add_argument("--a", help="lo:hi (step 0.05), lo:hi:step, value or comma list")
+    p.add_argument("--eps", help="sets eps1 = eps2 (one axis); grid syntax")
+    p.add_argument("--eps1")
+    p.add_argument("--eps2")
+    for name in ("g_u", "o_u", "g_uout", "o_uout", "g_sin", "o_sin", "g_s", "o_s"):
+        p.add_argument("--" + name.replace("_", "-"), dest=name, help=f"interface {name}; grid syntax")
+    p.add_argument("--ics", type=int, help="initial conditions per cell (default 10)")
+    p.add_argument("--seed", type=int, help="IC k of every cell uses seed + k (default 0)")
+    p.add_argument("--rule")
+    p.add_argument("--sensor")
+    p.add_argument("--model")
+    p.add_argument("--steps", type=int)
+    p.add_argument("--tc", type=float)
+    p.add_argument("--no-tangent", dest="tangent", action="store_const", const=False,
+                   help="skip the tangent-space exponent (faster)")
+    p.add_argument("--backend", choices=("auto", "mjx", "cpu"), default="auto",
+                   help="mjx: batched JAX engine; cpu: exact path instance by instance; auto: mjx on a GPU")
+    p.add_argument("--chunk", type=int, help="instances per compiled call (default by device)")
+    p.add_argument("--out", help="output directory (default results/NAME)")
+    p.add_argument("--overwrite", action="store_true", help="replace a different sweep in --out")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def parser():
     p = _Parser(prog="python -m cmsweep", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_run(sub)
     _add_verify(sub)
     _add_behaviour(sub)
+    _add_grid(sub)
     _add_lyap(sub)
     _add_coupled_map(sub, "gcm", "eq. (2)")
     _add_coupled_map(sub, "cml", "eq. (1)")
@@ -104,6 +134,30 @@ def _read_series(path, column):
     if x.size == 0 or not 0 <= col < x.shape[1]:
         raise InputError(f"{path} has no column {col + 1}")
     return x[:, col]
+
+
+def _cmd_grid(args):
+    from .grid import SPEC_KEYS, load_spec, resolve
+
+    spec = load_spec(args.spec) if args.spec else {}
+    flags = {k: getattr(args, k, None) for k in SPEC_KEYS if hasattr(args, k)}
+    if args.preset:
+        flags["preset"] = args.preset
+    sweep = resolve(spec, flags)
+    if sweep.setup.model not in available_models():
+        raise InputError(f"unknown model {sweep.setup.model!r}; available: {', '.join(available_models())}")
+    out = pathlib.Path(args.out or pathlib.Path("results") / sweep.name)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} is a file, not a directory")
+    parent = out.parent if str(out.parent) else pathlib.Path(".")
+    if not out.exists() and not parent.exists() and parent != pathlib.Path("results"):
+        raise InputError(f"cannot create {out}: {parent} does not exist")
+    from .sweep import run_sweep
+    _, cells, summary = run_sweep(sweep, out, args.backend, args.chunk, args.overwrite, args.quiet)
+    print(f"wrote {out}/instances.parquet ({summary['instances']} instances), cells.parquet "
+          f"({len(cells)} cells), fig7.png; {summary['wall_s']:.1f} s; rank correlation of p_ordered "
+          f"with the class per cell: {summary['rank_corr_p_ordered_vs_class']:.2f}")
+    return 0
 
 
 def _cmd_lyap(args):
@@ -203,9 +257,14 @@ def main(argv=None):
         if args.command == "behaviour":
             if args.seeds < 1:
                 raise InputError("--seeds must be at least 1")
-            from .behaviour import table
+            from .behaviour import measures_table, table
             print(table(range(args.seeds), args.backend))
+            if args.measures:
+                print()
+                print(measures_table(range(args.seeds)))
             return 0
+        if args.command == "grid":
+            return _cmd_grid(args)
         if args.command == "lyap":
             return _cmd_lyap(args)
         if args.command in ("gcm", "cml"):

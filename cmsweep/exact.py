@@ -30,24 +30,71 @@ def _unstable(data):
     return data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.all(np.isfinite(data.qpos))
 
 
-def run_exact(body, setup, params):
-    """One instance, float64. Returns a Trace with the same fields as the batched rollout."""
+# Finite-difference Benettin on the exact path: a twin trajectory 1e-8 away (in the state
+# (qpos, qvel, act, u), float64), renormalised back to that distance after every chaos step.
+TWIN_DISTANCE = 1e-8
+TANGENT_SKIP = 10
+
+
+def _state(data, u):
+    return np.concatenate([data.qpos, data.qvel, data.act, u])
+
+
+def _set_state(body, data, z):
+    m = body.mj_model
+    data.qpos[:] = z[: m.nq]
+    data.qvel[:] = z[m.nq: m.nq + m.nv]
+    data.act[:] = z[m.nq + m.nv: m.nq + m.nv + m.na]
+    return z[m.nq + m.nv + m.na:].copy()
+
+
+def _chaos_step(body, setup, params, data, u):
+    """Advance one instance by one chaos step in place; returns (u_next, xy, unstable)."""
     g = params.gains
-    spec = body.sensors[setup.sensor]
+    physics_chaos_step(body, data, motor_command(u, g))
+    if _unstable(data):
+        return u, np.full(2, np.nan), True
+    s = sensor_value(body.sensor_raw(data, setup.sensor), g, body.sensors[setup.sensor].clamp_s_in)
+    return chaos_np.update(setup.rule, u, s, params.a, params.eps1, params.eps2), body.global_xy(data), False
+
+
+def run_exact(body, setup, params, tangent=False):
+    """One instance, float64. Returns a Trace with the same fields as the batched rollout;
+    with tangent=True, lyap_true is the finite-difference (twin trajectory) Benettin estimate,
+    an independent check of the batched engine's jvp exponent."""
+    g = params.gains
     data = new_data(body)
     u = np.asarray(params.u0, dtype=np.float64)
-    xy = np.empty((setup.n_steps, 2))
-    u_out = np.empty((setup.n_steps, body.n_elements))
+    if tangent:
+        twin = new_data(body)
+        v = np.random.default_rng(0).normal(size=len(_state(data, u)))
+        z = _state(data, u) + TWIN_DISTANCE * v / np.linalg.norm(v)
+        u_twin = _set_state(body, twin, z)
+        mujoco_normalize(body, twin)
+        logs = []
+    xy = np.full((setup.n_steps, 2), np.nan)
+    u_out = np.full((setup.n_steps, body.n_elements), np.nan)
     diverged = False
     for n in range(setup.n_steps):
         u_out[n] = element_output(u, g)
-        physics_chaos_step(body, data, motor_command(u, g))
-        if _unstable(data):
-            diverged = True
-            xy[n:] = np.nan
-            u_out[n + 1:] = np.nan
+        u_next, xy[n], diverged = _chaos_step(body, setup, params, data, u)
+        if tangent and not diverged:
+            twin.qacc_warmstart[:] = data.qacc_warmstart   # the warm start is not part of the state
+            u_twin, _, bad = _chaos_step(body, setup, params, twin, u_twin)
+            diverged |= bad
+            dz = _state(twin, u_twin) - _state(data, u_next)
+            dist = np.linalg.norm(dz)
+            logs.append(np.log(dist / TWIN_DISTANCE))
+            u_twin = _set_state(body, twin, _state(data, u_next) + dz * (TWIN_DISTANCE / dist))
+            mujoco_normalize(body, twin)
+        if diverged:
             break
-        xy[n] = body.global_xy(data)
-        s = sensor_value(body.sensor_raw(data, setup.sensor), g, spec.clamp_s_in)
-        u = chaos_np.update(setup.rule, u, s, params.a, params.eps1, params.eps2)
-    return Trace(xy=xy, u_out=u_out, diverged=np.bool_(diverged))
+        u = u_next
+    lam = np.mean(logs[TANGENT_SKIP:]) if tangent and not diverged and len(logs) > TANGENT_SKIP else np.nan
+    return Trace(xy=xy, u_out=u_out, diverged=np.bool_(diverged), lyap_true=np.float64(lam))
+
+
+def mujoco_normalize(body, data):
+    """Re-normalise quaternions after setting qpos by hand (the twin's perturbed state)."""
+    mujoco.mj_normalizeQuat(body.mj_model, data.qpos)
+    mujoco.mj_forward(body.mj_model, data)

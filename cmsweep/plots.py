@@ -24,3 +24,56 @@ def trajectory_and_clusters(xy, u_out, title, path, skip=10):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+CLASS_COLOURS = {"A": "#1a9850", "B": "#fee08b", "C": "#d73027"}
+
+
+def _plane(cells, sweep):
+    """The (x, y) axes of the map: a against eps (or eps1 / eps2, whichever varies)."""
+    y = "eps1"
+    if "eps2" in sweep.varied() and "eps1" not in sweep.varied():
+        y = "eps2"
+    return "a", y
+
+
+def fig7_maps(cells, sweep, path):
+    """Fig. 7: upper, probability that lambda_max <= delta (the paper's measure) per (a, eps);
+    lower, the orderliness class (majority over ICs; colour A green, B yellow, C red) with the
+    tangent-space probability of order printed in each cell when it was computed."""
+    from matplotlib.colors import ListedColormap
+
+    xk, yk = _plane(cells, sweep)
+    grid = cells.groupby([yk, xk]).agg(p=("p_ordered", "mean"), score=("class_score", "mean"),
+                                       pt=("p_true_ordered", "mean")).reset_index()
+    xs, ys = np.sort(grid[xk].unique()), np.sort(grid[yk].unique())
+    P = grid.pivot(index=yk, columns=xk, values="p").reindex(index=ys, columns=xs).to_numpy()
+    S = grid.pivot(index=yk, columns=xk, values="score").reindex(index=ys, columns=xs).to_numpy()
+    PT = grid.pivot(index=yk, columns=xk, values="pt").reindex(index=ys, columns=xs).to_numpy()
+    cls = np.where(S >= 1.5, 2, np.where(S >= 0.5, 1, 0))
+
+    def edges(v):
+        if len(v) == 1:
+            return np.array([v[0] - 0.025, v[0] + 0.025])
+        mid = (v[1:] + v[:-1]) / 2
+        return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
+
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(6, 8.5))
+    m1 = ax1.pcolormesh(edges(xs), edges(ys), P, cmap="viridis", vmin=0, vmax=1)
+    fig.colorbar(m1, ax=ax1, label="P(lambda_max <= delta)")
+    ax1.set(xlabel="a", ylabel="eps", title="Lyapunov exponent of the global variable (time series)")
+    cmap = ListedColormap([CLASS_COLOURS["C"], CLASS_COLOURS["B"], CLASS_COLOURS["A"]])
+    ax2.pcolormesh(edges(xs), edges(ys), cls, cmap=cmap, vmin=-0.5, vmax=2.5)
+    if np.isfinite(PT).any() and len(xs) * len(ys) <= 400:
+        for i, yv in enumerate(ys):
+            for j, xv in enumerate(xs):
+                if np.isfinite(PT[i, j]):
+                    ax2.text(xv, yv, f"{PT[i, j]:.1f}", ha="center", va="center", fontsize=6)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=CLASS_COLOURS[c]) for c in "ABC"]
+    ax2.legend(handles, ["A", "B", "C"], loc="upper right", fontsize=7, title="class", title_fontsize=7)
+    ax2.set(xlabel="a", ylabel="eps", title="orderliness of motion (numbers: P(tangent exponent <= delta))")
+    fig.suptitle(f"{sweep.name}: {sweep.setup.model}, Type-{sweep.setup.rule}, {sweep.setup.sensor}, "
+                 f"{sweep.ics} ICs per cell", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -3,7 +3,8 @@ Tc/dt physics substeps, then reading the sensors and updating the elements.
 
 `make_rollout` returns the one jit(vmap(...)) of the package: it maps over a batch of `Params`
 (leading axis) with the MJX model shared. Calling it again with new values of the same shapes
-reuses the compiled code.
+reuses the compiled code. With tangent=True the same scan also pushes a tangent vector through
+every chaos step (`tangent.benettin`), giving the system's true maximal exponent per instance.
 """
 
 import dataclasses
@@ -13,6 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from . import chaos, physics
+from .tangent import benettin
 from ._mjx import mjx
 from .interface import element_output, motor_command, sensor_value
 
@@ -25,6 +27,7 @@ class Trace:
     xy: np.ndarray          # (..., n_steps, 2) global variable
     u_out: np.ndarray       # (..., n_steps, N) element outputs u_out that drove step n
     diverged: np.ndarray    # (...,) bool: a non-finite state appeared
+    lyap_true: np.ndarray   # (...,) tangent-space maximal exponent per chaos step (NaN if not computed)
 
 
 def physics_chaos_step(mx, body, d, ctrl):
@@ -54,25 +57,40 @@ def coupled_step(mx, body, setup, params, carry):
     return (d, u_next, bad), record
 
 
-def rollout_one(body, setup, mx, params):
+TANGENT_SKIP = 10   # chaos steps left out of the tangent exponent's mean, as for the time series
+
+
+def rollout_one(body, setup, tangent, mx, params):
     d0 = initial_data(mx)
     u0 = jnp.asarray(params.u0, jnp.float32)
-    carry = (d0, u0, jnp.array(False))
-    step = functools.partial(coupled_step, mx, body, setup, params)
+    no_flag = jnp.array(False)
     # A diverging instance keeps running (its NaNs stay in its own lane of the batch) and is flagged.
-    (_, _, bad), (xy, u_out) = jax.lax.scan(lambda c, _: step(c), carry, None, length=setup.n_steps)
-    return Trace(xy=xy, u_out=u_out, diverged=bad)
+    if not tangent:
+        step = functools.partial(coupled_step, mx, body, setup, params)
+        (_, _, bad), (xy, u_out) = jax.lax.scan(lambda c, _: step(c), (d0, u0, no_flag), None, length=setup.n_steps)
+        return Trace(xy=xy, u_out=u_out, diverged=bad, lyap_true=jnp.float32(jnp.nan))
+
+    def chaos_map(aux, z):
+        d_prev, bad = aux
+        qpos, qvel, act, u = z
+        d = d_prev.replace(qpos=qpos, qvel=qvel, act=act)
+        (d1, u1, bad1), record = coupled_step(mx, body, setup, params, (d, u, bad))
+        return (d1.qpos, d1.qvel, d1.act, u1), ((d1, bad1), record)
+
+    z0 = (d0.qpos, d0.qvel, d0.act, u0)
+    lam, (_, bad), (xy, u_out) = benettin(chaos_map, (d0, no_flag), z0, setup.n_steps, TANGENT_SKIP)
+    return Trace(xy=xy, u_out=u_out, diverged=bad, lyap_true=jnp.where(bad, jnp.nan, lam))
 
 
 @functools.lru_cache(maxsize=None)
-def _compiled(body, setup):
-    return jax.jit(jax.vmap(functools.partial(rollout_one, body, setup), in_axes=(None, 0)))
+def _compiled(body, setup, tangent):
+    return jax.jit(jax.vmap(functools.partial(rollout_one, body, setup, tangent), in_axes=(None, 0)))
 
 
-def make_rollout(body, setup):
-    """A function batch_params -> Trace (NumPy arrays), compiled once per (body, setup)."""
+def make_rollout(body, setup, tangent=False):
+    """A function batch_params -> Trace (NumPy arrays), compiled once per (body, setup, tangent)."""
     mx = mjx.put_model(body.mj_model)
-    fn = _compiled(body, setup)
+    fn = _compiled(body, setup, tangent)
 
     def run(batch):
         return jax.tree_util.tree_map(np.asarray, fn(mx, batch))

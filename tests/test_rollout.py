@@ -43,7 +43,7 @@ def test_one_chaos_step_agrees_from_a_moving_state(body, fig4_setup):
 
 def test_batched_equals_loop_of_single_rollouts(body, fig4_setup, fig4_batch):
     plist, _, batch = fig4_batch
-    single = jax.jit(functools.partial(rollout_one, body, fig4_setup))
+    single = jax.jit(functools.partial(rollout_one, body, fig4_setup, False))
     mx = mjx.put_model(body.mj_model)
     for k, p in enumerate(plist):
         one = jax.tree_util.tree_map(np.asarray, single(mx, unstack(stack([p]), 0)))

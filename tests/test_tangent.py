@@ -7,15 +7,16 @@ import pytest
 
 from cmsweep import chaos
 from cmsweep.params import Setup, stack
-from cmsweep.tangent import benettin, make_tangent_exponent
+from cmsweep.rollout import make_rollout
+from cmsweep.tangent import benettin
 from conftest import preset_params
 
 
 def test_bare_logistic_map_gives_ln2_at_a2():
     def f(aux, z):
-        return chaos.logistic(z, 2.0), aux
+        return chaos.logistic(z, 2.0), (aux, None)
 
-    lam, _ = jax.jit(lambda z: benettin(f, None, z, 3000, 100))(jnp.float32(0.3))
+    lam, _, _ = jax.jit(lambda z: benettin(f, None, z, 3000, 100))(jnp.float32(0.3))
     # float32 orbit of the fully chaotic map: finite-time mean of ln|4x| over 2900 steps
     assert float(lam) == pytest.approx(np.log(2), abs=0.03)
 
@@ -25,7 +26,8 @@ def test_no_feedback_exponent_is_the_elements_logistic_exponent(body):
     system's exponent is the largest finite-time exponent among the elements' own orbits."""
     setup = Setup("muscle_joint", "A", "tension", 120)
     plist = [preset_params("fig3", s, body) for s in range(2)]
-    lam, bad = make_tangent_exponent(body, setup, skip=10)(stack(plist))
+    out = make_rollout(body, setup, tangent=True)(stack(plist))
+    lam, bad = out.lyap_true, out.diverged
     assert not bad.any()
     for p, got in zip(plist, lam):
         u, logs = np.asarray(p.u0, np.float64), []
@@ -34,3 +36,6 @@ def test_no_feedback_exponent_is_the_elements_logistic_exponent(body):
             u = 1 - p.a * u**2
         want = np.max(np.mean(logs[10:], axis=0))
         assert got == pytest.approx(want, abs=0.05)
+    # the same scan's trace equals the plain rollout's
+    plain = make_rollout(body, setup)(stack(plist))
+    np.testing.assert_allclose(out.xy[:, :10], plain.xy[:, :10], atol=1e-5)

@@ -1,0 +1,48 @@
+"""Every per-instance measure of a batch of runs, as columns: what a row of instances.parquet
+holds besides the parameters.
+
+  lyap_x, lyap_y, lyap_max, lyap_singular, ordered   the paper's time-series measure (order.py)
+  lyap_true                                          tangent-space exponent of the full system
+  true_ordered                                       lyap_true <= order.DELTA
+  order_class, order_onset_s                         Table 2 class by the stated rule (order.py)
+  rhythmicity                                        of (x, y) over steps 150.. (rhythm.py;
+                                                     the second half for runs under 300 steps)
+  n_clusters                                         element clusters at the end (clusters.py)
+  diverged                                           a non-finite state appeared; measures NaN
+"""
+
+import numpy as np
+
+from .clusters import count_clusters
+from .order import DELTA, classify, paper_measure
+from .rhythm import rhythmicity
+
+# The measures need windows of 40 steps and >= 33 samples for k = 30 neighbours after the first
+# 10 steps; below this the analysis is not meaningful and a sweep refuses to run.
+MIN_STEPS = 60
+
+COLUMNS = ("lyap_x", "lyap_y", "lyap_max", "lyap_singular", "ordered", "lyap_true", "true_ordered",
+           "order_class", "order_onset_s", "rhythmicity", "n_clusters", "diverged")
+
+
+def analyse(trace, tc):
+    """trace: a batched Trace (NumPy). Returns a dict of (B,) arrays, one per COLUMNS entry."""
+    xy = np.asarray(trace.xy, np.float64)
+    bad = np.asarray(trace.diverged, bool) | ~np.isfinite(xy).all(axis=(1, 2))
+    clean = np.where(bad[:, None, None], 0.0, xy)           # keep NaNs out of the batched estimator
+    out = paper_measure(clean)
+    for key in ("lyap_x", "lyap_y", "lyap_max"):
+        out[key] = np.where(bad, np.nan, out[key])
+    out["lyap_singular"] = out["lyap_singular"] & ~bad
+    out["ordered"] = out["ordered"] & ~bad
+    lam = np.broadcast_to(np.asarray(trace.lyap_true, np.float64), bad.shape)
+    out["lyap_true"] = np.where(bad, np.nan, lam)
+    out["true_ordered"] = out["lyap_true"] <= DELTA
+    classes = [classify(x, tc) if not b else ("C", np.nan) for x, b in zip(xy, bad)]
+    out["order_class"] = np.array([c for c, _ in classes])
+    out["order_onset_s"] = np.array([o for _, o in classes], np.float64)
+    late = min(150, xy.shape[1] // 2)     # the late window of rhythm.py, shortened for short runs
+    out["rhythmicity"] = np.where(bad, np.nan, rhythmicity(clean, late))
+    out["n_clusters"] = np.array([count_clusters(u) if not b else -1 for u, b in zip(trace.u_out, bad)])
+    out["diverged"] = bad
+    return {k: out[k] for k in COLUMNS}

@@ -1,0 +1,199 @@
+"""Running a sweep: chunks of the compiled batched rollout plus batched analysis, written
+atomically as they finish, resumable, merged into instances.parquet, cells.parquet and fig7.png.
+
+Layout of an output directory:
+  run.json             configuration, package versions, and (when finished) timings and summary
+  chunks/chunk-NNNNN.parquet   one per chunk, written atomically when the chunk is done
+  instances.parquet    one row per instance (parameters, ic, seed, every measure)
+  cells.parquet        one row per parameter cell (probabilities, class distribution, means)
+  fig7.png             the two maps of Fig. 7
+Re-running the same command computes only the chunks that are missing; a different
+configuration in the same directory is refused unless overwrite is set.
+"""
+
+import dataclasses
+import json
+import os
+import pathlib
+import shutil
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+
+from .bodies import load_body
+from .exact import run_exact
+from .grid import GRID_KEYS, Sweep
+from .measures import analyse
+from .output import read_metadata, write_parquet
+from .params import InputError, stack
+
+BACKENDS = ("auto", "mjx", "cpu")
+
+
+def versions():
+    import jax
+    import mujoco
+
+    from . import __version__
+    return {"cmsweep": __version__, "jax": jax.__version__, "mujoco": mujoco.__version__,
+            "numpy": np.__version__, "pandas": pd.__version__, "devices": [str(d) for d in jax.devices()]}
+
+
+def resolve_backend(backend):
+    if backend != "auto":
+        return backend
+    import jax
+    return "mjx" if jax.default_backend() != "cpu" else "cpu"
+
+
+def default_chunk(backend):
+    # GPU: large batches amortise kernel launches (tuned in the benchmark); CPU: small ones
+    return 4096 if backend == "mjx" and resolve_backend("auto") == "mjx" else 64
+
+
+class Progress:
+    def __init__(self, total, quiet):
+        self.total, self.quiet, self.t0, self.done = total, quiet, time.time(), 0
+
+    def update(self, n, skipped=False):
+        self.done += n
+        if skipped:
+            self.t0 = time.time()
+            self.skipped = getattr(self, "skipped", 0) + n
+        if self.quiet:
+            return
+        computed = self.done - getattr(self, "skipped", 0)
+        rate = computed / max(time.time() - self.t0, 1e-9)
+        eta = (self.total - self.done) / rate if rate > 0 else float("nan")
+        print(f"\r{self.done}/{self.total} instances  {rate:8.1f} inst/s  ETA {eta:6.0f} s", end="",
+              file=sys.stderr, flush=True)
+
+    def close(self):
+        if not self.quiet:
+            print(file=sys.stderr)
+
+
+def _prepare_dir(out, config, overwrite):
+    out.mkdir(parents=True, exist_ok=True)
+    run_json = out / "run.json"
+    if run_json.exists():
+        old = json.loads(run_json.read_text()).get("config")
+        if old != config:
+            if not overwrite:
+                raise InputError(f"{out} holds a different sweep; use --overwrite to replace it or choose another --out")
+            shutil.rmtree(out / "chunks", ignore_errors=True)
+            for f in ("instances.parquet", "cells.parquet", "fig7.png"):
+                (out / f).unlink(missing_ok=True)
+    (out / "chunks").mkdir(exist_ok=True)
+    _write_json(run_json, {"config": config, "versions": versions()})
+
+
+def _write_json(path, obj):
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True, default=float))
+    os.replace(tmp, path)
+
+
+def _simulate_chunk(sweep, body, backend, params, chunk):
+    """Traces of one chunk (padded to `chunk` on mjx so every call has the same shapes)."""
+    if backend == "cpu":
+        runs = [run_exact(body, sweep.setup, p, tangent=sweep.tangent) for p in params]
+        import jax
+        return jax.tree_util.tree_map(lambda *xs: np.stack(xs), *runs)
+    from .rollout import make_rollout
+    padded = params + [params[-1]] * (chunk - len(params))
+    trace = make_rollout(body, sweep.setup, sweep.tangent)(stack(padded))
+    import jax
+    return jax.tree_util.tree_map(lambda x: x[: len(params)], trace)
+
+
+def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, quiet=False):
+    out = pathlib.Path(out)
+    backend = resolve_backend(backend)
+    body = load_body(sweep.setup.model, sweep.setup.tc)
+    if sweep.setup.sensor not in body.sensors:
+        raise InputError(f"model {sweep.setup.model} has no sensor {sweep.setup.sensor!r}")
+    old_chunk = _stored_chunk(out)
+    chunk = int(chunk or old_chunk or default_chunk(backend))
+    if chunk < 1:
+        raise InputError("--chunk must be at least 1")
+    config = sweep.config() | {"backend": backend, "chunk": chunk}
+    _prepare_dir(out, config, overwrite)
+
+    rows, params = sweep.instances(body.n_elements)
+    starts = list(range(0, len(rows), chunk))
+    progress = Progress(len(rows), quiet)
+    t_start, compute_s = time.time(), 0.0
+    for i, s in enumerate(starts):
+        path = out / "chunks" / f"chunk-{i:05d}.parquet"
+        n = min(chunk, len(rows) - s)
+        if path.exists():
+            progress.update(n, skipped=True)
+            continue
+        t = time.time()
+        trace = _simulate_chunk(sweep, body, backend, params[s:s + n], chunk)
+        df = pd.DataFrame(rows[s:s + n])
+        for k, v in analyse(trace, body.tc).items():
+            df[k] = v
+        write_parquet(df, path, {"chunk": i, "config": config})
+        compute_s += time.time() - t
+        progress.update(n)
+    progress.close()
+
+    instances = merge(sweep, out, config, len(starts))
+    cells = cell_table(instances, sweep)
+    write_parquet(cells, out / "cells.parquet", {"config": config})
+    from .plots import fig7_maps
+    fig7_maps(cells, sweep, out / "fig7.png")
+    summary = {"instances": len(instances), "wall_s": time.time() - t_start, "compute_s": compute_s,
+               "rank_corr_p_ordered_vs_class": rank_correlation(cells)}
+    _write_json(out / "run.json", {"config": config, "versions": versions(), "summary": summary})
+    return instances, cells, summary
+
+
+def _stored_chunk(out):
+    run_json = pathlib.Path(out) / "run.json"
+    if run_json.exists():
+        return json.loads(run_json.read_text()).get("config", {}).get("chunk")
+    return None
+
+
+def merge(sweep, out, config, n_chunks):
+    parts = [pd.read_parquet(out / "chunks" / f"chunk-{i:05d}.parquet") for i in range(n_chunks)]
+    df = pd.concat(parts, ignore_index=True)
+    setup = sweep.setup
+    df.insert(0, "model", setup.model)
+    df.insert(1, "rule", setup.rule)
+    df.insert(2, "sensor", setup.sensor)
+    df.insert(3, "steps", setup.n_steps)
+    write_parquet(df, out / "instances.parquet", {"config": config})
+    return df
+
+
+CLASS_SCORE = {"A": 2, "B": 1, "C": 0}
+
+
+def cell_table(instances, sweep):
+    keys = ["cell"] + list(GRID_KEYS)
+    g = instances.groupby(keys, sort=True)
+    cells = g.agg(n=("ic", "size"), n_diverged=("diverged", "sum"),
+                  p_ordered=("ordered", "mean"), p_true_ordered=("true_ordered", "mean"),
+                  mean_lyap_max=("lyap_max", "mean"), mean_lyap_true=("lyap_true", "mean"),
+                  p_singular=("lyap_singular", "mean"), mean_rhythmicity=("rhythmicity", "mean"),
+                  mean_clusters=("n_clusters", "mean")).reset_index()
+    for c in "ABC":
+        cells[f"frac_{c}"] = g["order_class"].apply(lambda s, c=c: float((s == c).mean())).to_numpy()
+    frac = cells[["frac_A", "frac_B", "frac_C"]].to_numpy()
+    cells["majority_class"] = np.array(list("ABC"))[np.argmax(frac, axis=1)]   # ties: the more ordered
+    cells["class_score"] = frac @ np.array([2.0, 1.0, 0.0])
+    return cells
+
+
+def rank_correlation(cells):
+    """Spearman rank correlation between p_ordered and the mean class score over cells."""
+    if len(cells) < 3:
+        return float("nan")
+    r = cells[["p_ordered", "class_score"]].rank().corr().iloc[0, 1]
+    return float(r)
