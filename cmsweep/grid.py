@@ -47,7 +47,10 @@ def parse_values(text, name):
                 raise InputError(f"--{name} {s}: upper end {hi} is below lower end {lo}")
             n = int(math.floor((hi - lo) / step + 1e-9)) + 1
             return tuple(float(round(lo + i * step, 10)) for i in range(n))
-        return tuple(float(v) for v in s.split(","))
+        values = tuple(float(v) for v in s.split(","))
+        if not all(math.isfinite(v) for v in values):
+            raise InputError(f"--{name} {s}: values must be finite")
+        return values
     except InputError:
         raise
     except ValueError:

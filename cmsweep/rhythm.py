@@ -34,8 +34,9 @@ def rhythmicity(xy, start=150, stop=None, max_lag=60):
     ac, var = autocorrelation(w, max_lag)
     with np.errstate(invalid="ignore", divide="ignore"):
         weighted = (ac * var[..., None]).sum(axis=-2) / var.sum(axis=-1)[..., None]
-    return np.nanmax(np.where(np.isfinite(weighted[..., 2:]), weighted[..., 2:], np.nan), axis=-1) \
-        if np.isfinite(weighted[..., 2:]).any() else np.full(weighted.shape[:-1], np.nan)
+    tail = weighted[..., 2:]
+    best = np.max(np.where(np.isfinite(tail), tail, -np.inf), axis=-1)
+    return np.where(np.isfinite(best), best, np.nan)
 
 
 def sliding_rhythmicity(xy, window=40, hop=10, start=10, max_lag=20):

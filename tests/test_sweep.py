@@ -1,0 +1,123 @@
+"""The sweep engine on tiny grids: rows, types, resume, determinism, refusal, bad input."""
+
+import json
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cmsweep.cli import main
+
+TINY = ["grid", "--a", "1.5,1.6", "--eps", "0,0.3", "--ics", "2", "--steps", "60", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("grid") / "run"
+    assert main(TINY + ["--backend", "cpu", "--chunk", "3", "--out", str(out)]) == 0
+    return out
+
+
+def test_rows_columns_and_types(tiny_run):
+    df = pd.read_parquet(tiny_run / "instances.parquet")
+    assert len(df) == 2 * 2 * 2
+    for col in ("model", "rule", "sensor", "a", "eps1", "eps2", "ic", "seed", "lyap_x", "lyap_y",
+                "lyap_max", "ordered", "lyap_true", "order_class", "order_onset_s", "n_clusters", "diverged"):
+        assert col in df.columns
+    assert df["ordered"].dtype == bool and df["diverged"].dtype == bool
+    assert df["n_clusters"].dtype.kind == "i" and df["a"].dtype == np.float64
+    assert set(df["order_class"]) <= {"A", "B", "C"}
+    assert (df["eps1"] == df["eps2"]).all() and sorted(df["a"].unique()) == [1.5, 1.6]
+    assert np.isfinite(df["lyap_true"]).all()
+    # no feedback (eps = 0) at a = 1.6: the true exponent is the logistic map's, positive
+    assert (df.query("eps1 == 0 and a == 1.6")["lyap_true"] > 0.2).all()
+    cells = pd.read_parquet(tiny_run / "cells.parquet")
+    assert len(cells) == 4 and (cells["n"] == 2).all()
+    assert ((cells["frac_A"] + cells["frac_B"] + cells["frac_C"]) == 1).all()
+    assert (tiny_run / "fig7.png").stat().st_size > 10_000
+    config = json.loads((tiny_run / "run.json").read_text())
+    assert config["config"]["ics"] == 2 and "jax" in config["versions"]
+
+
+def test_resume_after_interruption_gives_identical_files(tiny_run, tmp_path):
+    out = tmp_path / "resumed"
+    shutil.copytree(tiny_run, out)
+    # an interrupted run: the last chunk and the merged files missing, a stray temp file left
+    (out / "chunks" / "chunk-00002.parquet").unlink()
+    (out / "instances.parquet").unlink()
+    (out / "cells.parquet").unlink()
+    (out / "chunks" / ".chunk-00002.parquet.x.tmp").write_bytes(b"half")
+    before = (out / "chunks" / "chunk-00000.parquet").stat().st_mtime_ns
+    assert main(TINY + ["--backend", "cpu", "--out", str(out)]) == 0     # --chunk taken from run.json
+    assert (out / "chunks" / "chunk-00000.parquet").stat().st_mtime_ns == before   # not recomputed
+    for f in ("instances.parquet", "cells.parquet"):
+        assert (out / f).read_bytes() == (tiny_run / f).read_bytes()
+
+
+def test_same_command_twice_is_deterministic(tiny_run, tmp_path):
+    out = tmp_path / "again"
+    assert main(TINY + ["--backend", "cpu", "--chunk", "3", "--out", str(out)]) == 0
+    assert (out / "instances.parquet").read_bytes() == (tiny_run / "instances.parquet").read_bytes()
+
+
+def test_changed_config_is_refused_unless_overwrite(tiny_run, tmp_path, capsys):
+    out = tmp_path / "changed"
+    shutil.copytree(tiny_run, out)
+    changed = [a if a != "2" else "3" for a in TINY]          # --ics 3
+    assert main(changed + ["--backend", "cpu", "--out", str(out)]) == 2
+    assert "different sweep" in capsys.readouterr().err
+    assert main(changed + ["--backend", "cpu", "--out", str(out), "--overwrite"]) == 0
+    assert len(pd.read_parquet(out / "instances.parquet")) == 12
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--a", "1.8:1.3"], "below lower end"),
+    (["--a", "a:b"], "expected lo:hi"),
+    (["--a", "1.3:1.8:0"], "step must be positive"),
+    (["--a", "1.5,2.5"], "outside (0, 2]"),
+    (["--eps", "0:1.5"], "outside [0, 1]"),
+    (["--ics", "0"], "at least 1"),
+    (["--model", "nobody"], "unknown model"),
+    (["--steps", "20"], "at least 60"),
+])
+def test_bad_input_writes_nothing(tmp_path, capsys, args, message):
+    out = tmp_path / "bad"
+    assert main(["grid", "--backend", "cpu", "--quiet", "--out", str(out)] + args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
+    assert not out.exists()
+
+
+def test_unknown_spec_key(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text('a = "1.5"\nbogus = 3\n')
+    out = tmp_path / "o"
+    assert main(["grid", "--spec", str(spec), "--out", str(out)]) == 2
+    assert "unknown key(s) bogus" in capsys.readouterr().err and not out.exists()
+
+
+def test_spec_and_flags(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text('a = "1.5"\neps = "0.3"\nics = 1\nsteps = 60\n')
+    out = tmp_path / "o"
+    assert main(["grid", "--spec", str(spec), "--a", "1.55,1.6", "--backend", "cpu", "--quiet",
+                 "--no-tangent", "--out", str(out)]) == 0
+    df = pd.read_parquet(out / "instances.parquet")
+    assert sorted(df["a"]) == [1.55, 1.6] and (df["eps1"] == 0.3).all()
+    assert df["lyap_true"].isna().all()
+
+
+def test_diverging_instance_is_a_flagged_row(tmp_path):
+    """A gain of 1e39 overflows float32 (s = inf * 0 = NaN): that instance diverges on the MJX
+    engine; its row says so, with NaN measures, and the other cell of the chunk is unaffected."""
+    out = tmp_path / "div"
+    args = ["grid", "--a", "1.6", "--eps", "0.3", "--g-s", "2.0,1e39", "--ics", "1", "--steps", "60",
+            "--backend", "mjx", "--no-tangent", "--quiet", "--out", str(out)]
+    assert main(args) == 0
+    df = pd.read_parquet(out / "instances.parquet").sort_values("g_s")
+    assert list(df["diverged"]) == [False, True]
+    bad = df.iloc[1]
+    assert np.isnan(bad["lyap_max"]) and not bad["ordered"] and bad["order_class"] == "C"
+    good = df.iloc[0]
+    assert np.isfinite(good["lyap_x"]) and np.isfinite(good["rhythmicity"])
