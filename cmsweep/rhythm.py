@@ -35,6 +35,8 @@ def rhythmicity(xy, start=150, stop=None, max_lag=60):
     with np.errstate(invalid="ignore", divide="ignore"):
         weighted = (ac * var[..., None]).sum(axis=-2) / var.sum(axis=-1)[..., None]
     tail = weighted[..., 2:]
+    if tail.shape[-1] == 0:                      # window too short for lag 2
+        return np.full(tail.shape[:-1], np.nan)
     best = np.max(np.where(np.isfinite(tail), tail, -np.inf), axis=-1)
     return np.where(np.isfinite(best), best, np.nan)
 
