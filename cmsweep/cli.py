@@ -101,6 +101,12 @@ def _add_grid(sub):
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _add_bench(sub):
+    p = sub.add_parser("bench", help="throughput table on the default device")
+    p.add_argument("--quick", action="store_true")
+    p.add_argument("--out", help="also write OUT.csv and OUT.json")
+
+
 def parser():
     p = _Parser(prog="python -m cmsweep", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -108,6 +114,7 @@ def parser():
     _add_verify(sub)
     _add_behaviour(sub)
     _add_grid(sub)
+    _add_bench(sub)
     _add_lyap(sub)
     _add_coupled_map(sub, "gcm", "eq. (2)")
     _add_coupled_map(sub, "cml", "eq. (1)")
@@ -265,6 +272,10 @@ def main(argv=None):
             return 0
         if args.command == "grid":
             return _cmd_grid(args)
+        if args.command == "bench":
+            from .bench import run_bench
+            print(run_bench(args.quick, args.out))
+            return 0
         if args.command == "lyap":
             return _cmd_lyap(args)
         if args.command in ("gcm", "cml"):

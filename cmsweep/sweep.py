@@ -116,7 +116,7 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
     if sweep.setup.sensor not in body.sensors:
         raise InputError(f"model {sweep.setup.model} has no sensor {sweep.setup.sensor!r}")
     old_chunk = _stored_chunk(out)
-    chunk = int(chunk or old_chunk or default_chunk(backend))
+    chunk = int(chunk or old_chunk or min(default_chunk(backend), _instance_total(sweep)))
     if chunk < 1:
         raise InputError("--chunk must be at least 1")
     config = sweep.config() | {"backend": backend, "chunk": chunk}
@@ -151,6 +151,11 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
                "rank_corr_p_ordered_vs_class": rank_correlation(cells)}
     _write_json(out / "run.json", {"config": config, "versions": versions(), "summary": summary})
     return instances, cells, summary
+
+
+def _instance_total(sweep):
+    from .grid import instance_count
+    return instance_count(sweep)
 
 
 def _stored_chunk(out):

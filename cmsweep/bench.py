@@ -1,0 +1,133 @@
+"""`python -m cmsweep bench`: throughput table of the engine on the default device.
+
+Workloads (each timed after a warm-up call that compiles; compile time reported separately):
+  rollout      muscle joint, Fig. 7 setup (Type-A tension), 310 chaos steps, per batch size;
+               instance-steps/s counts 0.01 s physics steps of one instance, chaos updates included
+  rollout+tan  the same with the tangent-space exponent (jvp) in the scan
+  lyap         the batched TISEAN-style estimator on 300-point series (series/s)
+  exact        the single-run CPU path (MuJoCo C + NumPy float64), one core, for reference
+The table goes to stdout and, with --out, to CSV and JSON.
+"""
+
+import json
+import time
+
+import numpy as np
+
+
+def _device():
+    import jax
+    d = jax.devices()[0]
+    return f"{d.platform}:{getattr(d, 'device_kind', '')}"
+
+
+def _peak_mem():
+    import jax
+    try:
+        stats = jax.devices()[0].memory_stats() or {}
+        return stats.get("peak_bytes_in_use", float("nan")) / 2**20
+    except Exception:  # CPU devices report no memory stats
+        return float("nan")
+
+
+def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1):
+    from .bodies import load_body
+    from .params import Setup, make_params, stack
+    from .presets import PRESETS
+    from .rollout import make_rollout
+
+    e = PRESETS["fig7"]
+    body = load_body(e.model)
+    setup = Setup(e.model, e.rule, e.sensor, n_steps)
+    rows = []
+    for B in batch_sizes:
+        batch = stack([make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(B)])
+        run = make_rollout(body, setup, tangent)
+        t = time.perf_counter()
+        run(batch)
+        first = time.perf_counter() - t
+        times = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            run(batch)
+            times.append(time.perf_counter() - t)
+        wall = min(times)
+        steps = B * n_steps * body.substeps
+        rows.append({"workload": "rollout+tan" if tangent else "rollout", "backend": "mjx", "device": _device(),
+                     "batch": B, "wall_s": wall, "compile_s": max(first - wall, 0.0),
+                     "rate": steps / wall, "unit": "instance-steps/s", "peak_mem_mib": _peak_mem()})
+    return rows
+
+
+def bench_lyap(batch_sizes, n=300, repeats=2):
+    from .lyapunov import lyap_spec_batch
+
+    rows = []
+    rng = np.random.default_rng(0)
+    for B in batch_sizes:
+        x = rng.uniform(-1, 1, (B, n)).astype(np.float32)
+        t = time.perf_counter()
+        lyap_spec_batch(x)
+        first = time.perf_counter() - t
+        wall = min(_timed(lambda: lyap_spec_batch(x)) for _ in range(repeats))
+        rows.append({"workload": "lyap m=2 k=30", "backend": "jax", "device": _device(), "batch": B,
+                     "wall_s": wall, "compile_s": max(first - wall, 0.0), "rate": B / wall,
+                     "unit": "series/s", "peak_mem_mib": _peak_mem()})
+    return rows
+
+
+def bench_exact(n_instances=4, n_steps=310):
+    from .bodies import load_body
+    from .exact import run_exact
+    from .params import Setup, make_params
+    from .presets import PRESETS
+
+    e = PRESETS["fig7"]
+    body = load_body(e.model)
+    setup = Setup(e.model, e.rule, e.sensor, n_steps)
+    plist = [make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(n_instances)]
+    wall = _timed(lambda: [run_exact(body, setup, p) for p in plist])
+    return [{"workload": "rollout", "backend": "exact (1 core)", "device": "cpu", "batch": 1,
+             "wall_s": wall / n_instances, "compile_s": 0.0,
+             "rate": n_instances * n_steps * body.substeps / wall, "unit": "instance-steps/s",
+             "peak_mem_mib": float("nan")}]
+
+
+def _timed(fn):
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
+
+
+def format_table(rows):
+    base = next((r["rate"] for r in rows if r["backend"].startswith("exact")), None)
+    head = f"{'workload':<14} {'backend':<15} {'device':<22} {'batch':>6} {'rate':>12} {'unit':<17} " \
+           f"{'wall s':>8} {'compile s':>9} {'peak MiB':>9} {'x exact':>8}"
+    lines = [head]
+    for r in rows:
+        ratio = r["rate"] / base if base and r["unit"] == "instance-steps/s" else float("nan")
+        lines.append(f"{r['workload']:<14} {r['backend']:<15} {r['device'][:22]:<22} {r['batch']:>6} "
+                     f"{r['rate']:>12.4g} {r['unit']:<17} {r['wall_s']:>8.3f} {r['compile_s']:>9.1f} "
+                     f"{r['peak_mem_mib']:>9.0f} {ratio:>8.1f}")
+    return "\n".join(lines)
+
+
+def run_bench(quick, out=None):
+    import jax
+    gpu = jax.default_backend() != "cpu"
+    if quick:
+        sizes, lyap_sizes = ([256, 1024] if gpu else [16]), ([1024, 8192] if gpu else [64])
+    else:
+        sizes, lyap_sizes = ([256, 1024, 4096, 8192, 16384] if gpu else [16, 64]), \
+                            ([1024, 8192, 32768, 65536] if gpu else [64, 256])
+    rows = bench_exact()
+    rows += bench_rollout(sizes)
+    rows += bench_rollout(sizes[-2:] if len(sizes) > 1 else sizes, tangent=True)
+    rows += bench_lyap(lyap_sizes)
+    table = format_table(rows)
+    if out:
+        import pandas as pd
+        pd.DataFrame(rows).to_csv(f"{out}.csv", index=False)
+        with open(f"{out}.json", "w") as f:
+            json.dump(rows, f, indent=1, default=float)
+    return table
