@@ -4,7 +4,8 @@ MuJoCo C's implicitfast treats the velocity dependence of muscle force (the forc
 implicitly: mjd_actuator_vel adds moment^T diag(act * d gain / d velocity) moment to qDeriv.
 MJX 3.17's JAX implementation adds only affine actuator terms, so with muscles its implicitfast
 step is in effect semi-implicit Euler, and a muscle-joint trajectory leaves MuJoCo C's within one
-step (measured: qvel 15 vs 2.4 rad/s after two 0.01 s steps from rest). `step` below adds the
+step (measured: qvel (15.1, -22.5, 0.2) vs (2.4, -3.4, 0.0) rad/s after three 0.01 s steps
+from rest under random activations). `step` below adds the
 missing term, taking d gain / d velocity by autodiff of MJX's own muscle gain function, and
 otherwise does what mjx.step does. It relies on MJX internals, hence the exact mujoco-mjx pin.
 """
