@@ -173,7 +173,7 @@ def merge(sweep, out, config, n_chunks):
     df.insert(1, "rule", setup.rule)
     df.insert(2, "sensor", setup.sensor)
     df.insert(3, "steps", setup.n_steps)
-    write_parquet(df, out / "instances.parquet", {"config": config})
+    write_parquet(df, out / "instances.parquet", {"config": config, "versions": versions()})
     return df
 
 

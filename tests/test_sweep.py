@@ -121,3 +121,27 @@ def test_diverging_instance_is_a_flagged_row(tmp_path):
     assert np.isnan(bad["lyap_max"]) and not bad["ordered"] and bad["order_class"] == "C"
     good = df.iloc[0]
     assert np.isfinite(good["lyap_x"]) and np.isfinite(good["rhythmicity"])
+
+
+def test_kill_9_mid_sweep_then_resume(tiny_run, tmp_path):
+    """A real interruption: the sweep process is killed with SIGKILL once its first chunk is on
+    disk; the same command then finishes and gives the files of an uninterrupted run."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "cmsweep"] + TINY + ["--backend", "cpu", "--chunk", "3", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while not (out / "chunks" / "chunk-00000.parquet").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert (out / "chunks" / "chunk-00000.parquet").exists()
+    assert not (out / "instances.parquet").exists()
+    assert main(TINY + ["--backend", "cpu", "--out", str(out)]) == 0
+    for f in ("instances.parquet", "cells.parquet"):
+        assert (out / f).read_bytes() == (tiny_run / f).read_bytes()
