@@ -116,13 +116,13 @@ def run_bench(quick, out=None):
     import jax
     gpu = jax.default_backend() != "cpu"
     if quick:
-        sizes, lyap_sizes = ([256, 1024] if gpu else [16]), ([1024, 8192] if gpu else [64])
+        sizes, lyap_sizes = ([1024] if gpu else [16]), ([8192, 65536] if gpu else [64])
     else:
         sizes, lyap_sizes = ([256, 1024, 4096, 8192, 16384] if gpu else [16, 64]), \
                             ([1024, 8192, 32768, 65536] if gpu else [64, 256])
     rows = bench_exact()
     rows += bench_rollout(sizes)
-    rows += bench_rollout(sizes[-2:] if len(sizes) > 1 else sizes, tangent=True)
+    rows += bench_rollout(sizes[-1:], tangent=True)
     rows += bench_lyap(lyap_sizes)
     table = format_table(rows)
     if out:

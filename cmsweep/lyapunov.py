@@ -150,7 +150,13 @@ def _one_series(x, m, k):
 
 @functools.lru_cache(maxsize=None)
 def _batched(m, k):
-    return jax.jit(jax.vmap(functools.partial(_one_series, m=m, k=k)))
+    batched = jax.vmap(functools.partial(_one_series, m=m, k=k))
+
+    def run(series):
+        with jax.default_matmul_precision("highest"):   # no TF32 in the local fits on GPUs
+            return batched(series)
+
+    return jax.jit(run)
 
 
 def lyap_spec_batch(series, m=2, k=30):

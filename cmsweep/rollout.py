@@ -84,7 +84,15 @@ def rollout_one(body, setup, tangent, mx, params):
 
 @functools.lru_cache(maxsize=None)
 def _compiled(body, setup, tangent):
-    return jax.jit(jax.vmap(functools.partial(rollout_one, body, setup, tangent), in_axes=(None, 0)))
+    batched = jax.vmap(functools.partial(rollout_one, body, setup, tangent), in_axes=(None, 0))
+
+    def run(mx, batch):
+        # full float32 matrix products: on GPUs JAX's default lets XLA use TF32 (10-bit mantissa),
+        # which put one chaos step of MJX 1.8e-4 away from MuJoCo C on an H100
+        with jax.default_matmul_precision("highest"):
+            return batched(mx, batch)
+
+    return jax.jit(run)
 
 
 def make_rollout(body, setup, tangent=False):

@@ -96,7 +96,10 @@ def all_ok(results):
 
 @functools.lru_cache(maxsize=None)
 def _mjx_chaos_step(body):
-    return jax.jit(functools.partial(physics_chaos_step, body=body))
+    def step(mx, d, ctrl):
+        with jax.default_matmul_precision("highest"):
+            return physics_chaos_step(mx, body, d, ctrl)
+    return jax.jit(step)
 
 
 def one_step_error(body, setup, params, warmup=5):
@@ -110,7 +113,7 @@ def one_step_error(body, setup, params, warmup=5):
     ctrl = motor_command(u, g)
     mx = mjx.put_model(body.mj_model)
     dx = mjx.put_data(body.mj_model, data)
-    dx = _mjx_chaos_step(body)(mx, d=dx, ctrl=np.asarray(ctrl, np.float32))
+    dx = _mjx_chaos_step(body)(mx, dx, np.asarray(ctrl, np.float32))
     exact.physics_chaos_step(body, data, ctrl)
     return max(float(np.max(np.abs(np.asarray(getattr(dx, f)) - getattr(data, f)))) for f in ("qpos", "qvel", "act"))
 
