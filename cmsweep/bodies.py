@@ -30,6 +30,30 @@ class SensorSpec:
     clamp_s_in: bool         # footnote 3
 
 
+@dataclasses.dataclass(frozen=True)
+class Event:
+    """A scripted change of the environment: at time t (s) a mocap body is moved into place.
+
+    place = "fixed": to pos; place = "swing": opposite the side the global body leans toward at
+    t, i.e. in the path of its swing back, at horizontal distance `distance` from the origin and
+    height pos[2] (placing it on the lean side would put it inside the body). The shapes of the model
+    never change (MJX needs fixed shapes): the body waits out of reach until t.
+    """
+
+    t: float
+    mocap: int              # index into mocap_pos
+    place: str
+    pos: tuple              # (x, y, z) for "fixed"; z only for "lean"
+    distance: float
+
+    def target(self, xy):
+        """Where the mocap body goes, given the global variable at the event (NumPy or JAX)."""
+        if self.place == "fixed":
+            return [self.pos[0], self.pos[1], self.pos[2]]
+        r = (xy[0] * xy[0] + xy[1] * xy[1]) ** 0.5 + 1e-9
+        return [-self.distance * xy[0] / r, -self.distance * xy[1] / r, self.pos[2] + 0.0 * r]
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Body:
     name: str
@@ -42,6 +66,7 @@ class Body:
     sensors: dict                      # sensor kind -> SensorSpec
     global_body_id: int
     global_origin: np.ndarray          # (2,)
+    events: tuple = ()                 # Event, in time order
 
     @property
     def n_elements(self):
@@ -52,6 +77,11 @@ class Body:
         spec = self.sensors[kind]
         q = getattr(data, spec.quantity)[self.actuator_ids]
         return (q - spec.offset) / spec.scale
+
+    def event_fires(self, event, time):
+        """True during the chaos step that starts in [event.t, event.t + tc): the event's step."""
+        half = 0.5 * self.mj_model.opt.timestep        # float32 time drifts by far less than dt/2
+        return (time >= event.t - half) & (time < event.t + self.tc - half)
 
     def global_xy(self, data):
         """(x, y) of the global body's centre of mass on the base plane."""
@@ -116,8 +146,19 @@ def load_body(name, tc=None):
     if gbody < 0:
         raise BodyError(f"{name}: global body {desc['global']['body']!r} not in {desc['mjcf']}")
 
+    events = []
+    for ev in desc.get("events", []):
+        bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, ev["mocap"])
+        if bid < 0 or model.body_mocapid[bid] < 0:
+            raise BodyError(f"{name}: event body {ev['mocap']!r} is not a mocap body of {desc['mjcf']}")
+        if ev.get("place", "fixed") not in ("fixed", "swing"):
+            raise BodyError(f"{name}: event place must be 'fixed' or 'swing'")
+        events.append(Event(float(ev["t"]), int(model.body_mocapid[bid]), ev.get("place", "fixed"),
+                            tuple(float(v) for v in ev.get("pos", (0.0, 0.0, 0.0))), float(ev.get("distance", 0.0))))
+
     limited = model.actuator_ctrllimited[act_ids].astype(bool)
     low = np.where(limited, model.actuator_ctrlrange[act_ids, 0], -np.inf)
     high = np.where(limited, model.actuator_ctrlrange[act_ids, 1], np.inf)
     return Body(name, model, tc, substeps, act_ids, low, high, sensors, gbody,
-                np.asarray(desc["global"].get("origin", [0.0, 0.0]), dtype=np.float64))
+                np.asarray(desc["global"].get("origin", [0.0, 0.0]), dtype=np.float64),
+                tuple(sorted(events, key=lambda e: e.t)))

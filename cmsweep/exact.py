@@ -48,9 +48,16 @@ def _set_state(body, data, z):
     return z[m.nq + m.nv + m.na:].copy()
 
 
+def apply_events(body, data):
+    for ev in body.events:
+        if body.event_fires(ev, data.time):
+            data.mocap_pos[ev.mocap] = ev.target(body.global_xy(data))
+
+
 def _chaos_step(body, setup, params, data, u):
     """Advance one instance by one chaos step in place; returns (u_next, xy, unstable)."""
     g = params.gains
+    apply_events(body, data)
     physics_chaos_step(body, data, motor_command(u, g))
     if _unstable(data):
         return u, np.full(2, np.nan), True

@@ -44,10 +44,20 @@ def initial_data(mx):
     return jax.tree_util.tree_map(lambda x: x.astype(jnp.float32) if jnp.issubdtype(x.dtype, jnp.floating) else x, d)
 
 
+def apply_events(body, d):
+    """Move mocap bodies whose scripted event falls in this chaos step (see bodies.Event)."""
+    for ev in body.events:
+        fire = body.event_fires(ev, d.time)
+        target = jnp.stack(ev.target(body.global_xy(d))).astype(d.mocap_pos.dtype)
+        d = d.replace(mocap_pos=d.mocap_pos.at[ev.mocap].set(jnp.where(fire, target, d.mocap_pos[ev.mocap])))
+    return d
+
+
 def coupled_step(mx, body, setup, params, carry):
     """One chaos step of one instance: carry = (mjx.Data, u, diverged)."""
     d, u, bad = carry
     g = params.gains
+    d = apply_events(body, d)
     d = physics_chaos_step(mx, body, d, motor_command(u, g))
     s_raw = body.sensor_raw(d, setup.sensor)
     s = sensor_value(s_raw, g, body.sensors[setup.sensor].clamp_s_in)

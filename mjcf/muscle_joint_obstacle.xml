@@ -1,0 +1,142 @@
+<!--
+  Variant of section 3.1.5 / Fig. 11: the muscle-joint body and an obstacle brought in at t = 3 s.
+  The obstacle is a vertical post (capsule, radius 0.015 m, 0.45 m tall) on a mocap body. It waits
+  10 m below the floor until the event in muscle_joint_obstacle.toml moves it next to the joint,
+  in the path of the link's swing at that moment, so it blocks the established swing. MJX needs
+  fixed shapes, hence a body moved in rather than one created. The upper link gets a capsule
+  collision geom of its own radius (MJX collides capsules with capsules; the visual cylinder does
+  not collide). Contact is frictionless (condim 1): the post stops the link, it does not hold it.
+  Everything else is the muscle-joint body unchanged (see its comments).
+
+  The muscle-joint body of section 3.1.1 (Fig. 2): a fixed base link, an upper link on a ball
+  joint limited to 0.5 rad, and 12 muscle fibres placed isotropically (every 30 degrees) between
+  the links. Each fibre is a straight spatial tendon driven by a MuJoCo Hill-type muscle.
+
+  The paper gives none of the dimensions, masses or muscle parameters; each choice below is ours,
+  started from the measured feasibility search in shared/FEASIBILITY.md and checked by the
+  measurements in the README ("Choices of the muscle-joint body").
+
+  Frame: the joint centre is the origin, z up. The base plane is z = 0, so the global variable
+  (x, y) is the upper link's centre of mass with z dropped.
+-->
+<mujoco model="muscle_joint_obstacle">
+  <!-- angles in radians everywhere: the 0.5 rad joint limit is written as 0.5 -->
+  <compiler angle="radian" autolimits="true"/>
+
+  <!-- Physics step 0.01 s as in the paper (ODE step 0.01). implicitfast integrates the joint
+       damping implicitly; the explicit Euler integrator lost the ordered regimes in the
+       feasibility search. Gravity is off: the body is a horizontal-table muscle joint whose
+       motion is set by the muscles alone (with F0 ~ 100 N the gravity torque on the 0.13 kg link
+       is about 3 % of one muscle's torque, but it biases every run toward the joint limit). -->
+  <option timestep="0.01" integrator="implicitfast" gravity="0 0 0"/>
+
+  <default>
+    <!-- No contacts in this body: the links never touch (fibres are tendons, not geoms). -->
+    <geom contype="0" conaffinity="0"/>
+    <site size="0.006"/>
+    <!-- Muscle parameters (MuJoCo's Hill-type model, actuator shortcut "muscle"):
+         force 105.7 N peak isometric force F0 (sets the tension-sensor scale, see
+         muscle_joint.toml);
+         range (0.9, 1.1): the operating range of normalised length mapped onto the fibre's
+         length range; narrower than MuJoCo's default (0.75, 1.05) so that the force-length curve
+         varies little over the 0.5 rad cone and the tension follows the activation;
+         timeconst (4.4 ms, 17.6 ms) activation / deactivation: the muscle follows its command
+         within one chaos step (Tc = 0.21 s);
+         lmin, lmax, vmax, fpmax, fvmax: the force-length, force-velocity and passive-force
+         curve shapes;
+         ctrlrange (0, 1): the command m of eq. (8) is an activation level, so values of m
+         outside [0, 1] saturate (MuJoCo clamps ctrl to this range on both backends). -->
+    <muscle ctrlrange="0 1" force="105.7" range="0.9 1.1" lmin="0.5" lmax="1.6" vmax="2.9"
+            fpmax="0.617" fvmax="1.2" timeconst="0.0044 0.0176"/>
+  </default>
+
+  <worldbody>
+    <!-- Base link: cylinder 0.2 m long, radius 0.05 m, welded to the world (no joint). The
+         fibres' base ends sit on a collar of radius 0.064 m just below the joint. -->
+    <body name="base">
+      <geom name="base" type="cylinder" fromto="0 0 -0.2 0 0 -0.0067" size="0.05" rgba="0.5 0.5 0.55 1"/>
+      <geom name="base_collar" type="cylinder" fromto="0 0 -0.0087 0 0 -0.0047" size="0.064" mass="0" rgba="0.4 0.4 0.45 1"/>
+      <site name="b0"  pos=" 0.06400  0.00000 -0.0067"/>
+      <site name="b1"  pos=" 0.05543  0.03200 -0.0067"/>
+      <site name="b2"  pos=" 0.03200  0.05543 -0.0067"/>
+      <site name="b3"  pos=" 0.00000  0.06400 -0.0067"/>
+      <site name="b4"  pos="-0.03200  0.05543 -0.0067"/>
+      <site name="b5"  pos="-0.05543  0.03200 -0.0067"/>
+      <site name="b6"  pos="-0.06400  0.00000 -0.0067"/>
+      <site name="b7"  pos="-0.05543 -0.03200 -0.0067"/>
+      <site name="b8"  pos="-0.03200 -0.05543 -0.0067"/>
+      <site name="b9"  pos=" 0.00000 -0.06400 -0.0067"/>
+      <site name="b10" pos=" 0.03200 -0.05543 -0.0067"/>
+      <site name="b11" pos=" 0.05543 -0.03200 -0.0067"/>
+    </body>
+
+    <!-- Upper link: cylinder 0.369 m long, radius 0.04 m, 0.134 kg, on a ball joint at the
+         origin. It is light so that, driven by ~40 N fibres, it settles within one chaos step;
+         a 1.4x heavier link lost the tension-feedback order in the feasibility search.
+         The fibres attach to a flange (radius 0.145 m) 0.251 m above the joint: the wide
+         attachment gives the fibres a moment arm large enough that co-contraction holds the link
+         upright instead of tipping it onto the joint limit. The flange is modelled massless: a
+         flange of only 0.005 kg (+5 % moment of inertia) took the tension-feedback order from
+         7/10 seeds to 1/10 (README, "Choices of the muscle-joint body"). -->
+    <body name="upper">
+      <!-- Ball joint limited to a 0.5 rad cone (the paper's limit). Damping 0.24 N m s/rad
+           stands for the joint's and the tissue's viscous losses. -->
+      <joint name="ball" type="ball" range="0 0.5" damping="0.24"/>
+      <geom name="upper" type="cylinder" fromto="0 0 0 0 0 0.369" size="0.04" mass="0.134" rgba="0.8 0.6 0.3 1"/>
+      <geom name="upper_collision" type="capsule" fromto="0 0 0.04 0 0 0.369" size="0.04" mass="0"
+            contype="1" conaffinity="1" condim="1" rgba="0 0 0 0"/>
+      <geom name="flange" type="cylinder" fromto="0 0 0.249 0 0 0.253" size="0.145" mass="0" rgba="0.7 0.5 0.25 1"/>
+      <site name="t0"  pos=" 0.14500  0.00000 0.251"/>
+      <site name="t1"  pos=" 0.12557  0.07250 0.251"/>
+      <site name="t2"  pos=" 0.07250  0.12557 0.251"/>
+      <site name="t3"  pos=" 0.00000  0.14500 0.251"/>
+      <site name="t4"  pos="-0.07250  0.12557 0.251"/>
+      <site name="t5"  pos="-0.12557  0.07250 0.251"/>
+      <site name="t6"  pos="-0.14500  0.00000 0.251"/>
+      <site name="t7"  pos="-0.12557 -0.07250 0.251"/>
+      <site name="t8"  pos="-0.07250 -0.12557 0.251"/>
+      <site name="t9"  pos=" 0.00000 -0.14500 0.251"/>
+      <site name="t10" pos=" 0.07250 -0.12557 0.251"/>
+      <site name="t11" pos=" 0.12557 -0.07250 0.251"/>
+    </body>
+
+    <body name="obstacle" mocap="true" pos="0 0 -10">
+      <geom name="obstacle" type="capsule" fromto="0 0 0 0 0 0.45" size="0.015"
+            contype="1" conaffinity="1" condim="1" rgba="0.2 0.3 0.8 1"/>
+    </body>
+  </worldbody>
+
+  <!-- Fibre i runs straight from base site b{i} to upper site t{i}, at azimuth 30 i degrees. -->
+  <tendon>
+    <spatial name="f0"  width="0.004"><site site="b0"/><site site="t0"/></spatial>
+    <spatial name="f1"  width="0.004"><site site="b1"/><site site="t1"/></spatial>
+    <spatial name="f2"  width="0.004"><site site="b2"/><site site="t2"/></spatial>
+    <spatial name="f3"  width="0.004"><site site="b3"/><site site="t3"/></spatial>
+    <spatial name="f4"  width="0.004"><site site="b4"/><site site="t4"/></spatial>
+    <spatial name="f5"  width="0.004"><site site="b5"/><site site="t5"/></spatial>
+    <spatial name="f6"  width="0.004"><site site="b6"/><site site="t6"/></spatial>
+    <spatial name="f7"  width="0.004"><site site="b7"/><site site="t7"/></spatial>
+    <spatial name="f8"  width="0.004"><site site="b8"/><site site="t8"/></spatial>
+    <spatial name="f9"  width="0.004"><site site="b9"/><site site="t9"/></spatial>
+    <spatial name="f10" width="0.004"><site site="b10"/><site site="t10"/></spatial>
+    <spatial name="f11" width="0.004"><site site="b11"/><site site="t11"/></spatial>
+  </tendon>
+
+  <!-- One muscle per fibre. The length range of each fibre (which maps the muscle's normalised
+       length and sets the length-sensor normalisation) is computed by MuJoCo's compiler over the
+       joint's 0.5 rad cone (lengthrange mode "muscle"). -->
+  <actuator>
+    <muscle name="m0"  tendon="f0"/>
+    <muscle name="m1"  tendon="f1"/>
+    <muscle name="m2"  tendon="f2"/>
+    <muscle name="m3"  tendon="f3"/>
+    <muscle name="m4"  tendon="f4"/>
+    <muscle name="m5"  tendon="f5"/>
+    <muscle name="m6"  tendon="f6"/>
+    <muscle name="m7"  tendon="f7"/>
+    <muscle name="m8"  tendon="f8"/>
+    <muscle name="m9"  tendon="f9"/>
+    <muscle name="m10" tendon="f10"/>
+    <muscle name="m11" tendon="f11"/>
+  </actuator>
+</mujoco>

@@ -1,0 +1,71 @@
+"""Body variants of sections 3.1.4-3.1.5: each loads and runs on both backends; the obstacle is
+absent before t = 3 s and present after."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from cmsweep import exact
+from cmsweep.bodies import load_body
+from cmsweep.exact import run_exact
+from cmsweep.params import Setup, make_params, stack, unstack
+from cmsweep.presets import PRESETS
+from cmsweep.rollout import make_rollout
+
+VARIANTS = {"muscle_joint_askew": 24, "muscle_joint_disproportionate": 16, "muscle_joint_obstacle": 12}
+STEPS = 18     # 3.78 s: past the obstacle's entry at 3 s
+
+
+@pytest.mark.parametrize("name, n", VARIANTS.items())
+def test_variant_runs_on_both_backends(name, n):
+    body = load_body(name)
+    assert body.n_elements == n
+    e = PRESETS["fig5"]
+    setup = Setup(name, e.rule, e.sensor, STEPS)
+    p = make_params(e.a, e.eps1, e.eps2, e.gains, 0, n)
+    cpu = run_exact(body, setup, p)
+    gpu = unstack(make_rollout(body, setup)(stack([p])), 0)
+    assert not cpu.diverged and not gpu.diverged
+    assert np.abs(cpu.xy).max() > 1e-3                              # the link moves
+    np.testing.assert_allclose(gpu.xy[:10], cpu.xy[:10], atol=1e-3)  # and the engines agree early
+
+
+def test_obstacle_absent_before_3s_present_after():
+    body = load_body("muscle_joint_obstacle")
+    base = load_body("muscle_joint")
+    e = PRESETS["fig5"]
+    p = make_params(e.a, e.eps1, e.eps2, e.gains, 0, 12)
+    with_obs = run_exact(body, Setup(body.name, e.rule, e.sensor, STEPS), p)
+    without = run_exact(base, Setup(base.name, e.rule, e.sensor, STEPS), p)
+    first = int(np.ceil(3.0 / body.tc))            # the chaos step that starts at or after 3 s
+    np.testing.assert_allclose(with_obs.xy[:first], without.xy[:first], atol=1e-12)
+    assert np.abs(with_obs.xy[first:] - without.xy[first:]).max() > 0.01
+
+    # where the post is: far away before, beside the joint after
+    data = exact.new_data(body)
+    ev = body.events[0]
+    assert data.mocap_pos[ev.mocap][2] < -5
+    u = np.asarray(p.u0)
+    contacts = []
+    for n in range(STEPS):
+        u, xy, _ = exact._chaos_step(body, Setup(body.name, e.rule, e.sensor, STEPS), p, data, u)
+        contacts.append(data.ncon)
+        placed = np.linalg.norm(data.mocap_pos[ev.mocap][:2])
+        if n < first:
+            assert data.mocap_pos[ev.mocap][2] < -5 and contacts[-1] == 0
+        else:
+            assert placed == pytest.approx(ev.distance, rel=1e-6) and data.mocap_pos[ev.mocap][2] == 0.0
+    mujoco.mj_forward(body.mj_model, data)
+
+
+def test_mjx_places_the_obstacle_like_the_exact_path():
+    body = load_body("muscle_joint_obstacle")
+    e = PRESETS["fig5"]
+    setup = Setup(body.name, e.rule, e.sensor, STEPS)
+    p = make_params(e.a, e.eps1, e.eps2, e.gains, 0, 12)
+    cpu = run_exact(body, setup, p)
+    gpu = unstack(make_rollout(body, setup)(stack([p])), 0)
+    first = int(np.ceil(3.0 / body.tc))
+    np.testing.assert_allclose(gpu.xy[:first], cpu.xy[:first], atol=1e-4)
+    # the first impact: float32 contact (MJX) vs float64 (MuJoCo C) measured ~1e-3 rad apart
+    np.testing.assert_allclose(gpu.xy[first], cpu.xy[first], atol=5e-3)
