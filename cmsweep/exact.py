@@ -18,11 +18,19 @@ def new_data(body):
     return data
 
 
+def in_contact(data):
+    return any(data.contact[i].dist < 0 for i in range(data.ncon))
+
+
 def physics_chaos_step(body, data, ctrl):
-    """Hold ctrl for one chaos period (body.substeps physics steps) on CPU MuJoCo, in place."""
+    """Hold ctrl for one chaos period (body.substeps physics steps) on CPU MuJoCo, in place.
+    Returns the number of substeps that ended in contact (penetration)."""
     data.ctrl[body.actuator_ids] = np.clip(ctrl, body.ctrl_low, body.ctrl_high)
+    touching = 0
     for _ in range(body.substeps):
         mujoco.mj_step(body.mj_model, data)
+        touching += in_contact(data)
+    return touching
 
 
 def _unstable(data):
@@ -55,14 +63,15 @@ def apply_events(body, data):
 
 
 def _chaos_step(body, setup, params, data, u):
-    """Advance one instance by one chaos step in place; returns (u_next, xy, unstable)."""
+    """Advance one instance by one chaos step in place; returns (u_next, xy, unstable, contact)."""
     g = params.gains
     apply_events(body, data)
-    physics_chaos_step(body, data, motor_command(u, g))
+    contact = physics_chaos_step(body, data, motor_command(u, g))
     if _unstable(data):
-        return u, np.full(2, np.nan), True
+        return u, np.full(2, np.nan), True, contact
     s = sensor_value(body.sensor_raw(data, setup.sensor), g, body.sensors[setup.sensor].clamp_s_in)
-    return chaos_np.update(setup.rule, u, s, params.a, params.eps1, params.eps2), body.global_xy(data), False
+    u_next = chaos_np.update(setup.rule, u, s, params.a, params.eps1, params.eps2)
+    return u_next, body.global_xy(data), False, contact
 
 
 def run_exact(body, setup, params, tangent=False):
@@ -81,13 +90,14 @@ def run_exact(body, setup, params, tangent=False):
         logs = []
     xy = np.full((setup.n_steps, 2), np.nan)
     u_out = np.full((setup.n_steps, body.n_elements), np.nan)
+    contact = np.zeros(setup.n_steps, np.int32)
     diverged = False
     for n in range(setup.n_steps):
         u_out[n] = element_output(u, g)
-        u_next, xy[n], diverged = _chaos_step(body, setup, params, data, u)
+        u_next, xy[n], diverged, contact[n] = _chaos_step(body, setup, params, data, u)
         if tangent and not diverged:
             twin.qacc_warmstart[:] = data.qacc_warmstart   # the warm start is not part of the state
-            u_twin, _, bad = _chaos_step(body, setup, params, twin, u_twin)
+            u_twin, _, bad, _ = _chaos_step(body, setup, params, twin, u_twin)
             diverged |= bad
             dz = _state(twin, u_twin) - _state(data, u_next)
             dist = np.linalg.norm(dz)
@@ -98,7 +108,7 @@ def run_exact(body, setup, params, tangent=False):
             break
         u = u_next
     lam = np.mean(logs[TANGENT_SKIP:]) if tangent and not diverged and len(logs) > TANGENT_SKIP else np.nan
-    return Trace(xy=xy, u_out=u_out, diverged=np.bool_(diverged), lyap_true=np.float64(lam))
+    return Trace(xy=xy, u_out=u_out, contact=contact, diverged=np.bool_(diverged), lyap_true=np.float64(lam))
 
 
 def mujoco_normalize(body, data):

@@ -26,16 +26,28 @@ class Trace:
 
     xy: np.ndarray          # (..., n_steps, 2) global variable
     u_out: np.ndarray       # (..., n_steps, N) element outputs u_out that drove step n
+    contact: np.ndarray     # (..., n_steps) physics substeps of step n with a contact (penetration)
     diverged: np.ndarray    # (...,) bool: a non-finite state appeared
     lyap_true: np.ndarray   # (...,) tangent-space maximal exponent per chaos step (NaN if not computed)
 
 
+def in_contact(d):
+    """Whether any contact penetrates (dist < 0) in this state; False for bodies without contacts."""
+    dist = d._impl.contact.dist
+    return jnp.any(dist < 0) if dist.size else jnp.array(False)
+
+
 def physics_chaos_step(mx, body, d, ctrl):
-    """Hold ctrl for body.substeps MJX steps (zero-order hold)."""
+    """Hold ctrl for body.substeps MJX steps (zero-order hold). Returns (data, substeps in contact)."""
     ctrl = jnp.clip(ctrl, body.ctrl_low, body.ctrl_high)
     d = d.replace(ctrl=d.ctrl.at[body.actuator_ids].set(ctrl))
-    d, _ = jax.lax.scan(lambda d, _: (physics.step(mx, d), None), d, None, length=body.substeps)
-    return d
+
+    def substep(d, _):
+        d = physics.step(mx, d)
+        return d, in_contact(d)
+
+    d, touching = jax.lax.scan(substep, d, None, length=body.substeps)
+    return d, jnp.sum(touching, dtype=jnp.int32)
 
 
 def initial_data(mx):
@@ -58,11 +70,11 @@ def coupled_step(mx, body, setup, params, carry):
     d, u, bad = carry
     g = params.gains
     d = apply_events(body, d)
-    d = physics_chaos_step(mx, body, d, motor_command(u, g))
+    d, contact = physics_chaos_step(mx, body, d, motor_command(u, g))
     s_raw = body.sensor_raw(d, setup.sensor)
     s = sensor_value(s_raw, g, body.sensors[setup.sensor].clamp_s_in)
     bad = bad | ~jnp.all(jnp.isfinite(d.qpos)) | ~jnp.all(jnp.isfinite(d.qvel))
-    record = (body.global_xy(d), element_output(u, g))
+    record = (body.global_xy(d), element_output(u, g), contact)
     u_next = chaos.update(setup.rule, u, s, params.a, params.eps1, params.eps2)
     return (d, u_next, bad), record
 
@@ -77,8 +89,9 @@ def rollout_one(body, setup, tangent, mx, params):
     # A diverging instance keeps running (its NaNs stay in its own lane of the batch) and is flagged.
     if not tangent:
         step = functools.partial(coupled_step, mx, body, setup, params)
-        (_, _, bad), (xy, u_out) = jax.lax.scan(lambda c, _: step(c), (d0, u0, no_flag), None, length=setup.n_steps)
-        return Trace(xy=xy, u_out=u_out, diverged=bad, lyap_true=jnp.float32(jnp.nan))
+        (_, _, bad), (xy, u_out, contact) = jax.lax.scan(lambda c, _: step(c), (d0, u0, no_flag), None,
+                                                         length=setup.n_steps)
+        return Trace(xy=xy, u_out=u_out, contact=contact, diverged=bad, lyap_true=jnp.float32(jnp.nan))
 
     def chaos_map(aux, z):
         d_prev, bad = aux
@@ -88,8 +101,8 @@ def rollout_one(body, setup, tangent, mx, params):
         return (d1.qpos, d1.qvel, d1.act, u1), ((d1, bad1), record)
 
     z0 = (d0.qpos, d0.qvel, d0.act, u0)
-    lam, (_, bad), (xy, u_out) = benettin(chaos_map, (d0, no_flag), z0, setup.n_steps, TANGENT_SKIP)
-    return Trace(xy=xy, u_out=u_out, diverged=bad, lyap_true=jnp.where(bad, jnp.nan, lam))
+    lam, (_, bad), (xy, u_out, contact) = benettin(chaos_map, (d0, no_flag), z0, setup.n_steps, TANGENT_SKIP)
+    return Trace(xy=xy, u_out=u_out, contact=contact, diverged=bad, lyap_true=jnp.where(bad, jnp.nan, lam))
 
 
 @functools.lru_cache(maxsize=None)

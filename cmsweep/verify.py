@@ -98,7 +98,7 @@ def all_ok(results):
 def _mjx_chaos_step(body):
     def step(mx, d, ctrl):
         with jax.default_matmul_precision("highest"):
-            return physics_chaos_step(mx, body, d, ctrl)
+            return physics_chaos_step(mx, body, d, ctrl)[0]
     return jax.jit(step)
 
 

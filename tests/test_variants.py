@@ -40,6 +40,8 @@ def test_obstacle_absent_before_3s_present_after():
     first = int(np.ceil(3.0 / body.tc))            # the chaos step that starts at or after 3 s
     np.testing.assert_allclose(with_obs.xy[:first], without.xy[:first], atol=1e-12)
     assert np.abs(with_obs.xy[first:] - without.xy[first:]).max() > 0.01
+    assert with_obs.contact[:first].sum() == 0 and with_obs.contact[first:].sum() > 0
+    assert without.contact.sum() == 0
 
     # where the post is: far away before, beside the joint after
     data = exact.new_data(body)
@@ -48,7 +50,7 @@ def test_obstacle_absent_before_3s_present_after():
     u = np.asarray(p.u0)
     contacts = []
     for n in range(STEPS):
-        u, xy, _ = exact._chaos_step(body, Setup(body.name, e.rule, e.sensor, STEPS), p, data, u)
+        u, xy, _, _ = exact._chaos_step(body, Setup(body.name, e.rule, e.sensor, STEPS), p, data, u)
         contacts.append(data.ncon)
         placed = np.linalg.norm(data.mocap_pos[ev.mocap][:2])
         if n < first:
