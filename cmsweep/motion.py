@@ -1,0 +1,106 @@
+"""Descriptors of the kind of motion of one run, for the claims of sections 3.1.2-3.1.5.
+
+All take the (x, y) trace of one run (n_steps, 2), sampled every chaos step.
+
+  direction(xy)        principal axis of (x, y) in degrees [0, 180): the direction of oscillation
+  straightness(xy)     1 - minor/major standard deviation: 1 for a straight swing, 0 for a circle
+  direction_switches   how often the rhythmic pattern changes between runs of rhythmic windows
+                       (order.window_features): Fig. 6's change of oscillating direction
+  rotation(xy)         mean of sin(turn) of (x, y) about the joint axis per chaos step (the
+                       signed area swept, so a swing through the axis scores 0), and the share of
+                       steps turning the majority way: orderly rotation
+  lean(xy)             |mean (x, y)| / rms distance from the mean: a link held off-centre
+  motion_type(xy)      one of "rotation", "leaning", "alternating", "oscillation", "aperiodic",
+                       "still", by the rule in its docstring
+"""
+
+import numpy as np
+
+from .order import ANGLE_TOL, HOP, WINDOW, _same_pattern, window_features
+from .rhythm import RHYTHMIC
+
+STILL = 1e-3          # m: a peak-to-peak swing below 1 mm is no motion
+ROTATING = 0.8        # share of steps turning the same way
+LEANING = 1.0         # offset larger than the spread
+
+
+def direction(xy):
+    c = xy - xy.mean(axis=0)
+    evals, evecs = np.linalg.eigh(c.T @ c / len(c))
+    major = evecs[:, 1]
+    return float(np.degrees(np.arctan2(major[1], major[0])) % 180.0)
+
+
+def straightness(xy):
+    c = xy - xy.mean(axis=0)
+    evals = np.linalg.eigvalsh(c.T @ c / len(c))
+    return float(1.0 - np.sqrt(max(evals[0], 0.0) / max(evals[1], 1e-30)))
+
+
+def angle_between(d1, d2):
+    """Difference of two axis directions (degrees mod 180), in [0, 90]."""
+    d = abs(d1 - d2) % 180.0
+    return min(d, 180.0 - d)
+
+
+def direction_switches(xy, threshold=RHYTHMIC, angle_tol=ANGLE_TOL):
+    """Number of changes of pattern (period or direction) between rhythmic windows that follow
+    each other without overlap: overlapping windows drift gradually across a switch, so each
+    rhythmic window is compared with the one a full window later, and a counted switch moves the
+    comparison past it."""
+    f = window_features(xy)
+    rhythmic = np.nan_to_num(f.rhythmicity, nan=0.0) > threshold
+    gap = max(1, WINDOW // HOP)
+    switches, i = 0, 0
+    while i + gap < len(rhythmic):
+        j = i + gap
+        if rhythmic[i] and rhythmic[j] and not _same_pattern(f, i, j, angle_tol, 0.5):
+            switches += 1
+            i = j
+        else:
+            i += 1
+    return switches
+
+
+def rotation(xy):
+    if len(xy) < 2:
+        return 0.0, 0.0
+    a, b = xy[:-1], xy[1:]
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]          # |a||b| sin(turn)
+    norm = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
+    sin_turn = cross / np.maximum(norm, 1e-12)
+    rate = float(np.mean(sin_turn))
+    same = float(np.mean(np.sign(sin_turn) == np.sign(rate))) if rate != 0 else 0.0
+    return rate, same
+
+
+def lean(xy):
+    m = xy.mean(axis=0)
+    spread = np.sqrt(np.mean(np.sum((xy - m) ** 2, axis=1)))
+    return float(np.linalg.norm(m) / max(spread, 1e-12))
+
+
+def motion_type(xy, start=150):
+    """Rule (applied to steps start..end):
+    still        peak-to-peak swing below STILL;
+    rotation     the centre of mass turns the same way round the axis in >= ROTATING of steps,
+                 mean sin(turn) above 0.1;
+    leaning      its mean offset exceeds LEANING times its spread (held to one side, small swing);
+    alternating  rhythmic windows with at least one direction switch;
+    oscillation  rhythmic (rhythmicity > RHYTHMIC over the window) without switches;
+    aperiodic    anything else."""
+    from .rhythm import rhythmicity
+
+    w = xy[start:]
+    if not np.all(np.isfinite(w)) or np.ptp(w, axis=0).max() < STILL:
+        return "still"
+    rate, same = rotation(w)
+    if same >= ROTATING and abs(rate) > 0.1:
+        return "rotation"
+    if lean(w) > LEANING:
+        return "leaning"
+    if direction_switches(xy) > 0:
+        return "alternating"
+    if rhythmicity(xy, start) > RHYTHMIC:
+        return "oscillation"
+    return "aperiodic"

@@ -1,0 +1,43 @@
+"""Motion descriptors on synthetic signals with known answers."""
+
+import numpy as np
+import pytest
+
+from cmsweep.motion import angle_between, direction, direction_switches, lean, motion_type, rotation, straightness
+
+T = np.arange(310)
+
+
+def swing(angle_deg, period=4.0, amp=0.1, n=310, offset=(0.0, 0.0)):
+    s = amp * np.cos(2 * np.pi * np.arange(n) / period)
+    a = np.radians(angle_deg)
+    return np.stack([s * np.cos(a) + offset[0], s * np.sin(a) + offset[1]], axis=1)
+
+
+@pytest.mark.parametrize("angle", [0.0, 30.0, 135.0, 170.0])
+def test_direction_recovers_a_known_axis(angle):
+    rng = np.random.default_rng(0)
+    xy = swing(angle) + 0.005 * rng.normal(size=(310, 2))
+    assert angle_between(direction(xy), angle) < 2.0
+    assert straightness(xy) > 0.8
+
+
+def test_rotation_and_circle():
+    circle = 0.1 * np.stack([np.cos(2 * np.pi * T / 7), np.sin(2 * np.pi * T / 7)], axis=1)
+    rate, same = rotation(circle)
+    assert rate == pytest.approx(np.sin(2 * np.pi / 7), rel=1e-6) and same == 1.0
+    assert rotation(circle[:, ::-1])[0] < 0                    # the other way round
+    assert abs(rotation(swing(40))[0]) < 1e-9                  # a swing through the axis does not turn
+    assert straightness(circle) < 0.05
+    assert motion_type(circle) == "rotation"
+
+
+def test_motion_types():
+    rng = np.random.default_rng(1)
+    assert motion_type(swing(30)) == "oscillation"
+    assert motion_type(swing(30, amp=0.01, offset=(0.08, 0.02))) == "leaning"
+    switching = np.concatenate([swing(30)[:200], swing(120)[200:]])
+    assert direction_switches(switching) >= 1 and motion_type(switching, start=10) == "alternating"
+    assert motion_type(0.1 * rng.normal(size=(310, 2))) == "aperiodic"
+    assert motion_type(np.full((310, 2), 0.02) + 1e-5 * rng.normal(size=(310, 2))) == "still"
+    assert lean(swing(30)) < 0.01
