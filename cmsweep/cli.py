@@ -107,6 +107,13 @@ def _add_bench(sub):
     p.add_argument("--out", help="also write OUT.csv and OUT.json")
 
 
+def _add_reproduce(sub):
+    p = sub.add_parser("reproduce", help="the paper's muscle-joint claims as measured fractions: DIR/report.md")
+    p.add_argument("--quick", action="store_true", help="8 ICs per claim instead of 32")
+    p.add_argument("--backend", choices=("mjx", "cpu"), default="cpu")
+    p.add_argument("--out", required=True, help="output directory")
+
+
 def parser():
     p = _Parser(prog="python -m cmsweep", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -114,6 +121,7 @@ def parser():
     _add_verify(sub)
     _add_behaviour(sub)
     _add_grid(sub)
+    _add_reproduce(sub)
     _add_bench(sub)
     _add_lyap(sub)
     _add_coupled_map(sub, "gcm", "eq. (2)")
@@ -272,6 +280,12 @@ def main(argv=None):
             return 0
         if args.command == "grid":
             return _cmd_grid(args)
+        if args.command == "reproduce":
+            from .reproduce import run_reproduce, verdict
+            for claim, share, measured, _ in run_reproduce(args.out, args.quick, args.backend):
+                print(f"{claim.key:<10} {verdict(share):<15} {measured}")
+            print(f"wrote {args.out}/report.md")
+            return 0
         if args.command == "bench":
             from .bench import run_bench
             print(run_bench(args.quick, args.out))

@@ -71,3 +71,18 @@ def test_mjx_places_the_obstacle_like_the_exact_path():
     np.testing.assert_allclose(gpu.xy[:first], cpu.xy[:first], atol=1e-4)
     # the first impact: float32 contact (MJX) vs float64 (MuJoCo C) measured ~1e-3 rad apart
     np.testing.assert_allclose(gpu.xy[first], cpu.xy[first], atol=5e-3)
+
+
+def test_reproduce_quick_writes_a_full_report(tmp_path):
+    from cmsweep.cli import main
+    from cmsweep.reproduce import CLAIMS
+
+    assert main(["reproduce", "--quick", "--out", str(tmp_path)]) == 0
+    report = (tmp_path / "report.md").read_text()
+    rows = [line for line in report.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    assert len(rows) == len(CLAIMS)
+    for row, claim in zip(rows, CLAIMS):
+        assert claim.figure in row and any(v in row for v in ("| reproduced |", "| partly |", "| not reproduced |"))
+        assert (tmp_path / "figures" / f"{claim.key}.png").exists()
+    # the no-feedback claim holds on this body in every IC
+    assert "class C and no clusters in 8/8 ICs | reproduced" in report

@@ -1,0 +1,156 @@
+"""`python -m cmsweep reproduce`: the paper's muscle-joint claims as measured fractions over many
+initial conditions, written to DIR/report.md with figures.
+
+Each claim names its figure, the parameters of its caption, the measure (from order.py,
+clusters.py, motion.py) and the share of initial conditions that meets it. Verdict: reproduced
+when at least REPRODUCED of the ICs meet the claim, partly when at least PARTLY, else not
+reproduced. The measures and thresholds are fixed here, before looking at the outcome.
+"""
+
+import dataclasses
+import pathlib
+
+import numpy as np
+
+from .bodies import load_body
+from .clusters import count_clusters
+from .exact import run_exact
+from .motion import angle_between, direction, direction_switches, motion_type, straightness
+from .order import classify
+from .params import Setup, make_params, stack, unstack
+from .presets import PRESETS
+
+REPRODUCED, PARTLY = 0.8, 0.3
+
+
+@dataclasses.dataclass(frozen=True)
+class Claim:
+    key: str
+    figure: str
+    text: str
+    preset: str
+    model: str
+    a: float
+    steps: int = 310
+    eps: float | None = None
+
+
+CLAIMS = (
+    Claim("fig3", "Fig. 3", "no sensor feedback: chaotic motion, no element clusters", "fig3", "muscle_joint", 1.6),
+    Claim("fig4", "Fig. 4", "tension, Type-A: chaotic at first, then rhythmic with clustered elements",
+          "fig4", "muscle_joint", 1.55),
+    Claim("fig5", "Fig. 5", "length, Type-B: rhythmic from the beginning", "fig5", "muscle_joint", 1.6),
+    Claim("fig6", "Fig. 6", "length, Type-A: rhythmic, then the direction of oscillation changes",
+          "fig6", "muscle_joint", 1.6),
+    Claim("fig9_1.3", "Fig. 9", "askew fibres, a = 1.3: the joint stays leaning with a small oscillation",
+          "fig9", "muscle_joint_askew", 1.3),
+    Claim("fig9_1.5", "Fig. 9", "askew fibres, a = 1.5: it alternates the direction of oscillation",
+          "fig9", "muscle_joint_askew", 1.5),
+    Claim("fig9_1.6", "Fig. 9", "askew fibres, a = 1.6: aperiodic motion", "fig9", "muscle_joint_askew", 1.6),
+    Claim("fig9_1.75", "Fig. 9", "askew fibres, a = 1.75: orderly rotation", "fig9", "muscle_joint_askew", 1.75),
+    Claim("fig10", "Fig. 10", "disproportionate fibres: oscillation always along (-1, 1)-(1, -1), "
+          "straighter than without them", "fig10", "muscle_joint_disproportionate", 1.55),
+    Claim("fig12", "Fig. 12", "obstacle at t = 3 s: collisions, then within about 3 s a new "
+          "collision-free rhythmic motion", "fig12", "muscle_joint_obstacle", 1.6, steps=80),
+)
+
+
+def simulate(claim, n_ics, backend, model=None):
+    e = PRESETS[claim.preset]
+    model = model or claim.model
+    body = load_body(model)
+    setup = Setup(model, e.rule, e.sensor, claim.steps)
+    eps = e.eps1 if claim.eps is None else claim.eps
+    plist = [make_params(claim.a, eps, eps, e.gains, s, body.n_elements) for s in range(n_ics)]
+    if backend == "cpu":
+        return body, [run_exact(body, setup, p) for p in plist]
+    from .rollout import make_rollout
+    batch = make_rollout(body, setup)(stack(plist))
+    return body, [unstack(batch, k) for k in range(n_ics)]
+
+
+def recovery_time(trace, tc, t_event=3.0):
+    """Seconds after t_event until the motion is contact-free and class A to the end, or NaN."""
+    contact = np.asarray(trace.contact) > 0
+    n_event = int(np.ceil(t_event / tc))
+    hits = np.flatnonzero(contact[n_event:])
+    if len(hits) == 0:
+        return float("nan")                   # never touched: the obstacle did not block it
+    last = n_event + hits[-1] + 1
+    if last >= len(contact) - 20:
+        return float("nan")                   # still colliding near the end
+    cls, onset = classify(trace.xy[last:], tc)
+    if cls != "A":
+        return float("nan")
+    return (last * tc + onset) - t_event
+
+
+def evaluate(claim, body, runs, baseline=None):
+    """(share of ICs meeting the claim, measured text)."""
+    tc, n = body.tc, len(runs)
+    cls = [classify(t.xy, tc) for t in runs]
+    if claim.key == "fig3":
+        ok = [c == "C" and count_clusters(t.u_out) == body.n_elements for (c, _), t in zip(cls, runs)]
+        return np.mean(ok), f"class C and no clusters in {sum(ok)}/{n} ICs"
+    if claim.key == "fig4":
+        ok = [c == "A" and o >= 1.0 and count_clusters(t.u_out) < body.n_elements for (c, o), t in zip(cls, runs)]
+        onsets = [o for (c, o), k in zip(cls, ok) if k]
+        med = f", median onset {np.median(onsets):.1f} s" if onsets else ""
+        return np.mean(ok), f"chaotic start, then lasting rhythm (class A, onset >= 1 s) with clusters in {sum(ok)}/{n} ICs{med}"
+    if claim.key == "fig5":
+        ok = [c == "A" and o <= 3.0 for c, o in cls]
+        return np.mean(ok), f"class A with onset <= 3 s in {sum(ok)}/{n} ICs"
+    if claim.key == "fig6":
+        ok = [direction_switches(t.xy) > 0 for t in runs]
+        return np.mean(ok), f"rhythmic windows that switch direction in {sum(ok)}/{n} ICs; classes " + \
+            "/".join(f"{c}:{sum(1 for k, _ in cls if k == c)}" for c in "ABC")
+    if claim.key.startswith("fig9"):
+        want = {"fig9_1.3": "leaning", "fig9_1.5": "alternating", "fig9_1.6": "aperiodic", "fig9_1.75": "rotation"}[claim.key]
+        types = [motion_type(t.xy) for t in runs]
+        counts = {k: types.count(k) for k in sorted(set(types))}
+        return types.count(want) / n, f"{want} in {types.count(want)}/{n} ICs (all: {counts})"
+    if claim.key == "fig10":
+        dirs = [direction(t.xy[150:]) for t in runs]
+        ok = [c == "A" and angle_between(d, 135.0) < 20.0 for (c, _), d in zip(cls, dirs)]
+        st = np.median([straightness(t.xy[150:]) for t in runs])
+        st_base = np.median([straightness(t.xy[150:]) for t in baseline]) if baseline else float("nan")
+        return np.mean(ok), (f"rhythmic along 135 +- 20 deg in {sum(ok)}/{n} ICs; median straightness "
+                             f"{st:.2f} (without the added fibres {st_base:.2f})")
+    if claim.key == "fig12":
+        rec = np.array([recovery_time(t, tc) for t in runs])
+        touched = sum(np.asarray(t.contact[int(np.ceil(3.0 / tc)):]).sum() > 0 for t in runs)
+        ok = np.isfinite(rec) & (rec <= 6.0)
+        med = f", median recovery {np.nanmedian(rec[ok]):.1f} s" if ok.any() else ""
+        return np.mean(ok), (f"obstacle hit in {touched}/{n} ICs; new collision-free lasting rhythm within "
+                             f"6 s in {int(ok.sum())}/{n}{med}")
+    raise KeyError(claim.key)
+
+
+def verdict(share):
+    return "reproduced" if share >= REPRODUCED else "partly" if share >= PARTLY else "not reproduced"
+
+
+def run_reproduce(out, quick=False, backend="cpu"):
+    from .plots import trajectory_and_clusters
+
+    out = pathlib.Path(out)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    n_ics = 8 if quick else 32
+    rows = []
+    for claim in CLAIMS:
+        body, runs = simulate(claim, n_ics, backend)
+        baseline = simulate(claim, n_ics, backend, model="muscle_joint")[1] if claim.key == "fig10" else None
+        share, measured = evaluate(claim, body, runs, baseline)
+        fig = out / "figures" / f"{claim.key}.png"
+        title = f"{claim.figure} ({claim.key}): {body.name}, a = {claim.a}, IC 0"
+        trajectory_and_clusters(runs[0].xy, runs[0].u_out, title, fig)
+        rows.append((claim, share, measured, fig.relative_to(out)))
+    lines = ["# Reproduction of the muscle-joint claims", "",
+             f"{n_ics} initial conditions per claim, backend `{backend}`; claims from sections 3.1.2-3.1.5 "
+             f"of the paper. Verdict: reproduced if >= {REPRODUCED:.0%} of ICs meet the claim, partly if "
+             f">= {PARTLY:.0%}. Measures: `cmsweep/order.py`, `clusters.py`, `motion.py`, `reproduce.py`.", "",
+             "| claim | paper | measured | verdict | figure |", "|---|---|---|---|---|"]
+    for claim, share, measured, fig in rows:
+        lines.append(f"| {claim.text} | {claim.figure} | {measured} | {verdict(share)} | ![]({fig}) |")
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+    return rows
