@@ -15,7 +15,7 @@ from .presets import PRESETS
 from .clusters import count_clusters
 from .measures import analyse
 from .rhythm import RHYTHMIC, rhythm_onset, rhythmicity
-from .rollout import make_rollout
+from .rollout import make_rollout, stack_traces
 
 CASES = {
     "fig3": "no feedback: chaotic, no clusters",
@@ -83,7 +83,3 @@ def measures_table(seeds):
                      f"{np.nanmedian(m['lyap_true']):>13.3f} {int(m['true_ordered'].sum()):>9}/{n:<3} {agree:>6}/{n}")
     return "\n".join(lines)
 
-
-def stack_traces(runs):
-    import jax
-    return jax.tree_util.tree_map(lambda *xs: np.stack(xs), *runs)

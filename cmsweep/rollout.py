@@ -37,6 +37,11 @@ def in_contact(d):
     return jnp.any(dist < 0) if dist.size else jnp.array(False)
 
 
+def stack_traces(traces):
+    """Single-instance Traces (e.g. from the exact path) -> one batched Trace."""
+    return jax.tree_util.tree_map(lambda *xs: np.stack(xs), *traces)
+
+
 def physics_chaos_step(mx, body, d, ctrl):
     """Hold ctrl for body.substeps MJX steps (zero-order hold). Returns (data, substeps in contact)."""
     ctrl = jnp.clip(ctrl, body.ctrl_low, body.ctrl_high)

@@ -19,6 +19,7 @@ import shutil
 import sys
 import time
 
+import jax
 import numpy as np
 import pandas as pd
 
@@ -28,12 +29,12 @@ from .grid import GRID_KEYS, Sweep
 from .measures import analyse
 from .output import read_metadata, write_parquet
 from .params import InputError, stack
+from .rollout import make_rollout, stack_traces
 
 BACKENDS = ("auto", "mjx", "cpu")
 
 
 def versions():
-    import jax
     import mujoco
 
     from . import __version__
@@ -44,7 +45,6 @@ def versions():
 def resolve_backend(backend):
     if backend != "auto":
         return backend
-    import jax
     return "mjx" if jax.default_backend() != "cpu" else "cpu"
 
 
@@ -99,13 +99,9 @@ def _write_json(path, obj):
 def _simulate_chunk(sweep, body, backend, params, chunk):
     """Traces of one chunk (padded to `chunk` on mjx so every call has the same shapes)."""
     if backend == "cpu":
-        runs = [run_exact(body, sweep.setup, p, tangent=sweep.tangent) for p in params]
-        import jax
-        return jax.tree_util.tree_map(lambda *xs: np.stack(xs), *runs)
-    from .rollout import make_rollout
+        return stack_traces([run_exact(body, sweep.setup, p, tangent=sweep.tangent) for p in params])
     padded = params + [params[-1]] * (chunk - len(params))
     trace = make_rollout(body, sweep.setup, sweep.tangent)(stack(padded))
-    import jax
     return jax.tree_util.tree_map(lambda x: x[: len(params)], trace)
 
 
