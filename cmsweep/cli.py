@@ -114,6 +114,15 @@ def _add_reproduce(sub):
     p.add_argument("--out", required=True, help="output directory")
 
 
+def _add_render(sub):
+    p = sub.add_parser("render", help="a GIF of one instance of a sweep spec, rendered offscreen")
+    p.add_argument("--spec", required=True, help="sweep spec (sweeps/NAME.toml); its first cell is shown")
+    p.add_argument("--ic", type=int, default=0, help="initial condition index (seed = spec seed + ic)")
+    p.add_argument("--steps", type=int, help="chaos steps (default: the spec's)")
+    p.add_argument("--every", type=int, default=3, help="a frame every N physics steps")
+    p.add_argument("--out", required=True, help="output .gif")
+
+
 def parser():
     p = _Parser(prog="python -m cmsweep", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -122,6 +131,7 @@ def parser():
     _add_behaviour(sub)
     _add_grid(sub)
     _add_reproduce(sub)
+    _add_render(sub)
     _add_bench(sub)
     _add_lyap(sub)
     _add_coupled_map(sub, "gcm", "eq. (2)")
@@ -172,6 +182,30 @@ def _cmd_grid(args):
     print(f"wrote {out}/instances.parquet ({summary['instances']} instances), cells.parquet "
           f"({len(cells)} cells), fig7.png; {summary['wall_s']:.1f} s; rank correlation of p_ordered "
           f"with the class per cell: {summary['rank_corr_p_ordered_vs_class']:.2f}")
+    return 0
+
+
+def _cmd_render(args):
+    from .grid import load_spec, resolve
+    from .params import Params, initial_u
+
+    if not args.out.endswith(".gif"):
+        raise InputError("--out must end in .gif")
+    out = pathlib.Path(args.out)
+    from .output import check_writable
+    check_writable(out)
+    if args.ic < 0 or args.every < 1:
+        raise InputError("--ic must be >= 0 and --every >= 1")
+    flags = {"steps": args.steps} if args.steps else {}
+    sweep = resolve(load_spec(args.spec), flags)
+    body = load_body(sweep.setup.model, sweep.setup.tc)
+    cell = sweep.cells()[0]
+    from .interface import Gains
+    gains = Gains(**{k: cell[k] for k in ("g_u", "o_u", "g_uout", "o_uout", "g_sin", "o_sin", "g_s", "o_s")})
+    params = Params(cell["a"], cell["eps1"], cell["eps2"], gains, initial_u(sweep.seed + args.ic, body.n_elements))
+    from .render import render_run
+    cls, n = render_run(body, sweep.setup, params, out, every=args.every)
+    print(f"wrote {out} ({n} frames, class {cls})")
     return 0
 
 
@@ -286,6 +320,8 @@ def main(argv=None):
                 print(f"{claim.key:<10} {verdict(share):<15} {measured}")
             print(f"wrote {args.out}/report.md")
             return 0
+        if args.command == "render":
+            return _cmd_render(args)
         if args.command == "bench":
             from .bench import run_bench
             print(run_bench(args.quick, args.out))

@@ -22,14 +22,17 @@ def in_contact(data):
     return any(data.contact[i].dist < 0 for i in range(data.ncon))
 
 
-def physics_chaos_step(body, data, ctrl):
+def physics_chaos_step(body, data, ctrl, on_substep=None):
     """Hold ctrl for one chaos period (body.substeps physics steps) on CPU MuJoCo, in place.
-    Returns the number of substeps that ended in contact (penetration)."""
+    Returns the number of substeps that ended in contact (penetration). on_substep(data, k), if
+    given, is called after each physics step (the renderer takes frames there)."""
     data.ctrl[body.actuator_ids] = np.clip(ctrl, body.ctrl_low, body.ctrl_high)
     touching = 0
-    for _ in range(body.substeps):
+    for k in range(body.substeps):
         mujoco.mj_step(body.mj_model, data)
         touching += in_contact(data)
+        if on_substep is not None:
+            on_substep(data, k)
     return touching
 
 
@@ -62,11 +65,11 @@ def apply_events(body, data):
             data.mocap_pos[ev.mocap] = ev.target(body.global_xy(data))
 
 
-def _chaos_step(body, setup, params, data, u):
+def _chaos_step(body, setup, params, data, u, on_substep=None):
     """Advance one instance by one chaos step in place; returns (u_next, xy, unstable, contact)."""
     g = params.gains
     apply_events(body, data)
-    contact = physics_chaos_step(body, data, motor_command(u, g))
+    contact = physics_chaos_step(body, data, motor_command(u, g), on_substep)
     if _unstable(data):
         return u, np.full(2, np.nan), True, contact
     s = sensor_value(body.sensor_raw(data, setup.sensor), g, body.sensors[setup.sensor].clamp_s_in)
@@ -74,10 +77,11 @@ def _chaos_step(body, setup, params, data, u):
     return u_next, body.global_xy(data), False, contact
 
 
-def run_exact(body, setup, params, tangent=False):
+def run_exact(body, setup, params, tangent=False, on_substep=None):
     """One instance, float64. Returns a Trace with the same fields as the batched rollout;
     with tangent=True, lyap_true is the finite-difference (twin trajectory) Benettin estimate,
-    an independent check of the batched engine's jvp exponent."""
+    an independent check of the batched engine's jvp exponent. on_substep: see
+    physics_chaos_step (called for the main trajectory only)."""
     g = params.gains
     data = new_data(body)
     u = np.asarray(params.u0, dtype=np.float64)
@@ -94,7 +98,7 @@ def run_exact(body, setup, params, tangent=False):
     diverged = False
     for n in range(setup.n_steps):
         u_out[n] = element_output(u, g)
-        u_next, xy[n], diverged, contact[n] = _chaos_step(body, setup, params, data, u)
+        u_next, xy[n], diverged, contact[n] = _chaos_step(body, setup, params, data, u, on_substep)
         if tangent and not diverged:
             twin.qacc_warmstart[:] = data.qacc_warmstart   # the warm start is not part of the state
             u_twin, _, bad, _ = _chaos_step(body, setup, params, twin, u_twin)

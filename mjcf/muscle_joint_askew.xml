@@ -27,6 +27,11 @@
        is about 3 % of one muscle's torque, but it biases every run toward the joint limit). -->
   <option timestep="0.01" integrator="implicitfast" gravity="0 0 0"/>
 
+  <!-- rendering only (python -m cmsweep render): a brighter headlight -->
+  <visual>
+    <headlight ambient="0.4 0.4 0.4" diffuse="0.7 0.7 0.7" specular="0.1 0.1 0.1"/>
+  </visual>
+
   <default>
     <!-- No contacts in this body: the links never touch (fibres are tendons, not geoms). -->
     <geom contype="0" conaffinity="0"/>

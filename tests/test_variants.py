@@ -86,3 +86,26 @@ def test_reproduce_quick_writes_a_full_report(tmp_path):
         assert (tmp_path / "figures" / f"{claim.key}.png").exists()
     # the no-feedback claim holds on this body in every IC
     assert "class C and no clusters in 8/8 ICs | reproduced" in report
+
+
+def test_render_writes_a_gif(tmp_path):
+    """Offscreen rendering (OSMesa; .ci/run installs libosmesa6) in a fresh process, since MuJoCo
+    picks its OpenGL platform when first imported."""
+    import pathlib
+    import subprocess
+    import sys
+
+    from PIL import Image
+
+    out = tmp_path / "fig5.gif"
+    spec = pathlib.Path(__file__).parent.parent / "sweeps" / "fig5.toml"
+    r = subprocess.run([sys.executable, "-m", "cmsweep", "render", "--spec", str(spec), "--steps", "60",
+                        "--every", "21", "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    with Image.open(out) as im:
+        assert im.n_frames == 60 and im.size == (320, 240)
+        frames = []
+        for i in (0, 1):
+            im.seek(i)
+            frames.append(np.asarray(im.convert("L"), dtype=float))
+    assert frames[0].std() > 5 and np.abs(frames[0] - frames[1]).mean() > 0.1   # a picture, and it moves

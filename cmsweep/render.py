@@ -1,0 +1,44 @@
+"""`python -m cmsweep render`: a video (GIF) of one instance, rendered offscreen by MuJoCo.
+
+The run is the exact path (MuJoCo C), so what is shown is what the report measures; frames are
+taken every `every` physics steps and labelled with the time and the run's orderliness class
+(Table 2, computed on the whole run first). Offscreen rendering needs an OpenGL backend without a
+display: OSMesa (Debian package libosmesa6; MUJOCO_GL=osmesa, the default here) or EGL with a GPU
+driver (MUJOCO_GL=egl). MuJoCo reads MUJOCO_GL when first imported: `python -m cmsweep render`
+sets it before that; a program that imports cmsweep must set it itself.
+"""
+
+import mujoco
+import numpy as np
+from PIL import Image, ImageDraw
+
+from .exact import run_exact
+from .order import classify
+
+
+def _camera():
+    cam = mujoco.MjvCamera()
+    cam.lookat[:] = (0.0, 0.0, 0.12)
+    cam.distance, cam.azimuth, cam.elevation = 1.1, 45.0, -25.0
+    return cam
+
+
+def render_run(body, setup, params, path, every=3, size=(320, 240)):
+    """Write an animated GIF of one instance. Returns (order class, number of frames)."""
+    cls, onset = classify(run_exact(body, setup, params).xy, body.tc)
+    label = f"class {cls}" + (f", order from {onset:.1f} s" if np.isfinite(onset) else "")
+    renderer = mujoco.Renderer(body.mj_model, size[1], size[0])
+    cam, frames = _camera(), []
+
+    def take(data, k):
+        if k % every == 0:
+            renderer.update_scene(data, cam)
+            img = Image.fromarray(renderer.render())
+            ImageDraw.Draw(img).text((6, 6), f"t = {data.time:5.2f} s   {label}", fill=(255, 255, 255))
+            frames.append(img.quantize(colors=64))
+
+    run_exact(body, setup, params, on_substep=take)
+    renderer.close()
+    frames[0].save(path, save_all=True, append_images=frames[1:], loop=0,
+                   duration=int(1000 * body.mj_model.opt.timestep * every))
+    return cls, len(frames)
