@@ -334,6 +334,9 @@ def main(argv=None):
     except (InputError, BodyError) as e:
         print(f"cmsweep: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("\ncmsweep: interrupted; finished chunks are kept, the same command resumes", file=sys.stderr)
+        return 130
     except OSError as e:   # e.g. an output directory that cannot be created
         print(f"cmsweep: error: {e.strerror or e}: {e.filename or ''}".rstrip(": "), file=sys.stderr)
         return 2
