@@ -13,6 +13,8 @@ import functools
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
 from . import chaos, physics
 from .tangent import benettin
 from ._mjx import mjx
@@ -123,13 +125,35 @@ def _compiled(body, setup, tangent):
     return jax.jit(run)
 
 
-def make_rollout(body, setup, tangent=False):
-    """A function batch_params -> Trace (NumPy arrays), compiled once per (body, setup, tangent)."""
+def shard_over_devices(batch, devices):
+    """Place a batch with its leading axis split over `devices` (padded with copies of the last
+    instance to a multiple of their number). Returns (sharded batch, padding, replicated sharding)."""
+    n_dev = len(devices)
+    size = len(jax.tree_util.tree_leaves(batch)[0])
+    pad = (-size) % n_dev
+    if pad:
+        batch = jax.tree_util.tree_map(lambda x: np.concatenate([x, np.repeat(x[-1:], pad, axis=0)]), batch)
+    mesh = Mesh(np.array(devices), ("batch",))
+    return jax.device_put(batch, NamedSharding(mesh, P("batch"))), pad, NamedSharding(mesh, P())
+
+
+def make_rollout(body, setup, tangent=False, devices=None):
+    """A function batch_params -> Trace (NumPy arrays), compiled once per (body, setup, tangent).
+
+    The batch is split over all local devices (or `devices`), so a machine with several GPUs uses
+    all of them with no change to the caller; each instance's lane is independent, so the result
+    does not depend on the split beyond float32 rounding of differently fused kernels."""
+    devices = list(devices or jax.local_devices())
     mx = mjx.put_model(body.mj_model)
     fn = _compiled(body, setup, tangent)
 
     def run(batch):
-        return jax.tree_util.tree_map(np.asarray, fn(mx, batch))
+        if len(devices) == 1:
+            return jax.tree_util.tree_map(np.asarray, fn(mx, batch))
+        sharded, pad, replicated = shard_over_devices(batch, devices)
+        out = fn(jax.device_put(mx, replicated), sharded)
+        size = len(jax.tree_util.tree_leaves(batch)[0])
+        return jax.tree_util.tree_map(lambda x: np.asarray(x)[:size] if np.ndim(x) else np.asarray(x), out)
 
     run.jitted = fn
     return run

@@ -1,0 +1,43 @@
+"""A batch split over several devices (4 simulated CPU devices in a fresh process) gives the
+single-device result."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+
+from cmsweep.params import stack
+from cmsweep.rollout import make_rollout
+from conftest import SHORT, preset_params
+
+CHILD = textwrap.dedent("""
+    import json, sys
+    import jax, numpy as np
+    sys.path.insert(0, "tests")
+    from conftest import preset_params, SHORT
+    from cmsweep.bodies import load_body
+    from cmsweep.params import Setup, stack
+    from cmsweep.presets import PRESETS
+    from cmsweep.rollout import make_rollout
+    body = load_body("muscle_joint")
+    e = PRESETS["fig4"]
+    setup = Setup(e.model, e.rule, e.sensor, SHORT)
+    out = make_rollout(body, setup)(stack([preset_params("fig4", s, body) for s in range(6)]))
+    print(json.dumps({"devices": len(jax.local_devices()), "xy": out.xy.tolist(), "u_out": out.u_out.tolist()}))
+""")
+
+
+def test_four_devices_equal_one(body, fig4_setup):
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    r = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, cwd=root, env=env, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    child = json.loads(r.stdout.strip().splitlines()[-1])
+    assert child["devices"] == 4            # 6 instances: padded to 8, two per device
+    one = make_rollout(body, fig4_setup)(stack([preset_params("fig4", s, body) for s in range(6)]))
+    # same lanes, other kernels: float32 rounding amplified by the chaos over 12 steps
+    np.testing.assert_allclose(np.array(child["xy"]), one.xy, atol=2e-4)
+    np.testing.assert_allclose(np.array(child["u_out"])[:, :3], one.u_out[:, :3], atol=1e-5)
