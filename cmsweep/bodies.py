@@ -67,6 +67,7 @@ class Body:
     global_body_id: int
     global_origin: np.ndarray          # (2,)
     events: tuple = ()                 # Event, in time order
+    mjcf_path: str = ""
 
     @property
     def n_elements(self):
@@ -161,4 +162,4 @@ def load_body(name, tc=None):
     high = np.where(limited, model.actuator_ctrlrange[act_ids, 1], np.inf)
     return Body(name, model, tc, substeps, act_ids, low, high, sensors, gbody,
                 np.asarray(desc["global"].get("origin", [0.0, 0.0]), dtype=np.float64),
-                tuple(sorted(events, key=lambda e: e.t)))
+                tuple(sorted(events, key=lambda e: e.t)), str(MJCF_DIR / desc["mjcf"]))

@@ -94,7 +94,7 @@ def _add_grid(sub):
     p.add_argument("--no-tangent", dest="tangent", action="store_const", const=False,
                    help="skip the tangent-space exponent (faster)")
     p.add_argument("--backend", choices=("auto", "mjx", "cpu"), default="auto",
-                   help="mjx: batched JAX engine; cpu: exact path instance by instance; auto: mjx on a GPU")
+                   help="mjx: batched JAX engine; cpu: CPU MuJoCo on all cores (mujoco.rollout), float64; auto: mjx on a GPU")
     p.add_argument("--chunk", type=int, help="instances per compiled call (default by device)")
     p.add_argument("--out", help="output directory (default results/NAME)")
     p.add_argument("--overwrite", action="store_true", help="replace a different sweep in --out")

@@ -49,8 +49,9 @@ def resolve_backend(backend):
 
 
 def default_chunk(backend):
-    # GPU: large batches amortise kernel launches (tuned in the benchmark); CPU: small ones
-    return 4096 if backend == "mjx" and resolve_backend("auto") == "mjx" else 64
+    # GPU: large batches amortise kernel launches; CPU: enough instances per mujoco.rollout call
+    # to keep every core busy, few enough that a chunk finishes (and is saved) every few seconds
+    return 4096 if backend == "mjx" and resolve_backend("auto") == "mjx" else 256
 
 
 class Progress:
@@ -99,6 +100,9 @@ def _write_json(path, obj):
 def _simulate_chunk(sweep, body, backend, params, chunk):
     """Traces of one chunk (padded to `chunk` on mjx so every call has the same shapes)."""
     if backend == "cpu":
+        from . import cpu_batch
+        if cpu_batch.supports(body):       # all cores through mujoco.rollout
+            return cpu_batch.run_batch(body, sweep.setup, params, tangent=sweep.tangent)
         return stack_traces([run_exact(body, sweep.setup, p, tangent=sweep.tangent) for p in params])
     padded = params + [params[-1]] * (chunk - len(params))
     trace = make_rollout(body, sweep.setup, sweep.tangent)(stack(padded))

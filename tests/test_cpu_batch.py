@@ -1,0 +1,41 @@
+"""The threaded CPU batch path (mujoco.rollout + vectorised NumPy chaos) against the exact path."""
+
+import numpy as np
+
+from cmsweep import chaos, chaos_np
+from cmsweep.cpu_batch import run_batch, supports
+from cmsweep.bodies import load_body
+from cmsweep.exact import run_exact
+from cmsweep.params import Setup
+from cmsweep.presets import PRESETS
+from conftest import preset_params
+
+
+def test_numpy_vectorised_rules_match_the_twin(rng):
+    u, s = rng.uniform(-1, 1, (5, 12)), rng.uniform(-3, 1, (5, 12))
+    a, e1, e2 = rng.uniform(1, 2, (5, 1)), rng.uniform(0, 1, (5, 1)), rng.uniform(0, 1, (5, 1))
+    for rule in chaos.RULES:
+        got = chaos.update(rule, u, s, a, e1, e2, xp=np)
+        for i in range(5):
+            np.testing.assert_allclose(got[i], chaos_np.update(rule, u[i], s[i], a[i, 0], e1[i, 0], e2[i, 0]), atol=1e-14)
+
+
+def test_batch_equals_exact_path(body):
+    for name in ("fig4", "fig5"):
+        e = PRESETS[name]
+        setup = Setup(e.model, e.rule, e.sensor, 20)
+        plist = [preset_params(name, s, body) for s in range(3)]
+        batch = run_batch(body, setup, plist, tangent=True, nthread=2)
+        for i, p in enumerate(plist):
+            ex = run_exact(body, setup, p, tangent=True)
+            np.testing.assert_allclose(batch.xy[i], ex.xy, atol=1e-9)
+            np.testing.assert_allclose(batch.u_out[i], ex.u_out, atol=1e-9)
+        # instance 0 draws the same twin perturbation as the exact path; the twins differ only in
+        # the solver's warm start (carried by the exact path, not by mujoco.rollout): measured 9e-6
+        assert abs(batch.lyap_true[0] - run_exact(body, setup, plist[0], tangent=True).lyap_true) < 1e-4
+        assert not batch.diverged.any()
+
+
+def test_bodies_with_events_or_contacts_are_left_to_the_exact_path():
+    assert supports(load_body("muscle_joint")) and supports(load_body("muscle_joint_askew"))
+    assert not supports(load_body("muscle_joint_obstacle"))
