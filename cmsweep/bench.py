@@ -6,6 +6,8 @@ Workloads (each timed after a warm-up call that compiles; compile time reported 
   rollout+tan  the same with the tangent-space exponent (jvp) in the scan
   lyap         the batched TISEAN-style estimator on 300-point series (series/s)
   exact        the single-run CPU path (MuJoCo C + NumPy float64), one core, for reference
+  cpu-batch    the CPU baseline: the same closed loop with mujoco.rollout on all cores and the
+               chaos update vectorised in NumPy (cmsweep.cpu_batch); the ratio column divides by it
 The table goes to stdout and, with --out, to CSV and JSON.
 """
 
@@ -93,6 +95,24 @@ def bench_exact(n_instances=4, n_steps=310):
              "peak_mem_mib": float("nan")}]
 
 
+def bench_cpu_batch(batch, n_steps=310):
+    import os
+
+    from .bodies import load_body
+    from .cpu_batch import run_batch
+    from .params import Setup, make_params
+    from .presets import PRESETS
+
+    e = PRESETS["fig7"]
+    body = load_body(e.model)
+    setup = Setup(e.model, e.rule, e.sensor, n_steps)
+    plist = [make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(batch)]
+    wall = _timed(lambda: run_batch(body, setup, plist))
+    return [{"workload": "rollout", "backend": f"cpu-batch ({os.cpu_count()} cores)", "device": "cpu",
+             "batch": batch, "wall_s": wall, "compile_s": 0.0, "rate": batch * n_steps * body.substeps / wall,
+             "unit": "instance-steps/s", "peak_mem_mib": float("nan")}]
+
+
 def _timed(fn):
     t = time.perf_counter()
     fn()
@@ -100,15 +120,15 @@ def _timed(fn):
 
 
 def format_table(rows):
-    base = next((r["rate"] for r in rows if r["backend"].startswith("exact")), None)
-    head = f"{'workload':<14} {'backend':<15} {'device':<22} {'batch':>6} {'rate':>12} {'unit':<17} " \
-           f"{'wall s':>8} {'compile s':>9} {'peak MiB':>9} {'x exact':>8}"
+    base = next((r["rate"] for r in rows if r["backend"].startswith("cpu-batch")), None)
+    head = f"{'workload':<14} {'backend':<20} {'device':<22} {'batch':>6} {'rate':>12} {'unit':<17} " \
+           f"{'wall s':>8} {'compile s':>9} {'peak MiB':>9} {'x cpu-batch':>11}"
     lines = [head]
     for r in rows:
         ratio = r["rate"] / base if base and r["unit"] == "instance-steps/s" else float("nan")
-        lines.append(f"{r['workload']:<14} {r['backend']:<15} {r['device'][:22]:<22} {r['batch']:>6} "
+        lines.append(f"{r['workload']:<14} {r['backend']:<20} {r['device'][:22]:<22} {r['batch']:>6} "
                      f"{r['rate']:>12.4g} {r['unit']:<17} {r['wall_s']:>8.3f} {r['compile_s']:>9.1f} "
-                     f"{r['peak_mem_mib']:>9.0f} {ratio:>8.1f}")
+                     f"{r['peak_mem_mib']:>9.0f} {ratio:>8.2f}")
     return "\n".join(lines)
 
 
@@ -120,7 +140,7 @@ def run_bench(quick, out=None):
     else:
         sizes, lyap_sizes = ([256, 1024, 4096, 8192, 16384] if gpu else [16, 64]), \
                             ([1024, 8192, 32768, 65536] if gpu else [64, 256])
-    rows = bench_exact()
+    rows = bench_exact() + bench_cpu_batch(64 if quick else 256)
     rows += bench_rollout(sizes)
     rows += bench_rollout(sizes[-1:], tangent=True)
     rows += bench_lyap(lyap_sizes)
