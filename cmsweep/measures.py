@@ -14,7 +14,7 @@ holds besides the parameters.
 import numpy as np
 
 from .clusters import count_clusters
-from .order import DELTA, classify, paper_measure
+from .order import DELTA, classify_batch, paper_measure
 from .rhythm import rhythmicity
 
 # The measures need windows of 40 steps and >= 33 samples for k = 30 neighbours after the first
@@ -38,9 +38,8 @@ def analyse(trace, tc):
     lam = np.broadcast_to(np.asarray(trace.lyap_true, np.float64), bad.shape)
     out["lyap_true"] = np.where(bad, np.nan, lam)
     out["true_ordered"] = out["lyap_true"] <= DELTA
-    classes = [classify(x, tc) if not b else ("C", np.nan) for x, b in zip(xy, bad)]
-    out["order_class"] = np.array([c for c, _ in classes])
-    out["order_onset_s"] = np.array([o for _, o in classes], np.float64)
+    cls, onset = classify_batch(np.where(bad[:, None, None], np.nan, xy), tc)
+    out["order_class"], out["order_onset_s"] = cls, onset
     late = min(150, xy.shape[1] // 2)     # the late window of rhythm.py, shortened for short runs
     out["rhythmicity"] = np.where(bad, np.nan, rhythmicity(clean, late))
     out["n_clusters"] = np.array([count_clusters(u) if not b else -1 for u, b in zip(trace.u_out, bad)])

@@ -58,25 +58,29 @@ class WindowFeatures:
 
 
 def window_features(xy, window=WINDOW, hop=HOP, start=10, max_lag=20):
-    """Features of one run's (x, y) (n_steps, 2) in sliding windows."""
+    """Features of (x, y) (..., n_steps, 2) in sliding windows: arrays (..., W), any batch axes."""
     xy = np.asarray(xy, np.float64)
-    starts = np.arange(start, len(xy) - window + 1, hop)
-    W = np.stack([xy[t:t + window] for t in starts])                 # (W, window, 2)
-    v = np.moveaxis(W, -1, -2)                                        # (W, 2, window)
-    ac, var = autocorrelation(v, max_lag)
+    starts = np.arange(start, xy.shape[-2] - window + 1, hop)
+    W = xy[..., starts[:, None] + np.arange(window), :]               # (..., W, window, 2)
+    ac, var = autocorrelation(np.swapaxes(W, -1, -2), max_lag)        # (..., W, 2, lags), (..., W, 2)
     with np.errstate(invalid="ignore", divide="ignore"):
         weighted = (ac * var[..., None]).sum(axis=-2) / var.sum(axis=-1)[..., None]
-    tail = np.nan_to_num(weighted[:, 2:], nan=-np.inf)
-    period = np.argmax(tail, axis=1) + 2
-    r = np.where(np.isfinite(tail.max(axis=1)), tail.max(axis=1), np.nan)
-    c = W - W.mean(axis=1, keepdims=True)
-    cov = np.einsum("wti,wtj->wij", c, c) / window
+    tail = np.nan_to_num(weighted[..., 2:], nan=-np.inf)
+    period = np.argmax(tail, axis=-1) + 2
+    best = tail.max(axis=-1)
+    r = np.where(np.isfinite(best), best, np.nan)
+    c = W - W.mean(axis=-2, keepdims=True)
+    cov = np.einsum("...ti,...tj->...ij", c, c) / window
     evals, evecs = np.linalg.eigh(cov)
-    major = evecs[:, :, 1]
-    direction = np.degrees(np.arctan2(major[:, 1], major[:, 0])) % 180.0
+    major = evecs[..., :, 1]
+    direction = np.degrees(np.arctan2(major[..., 1], major[..., 0])) % 180.0
     with np.errstate(invalid="ignore", divide="ignore"):
-        roundness = np.sqrt(np.maximum(evals[:, 0], 0) / evals[:, 1])
+        roundness = np.sqrt(np.maximum(evals[..., 0], 0) / evals[..., 1])
     return WindowFeatures(starts, r, period, direction, np.nan_to_num(roundness, nan=1.0))
+
+
+def _instance(f, b):
+    return WindowFeatures(f.starts, f.rhythmicity[b], f.period[b], f.direction[b], f.roundness[b])
 
 
 def _same_pattern(f, i, j, angle_tol, round_):
@@ -93,7 +97,22 @@ def classify(xy, tc, threshold=RHYTHMIC, window=WINDOW, hop=HOP, min_run=MIN_RUN
     """Orderliness class 'A', 'B' or 'C' and order onset in seconds (NaN for C) of one run."""
     if not np.all(np.isfinite(xy)):
         return "C", float("nan")
-    f = window_features(xy, window, hop)
+    return _classify_features(window_features(xy, window, hop), tc, threshold, min_run, angle_tol, round_)
+
+
+def classify_batch(xy, tc, threshold=RHYTHMIC, window=WINDOW, hop=HOP, min_run=MIN_RUN,
+                   angle_tol=ANGLE_TOL, round_=ROUND):
+    """classify for a batch xy (B, n_steps, 2), with the window features computed at once.
+    Returns (classes (B,) str, onsets (B,) float)."""
+    xy = np.asarray(xy, np.float64)
+    finite = np.isfinite(xy).all(axis=(1, 2))
+    f = window_features(np.where(finite[:, None, None], xy, 0.0), window, hop)
+    out = [_classify_features(_instance(f, b), tc, threshold, min_run, angle_tol, round_) if finite[b]
+           else ("C", float("nan")) for b in range(len(xy))]
+    return np.array([c for c, _ in out]), np.array([o for _, o in out], np.float64)
+
+
+def _classify_features(f, tc, threshold, min_run, angle_tol, round_):
     rhythmic = np.nan_to_num(f.rhythmicity, nan=0.0) > threshold
     W = len(rhythmic)
     # A: the longest tail of rhythmic windows with the pattern of the last window (compared with

@@ -50,3 +50,14 @@ def test_paper_measure_flags_and_orders():
     assert list(m["lyap_singular"]) == [True, False, False]
     assert list(m["ordered"]) == [True, True, False]      # noise: lambda_max < 0, "ordered" (misleads)
     assert np.isnan(m["lyap_max"][[0, 2]]).all() and m["lyap_max"][1] < 0
+
+
+def test_batch_classifier_equals_single_runs():
+    from cmsweep.order import classify_batch
+
+    runs = traces("fig4", range(6), "cpu")
+    xy = np.stack([t.xy for t in runs] + [np.full_like(runs[0].xy, np.nan)])
+    cls, onset = classify_batch(xy, TC)
+    single = [classify(x, TC) for x in xy]
+    assert list(cls) == [c for c, _ in single] and cls[-1] == "C"
+    np.testing.assert_allclose(onset, [o for _, o in single], equal_nan=True)
