@@ -6,5 +6,5 @@ import io
 
 with contextlib.redirect_stdout(io.StringIO()):
     from mujoco import mjx  # noqa: F401
-    from mujoco.mjx._src import derivative, smooth, support  # noqa: F401
+    from mujoco.mjx._src import derivative, support  # noqa: F401
     from mujoco.mjx._src import forward as mjx_forward  # noqa: F401

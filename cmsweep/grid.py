@@ -127,8 +127,9 @@ def resolve(spec, flags):
     # eps ties eps1 = eps2 (one axis); a flag --eps1/--eps2 unties them, --eps on the command
     # line overrides a spec's eps1/eps2
     if flags.get("eps") is not None:
-        merged.pop("eps1", None) if flags.get("eps1") is None else None
-        merged.pop("eps2", None) if flags.get("eps2") is None else None
+        for key in ("eps1", "eps2"):
+            if flags.get(key) is None:
+                merged.pop(key, None)
     defaults = {"a": base.a, "eps1": base.eps1, "eps2": base.eps2, **dataclasses.asdict(base.gains)}
     if merged.get("preset", "fig7") == "fig7":
         merged.setdefault("a", FIG7_AXES["a"])

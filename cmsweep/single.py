@@ -9,9 +9,6 @@ from .exact import run_exact
 from .params import make_params, stack, unstack
 from .rollout import make_rollout
 
-BACKENDS = ("mjx", "cpu")
-
-
 def run_single(setup, a, eps1, eps2, gains, seed, backend, body=None):
     """Returns (body, params, trace) for one instance; trace arrays are NumPy."""
     body = body or load_body(setup.model, setup.tc)

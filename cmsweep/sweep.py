@@ -11,7 +11,6 @@ Re-running the same command computes only the chunks that are missing; a differe
 configuration in the same directory is refused unless overwrite is set.
 """
 
-import dataclasses
 import json
 import os
 import pathlib
@@ -27,12 +26,9 @@ from .bodies import load_body
 from .exact import run_exact
 from .grid import GRID_KEYS, Sweep
 from .measures import analyse
-from .output import read_metadata, write_parquet
+from .output import write_parquet
 from .params import InputError, stack
 from .rollout import make_rollout, stack_traces
-
-BACKENDS = ("auto", "mjx", "cpu")
-
 
 def versions():
     import mujoco

@@ -11,7 +11,7 @@ import numpy as np
 
 from cmsweep.params import stack
 from cmsweep.rollout import make_rollout
-from conftest import SHORT, preset_params
+from conftest import preset_params
 
 CHILD = textwrap.dedent("""
     import json, sys
