@@ -113,6 +113,36 @@ def bench_cpu_batch(batch, n_steps=310):
              "unit": "instance-steps/s", "peak_mem_mib": float("nan")}]
 
 
+def step_cost(batch=4096):
+    """XLA's cost analysis of one compiled, batched physics step (the muscle-joint Fig. 7 body):
+    FLOPs and bytes accessed per instance-step, for the roofline estimate. XLA counts the body of
+    a loop once, so the constraint solver's iterations are counted as one (a lower bound)."""
+    import jax
+    import jax.numpy as jnp
+
+    from . import physics
+    from ._mjx import mjx
+    from .bodies import load_body
+    from .presets import PRESETS
+    from .rollout import initial_data
+
+    body = load_body(PRESETS["fig7"].model)
+    mx = mjx.put_model(body.mj_model)
+    d = initial_data(mx)
+    rng = np.random.default_rng(0)
+    db = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (batch,) + x.shape), d)
+    db = db.replace(ctrl=jnp.asarray(rng.uniform(0, 1, (batch, body.mj_model.nu)), jnp.float32))
+
+    def run(d):
+        with jax.default_matmul_precision("highest"):
+            return jax.vmap(lambda x: physics.step(mx, x))(d)
+
+    cost = jax.jit(run).lower(db).compile().cost_analysis()
+    cost = cost[0] if isinstance(cost, (list, tuple)) else cost
+    return {"batch": batch, "flops_per_step": cost.get("flops", float("nan")) / batch,
+            "bytes_per_step": cost.get("bytes accessed", float("nan")) / batch}
+
+
 def _timed(fn):
     t = time.perf_counter()
     fn()
@@ -138,13 +168,16 @@ def run_bench(quick, out=None):
     if quick:
         sizes, lyap_sizes = ([1024] if gpu else [16]), ([8192, 65536] if gpu else [64])
     else:
-        sizes, lyap_sizes = ([256, 1024, 4096, 8192, 16384] if gpu else [16, 64]), \
+        sizes, lyap_sizes = ([256, 1024, 4096, 16384, 32768] if gpu else [16, 64]), \
                             ([1024, 8192, 32768, 65536] if gpu else [64, 256])
-    rows = bench_exact() + bench_cpu_batch(64 if quick else 256)
+    rows = bench_exact() + bench_cpu_batch(64 if quick else 1024)
     rows += bench_rollout(sizes)
     rows += bench_rollout(sizes[-1:], tangent=True)
     rows += bench_lyap(lyap_sizes)
     table = format_table(rows)
+    cost = step_cost(4096 if gpu else 64)
+    table += (f"\nXLA cost of one batched physics step (batch {cost['batch']}): "
+              f"{cost['flops_per_step']:.4g} FLOP and {cost['bytes_per_step']:.4g} bytes per instance-step")
     if out:
         import pandas as pd
         pd.DataFrame(rows).to_csv(f"{out}.csv", index=False)
