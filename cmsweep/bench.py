@@ -32,13 +32,13 @@ def _peak_mem():
         return float("nan")
 
 
-def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1):
+def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fig7"):
     from .bodies import load_body
     from .params import Setup, make_params, stack
     from .presets import PRESETS
     from .rollout import make_rollout
 
-    e = PRESETS["fig7"]
+    e = PRESETS[preset]
     body = load_body(e.model)
     setup = Setup(e.model, e.rule, e.sensor, n_steps)
     rows = []
@@ -55,7 +55,7 @@ def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1):
             times.append(time.perf_counter() - t)
         wall = min(times)
         steps = B * n_steps * body.substeps
-        rows.append({"workload": "rollout+tan" if tangent else "rollout", "backend": "mjx", "device": _device(),
+        rows.append({"workload": _workload(preset, tangent), "backend": "mjx", "device": _device(),
                      "batch": B, "wall_s": wall, "compile_s": max(first - wall, 0.0),
                      "rate": steps / wall, "unit": "instance-steps/s", "peak_mem_mib": _peak_mem()})
     return rows
@@ -78,24 +78,28 @@ def bench_lyap(batch_sizes, n=300, repeats=2):
     return rows
 
 
-def bench_exact(n_instances=4, n_steps=310):
+def _workload(preset, tangent=False):
+    return ("insect" if preset == "fig14" else "rollout") + ("+tan" if tangent else "")
+
+
+def bench_exact(n_instances=4, n_steps=310, preset="fig7"):
     from .bodies import load_body
     from .exact import run_exact
     from .params import Setup, make_params
     from .presets import PRESETS
 
-    e = PRESETS["fig7"]
+    e = PRESETS[preset]
     body = load_body(e.model)
     setup = Setup(e.model, e.rule, e.sensor, n_steps)
     plist = [make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(n_instances)]
     wall = _timed(lambda: [run_exact(body, setup, p) for p in plist])
-    return [{"workload": "rollout", "backend": "exact (1 core)", "device": "cpu", "batch": 1,
+    return [{"workload": _workload(preset), "backend": "exact (1 core)", "device": "cpu", "batch": 1,
              "wall_s": wall / n_instances, "compile_s": 0.0,
              "rate": n_instances * n_steps * body.substeps / wall, "unit": "instance-steps/s",
              "peak_mem_mib": float("nan")}]
 
 
-def bench_cpu_batch(batch, n_steps=310):
+def bench_cpu_batch(batch, n_steps=310, preset="fig7"):
     import os
 
     from .bodies import load_body
@@ -103,12 +107,12 @@ def bench_cpu_batch(batch, n_steps=310):
     from .params import Setup, make_params
     from .presets import PRESETS
 
-    e = PRESETS["fig7"]
+    e = PRESETS[preset]
     body = load_body(e.model)
     setup = Setup(e.model, e.rule, e.sensor, n_steps)
     plist = [make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(batch)]
     wall = _timed(lambda: run_batch(body, setup, plist))
-    return [{"workload": "rollout", "backend": f"cpu-batch ({os.cpu_count()} cores)", "device": "cpu",
+    return [{"workload": _workload(preset), "backend": f"cpu-batch ({os.cpu_count()} cores)", "device": "cpu",
              "batch": batch, "wall_s": wall, "compile_s": 0.0, "rate": batch * n_steps * body.substeps / wall,
              "unit": "instance-steps/s", "peak_mem_mib": float("nan")}]
 
@@ -150,11 +154,15 @@ def _timed(fn):
 
 
 def format_table(rows):
-    base = next((r["rate"] for r in rows if r["backend"].startswith("cpu-batch")), None)
+    """The table; the ratio column divides by the cpu-batch row of the same workload family."""
+    def base_of(r):
+        family = r["workload"].split("+")[0]
+        return next((b["rate"] for b in rows if b["backend"].startswith("cpu-batch") and b["workload"] == family), None)
     head = f"{'workload':<14} {'backend':<20} {'device':<22} {'batch':>6} {'rate':>12} {'unit':<17} " \
            f"{'wall s':>8} {'compile s':>9} {'peak MiB':>9} {'x cpu-batch':>11}"
     lines = [head]
     for r in rows:
+        base = base_of(r)
         ratio = r["rate"] / base if base and r["unit"] == "instance-steps/s" else float("nan")
         lines.append(f"{r['workload']:<14} {r['backend']:<20} {r['device'][:22]:<22} {r['batch']:>6} "
                      f"{r['rate']:>12.4g} {r['unit']:<17} {r['wall_s']:>8.3f} {r['compile_s']:>9.1f} "
@@ -174,6 +182,10 @@ def run_bench(quick, out=None):
     rows += bench_rollout(sizes)
     rows += bench_rollout(sizes[-1:], tangent=True)
     rows += bench_lyap(lyap_sizes)
+    # the insect (contacts), Fig. 14, 60 s runs
+    insect = ([1024] if quick else [256, 1024, 4096]) if gpu else [4]
+    rows += bench_exact(2, 353, "fig14") + bench_cpu_batch(64 if quick or not gpu else 1024, 353, "fig14")
+    rows += bench_rollout(insect, 353, preset="fig14")
     table = format_table(rows)
     cost = step_cost(4096 if gpu else 64)
     table += (f"\nXLA cost of one batched physics step (batch {cost['batch']}): "

@@ -68,6 +68,7 @@ class Body:
     global_origin: np.ndarray          # (2,)
     events: tuple = ()                 # Event, in time order
     mjcf_path: str = ""
+    goal: object = None                # goal.Goal for goal-directed bodies (section 3.2.3), else None
 
     @property
     def n_elements(self):
@@ -157,9 +158,33 @@ def load_body(name, tc=None):
         events.append(Event(float(ev["t"]), int(model.body_mocapid[bid]), ev.get("place", "fixed"),
                             tuple(float(v) for v in ev.get("pos", (0.0, 0.0, 0.0))), float(ev.get("distance", 0.0))))
 
+    goal = _goal(name, model, desc["goal"], act_ids) if "goal" in desc else None
+
     limited = model.actuator_ctrllimited[act_ids].astype(bool)
     low = np.where(limited, model.actuator_ctrlrange[act_ids, 0], -np.inf)
     high = np.where(limited, model.actuator_ctrlrange[act_ids, 1], np.inf)
     return Body(name, model, tc, substeps, act_ids, low, high, sensors, gbody,
                 np.asarray(desc["global"].get("origin", [0.0, 0.0]), dtype=np.float64),
-                tuple(sorted(events, key=lambda e: e.t)), str(MJCF_DIR / desc["mjcf"]))
+                tuple(sorted(events, key=lambda e: e.t)), str(MJCF_DIR / desc["mjcf"]), goal)
+
+
+def _goal(name, model, spec, act_ids):
+    from .goal import Goal
+
+    def ident(kind, obj_name):
+        i = mujoco.mj_name2id(model, kind, obj_name)
+        if i < 0:
+            raise BodyError(f"{name}: [goal] names {obj_name!r}, which is not in the MJCF")
+        return i
+
+    locks = np.array([ident(mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in spec["locks"]])
+    if len(locks) != len(act_ids):
+        raise BodyError(f"{name}: [goal] needs one lock per element ({len(act_ids)}), got {len(locks)}")
+    # the direction of element i's leg: where its joint's body sits on the torso
+    leg_body = model.jnt_bodyid[model.actuator_trnid[act_ids, 0]]
+    azimuth = np.arctan2(model.body_pos[leg_body, 1], model.body_pos[leg_body, 0])
+    hinge = ident(mujoco.mjtObj.mjOBJ_JOINT, spec["hinge"])
+    torso = ident(mujoco.mjtObj.mjOBJ_JOINT, spec["torso_joint"])
+    return Goal(tuple(float(v) for v in spec["xy"]), float(spec["radius"]),
+                ident(mujoco.mjtObj.mjOBJ_ACTUATOR, spec["servo"]), int(model.jnt_qposadr[hinge]),
+                int(model.jnt_qposadr[torso]), locks, azimuth, int(spec["n_frozen"]))

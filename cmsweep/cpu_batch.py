@@ -7,8 +7,12 @@ mujoco.rollout returns states and sensor readings, not mjData fields, so the bod
 quantities (actuator force and length) and the global body's centre of mass are read through
 sensors added to a copy of the model (sensors do not change the dynamics). MuJoCo computes
 sensors in the forward pass of each step, so the reading after a chaos period is that of its last
-physics step: the instant `exact` and `rollout` read. Bodies with scripted events or contacts
-take the exact path instead (rollout reports no contacts and cannot move mocap bodies mid-run).
+physics step: the instant `exact` and `rollout` read. Bodies with scripted events or a goal
+controller take the exact path instead (mujoco.rollout cannot move mocap bodies or change
+controls within a chaos period). Bodies with contacts (the insect) run here, but the contact
+column is -1 (not counted): mujoco.rollout returns no contact list. The state passed between chaos
+periods has no solver warm start, so with contacts the solver starts cold each period (its
+result agrees to the solver tolerance).
 With tangent=True every instance gets a twin 1e-8 away, renormalised every chaos step, as in
 `exact`.
 """
@@ -33,7 +37,7 @@ _QUANTITIES = ("actuator_force", "actuator_length")
 
 
 def supports(body):
-    return not body.events and not np.any((body.mj_model.geom_contype | body.mj_model.geom_conaffinity) != 0)
+    return not body.events and body.goal is None
 
 
 @functools.lru_cache(maxsize=None)
@@ -124,7 +128,9 @@ def run_batch(body, setup, params_list, tangent=False, nthread=None):
     diverged = bad[:n] | (bad[n:] if tangent else False)
     xy[diverged] = np.nan
     lam = np.mean(logs[TANGENT_SKIP:], axis=0) if tangent and len(logs) > TANGENT_SKIP else np.full(n, np.nan)
-    return Trace(xy=xy, u_out=u_out, contact=np.zeros((n, setup.n_steps), np.int32), diverged=diverged,
+    has_contacts = np.any((model.geom_contype | model.geom_conaffinity) != 0)
+    contact = np.full((n, setup.n_steps), -1 if has_contacts else 0, np.int32)
+    return Trace(xy=xy, u_out=u_out, contact=contact, diverged=diverged,
                  lyap_true=np.where(diverged, np.nan, lam))
 
 

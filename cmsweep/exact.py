@@ -7,7 +7,7 @@ engine and for runs that must not depend on float32.
 import mujoco
 import numpy as np
 
-from . import chaos_np
+from . import chaos_np, goal
 from .interface import element_output, motor_command, sensor_value
 from .rollout import Trace
 
@@ -65,11 +65,21 @@ def apply_events(body, data):
             data.mocap_pos[ev.mocap] = ev.target(body.global_xy(data))
 
 
+def apply_goal(body, data, command):
+    """As rollout.apply_goal, in place on mjData; returns the motor command."""
+    if body.goal is None:
+        return command
+    target, lock = goal.commands(body.goal, data.qpos, body.global_xy(data), np)
+    data.ctrl[body.goal.servo] = target
+    data.ctrl[body.goal.locks] = lock
+    return command * (1.0 - lock)
+
+
 def _chaos_step(body, setup, params, data, u, on_substep=None):
     """Advance one instance by one chaos step in place; returns (u_next, xy, unstable, contact)."""
     g = params.gains
     apply_events(body, data)
-    contact = physics_chaos_step(body, data, motor_command(u, g), on_substep)
+    contact = physics_chaos_step(body, data, apply_goal(body, data, motor_command(u, g)), on_substep)
     if _unstable(data):
         return u, np.full(2, np.nan), True, contact
     s = sensor_value(body.sensor_raw(data, setup.sensor), g, body.sensors[setup.sensor].clamp_s_in)

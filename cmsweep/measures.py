@@ -9,10 +9,13 @@ holds besides the parameters.
                                                      the second half for runs under 300 steps)
   n_clusters                                         element clusters at the end (clusters.py)
   diverged                                           a non-finite state appeared; measures NaN
+Mobile bodies (a free-floating global body: the insect) add locomotion.COLUMNS, goal-directed
+bodies also locomotion.GOAL_COLUMNS; `columns(body)` lists what a body's rows hold.
 """
 
 import numpy as np
 
+from . import locomotion
 from .clusters import count_clusters
 from .order import DELTA, classify_batch, paper_measure
 from .rhythm import rhythmicity
@@ -25,8 +28,27 @@ COLUMNS = ("lyap_x", "lyap_y", "lyap_max", "lyap_singular", "ordered", "lyap_tru
            "order_class", "order_onset_s", "rhythmicity", "n_clusters", "diverged")
 
 
-def analyse(trace, tc):
-    """trace: a batched Trace (NumPy). Returns a dict of (B,) arrays, one per COLUMNS entry."""
+def is_mobile(body):
+    """Whether the global body moves freely on the plane (its tree hangs from a free joint)."""
+    import mujoco
+    m = body.mj_model
+    root = m.body_rootid[body.global_body_id]
+    j = m.body_jntadr[root]
+    return bool(m.body_jntnum[root] > 0 and m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE)
+
+
+def columns(body):
+    cols = COLUMNS
+    if body is not None and is_mobile(body):
+        cols += locomotion.COLUMNS
+    if body is not None and body.goal is not None:
+        cols += locomotion.GOAL_COLUMNS
+    return cols
+
+
+def analyse(trace, tc, body=None):
+    """trace: a batched Trace (NumPy). Returns a dict of (B,) arrays, one per entry of
+    columns(body) (COLUMNS when no body is given)."""
     xy = np.asarray(trace.xy, np.float64)
     bad = np.asarray(trace.diverged, bool) | ~np.isfinite(xy).all(axis=(1, 2))
     clean = np.where(bad[:, None, None], 0.0, xy)           # keep NaNs out of the batched estimator
@@ -44,4 +66,8 @@ def analyse(trace, tc):
     out["rhythmicity"] = np.where(bad, np.nan, rhythmicity(clean, late))
     out["n_clusters"] = np.array([count_clusters(u) if not b else -1 for u, b in zip(trace.u_out, bad)])
     out["diverged"] = bad
-    return {k: out[k] for k in COLUMNS}
+    if body is not None and is_mobile(body):
+        out |= locomotion.analyse_locomotion(xy, np.asarray(trace.u_out), tc, bad)
+    if body is not None and body.goal is not None:
+        out |= locomotion.analyse_goal(body.goal, np.where(bad[:, None, None], np.nan, xy), tc)
+    return {k: out[k] for k in columns(body)}

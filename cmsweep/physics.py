@@ -13,6 +13,7 @@ otherwise does what mjx.step does. It relies on MJX internals, hence the exact m
 import jax
 import jax.numpy as jnp
 import mujoco
+import numpy as np
 
 from ._mjx import derivative, mjx, mjx_forward, support
 
@@ -34,7 +35,9 @@ def muscle_velocity_derivative(m, d):
 
 def step(m, d):
     """mjx.step, with muscle force-velocity terms in the implicitfast integrator."""
-    if m.opt.integrator != mujoco.mjtIntegrator.mjINT_IMPLICITFAST or not m.nu:
+    # actuator_gaintype is a static (NumPy) field of mjx.Model: this test selects code at trace time
+    has_muscle = bool(np.any(np.asarray(m.actuator_gaintype) == mujoco.mjtGain.mjGAIN_MUSCLE))
+    if m.opt.integrator != mujoco.mjtIntegrator.mjINT_IMPLICITFAST or not has_muscle:
         return mjx.step(m, d)
     d = mjx.forward(m, d)
     qderiv = derivative.deriv_smooth_vel(m, d) + muscle_velocity_derivative(m, d)

@@ -51,10 +51,24 @@ PRESETS = {
                      caption="obstacle, Type-B"),
 }
 
+# The insect robot, Table 3: (g_uout, o_uout) = (1, 0), (g_sin, o_sin) = (1.25, 0), (g_s, o_s) =
+# (0.5, 0.5) in every experiment; (g_u, o_u) = (0.4, -0.28) from the captions of Figs 14 and 16.
+INSECT_GAINS = Gains(g_u=0.4, o_u=-0.28, g_uout=1.0, o_uout=0.0, g_sin=1.25, o_sin=0.0, g_s=0.5, o_s=0.5)
+PRESETS |= {
+    # 3.2.2 "with no sensor feedback": u <- f(u) (Type-A, eps = 0) at Fig. 14's a and gains
+    "insect_nofb": Experiment("insect", "A", "angle", 1.47, 0.0, 0.0, INSECT_GAINS,
+                              "insect, no sensor feedback"),
+    "fig14": Experiment("insect", "C", "angle", 1.47, 0.1, 0.1, INSECT_GAINS, "insect, sensor feedback, Type-C"),
+    "fig16": Experiment("insect_goal", "C", "angle", 1.6, 0.3, 0.3, INSECT_GAINS,
+                        "goal-directed insect, Type-C"),
+}
+
 
 def default_gains(model, sensor):
     """Gains used when only (model, rule, sensor) are given: the Fig. 4 tension gains or the
     Fig. 5 length gains for the muscle joint."""
     if model.startswith("muscle_joint"):
         return PRESETS["fig4" if sensor == "tension" else "fig5"].gains
+    if model.startswith("insect"):
+        return INSECT_GAINS
     raise KeyError(f"no default gains for model {model!r}")

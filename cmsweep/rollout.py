@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
-from . import chaos, physics
+from . import chaos, goal, physics
 from .tangent import benettin
 from ._mjx import mjx
 from .interface import element_output, motor_command, sensor_value
@@ -72,12 +72,23 @@ def apply_events(body, d):
     return d
 
 
+def apply_goal(body, d, command):
+    """Goal-directed bodies (goal.py): set the weight servo and the leg locks; frozen legs get no
+    motor torque. Other bodies: unchanged."""
+    if body.goal is None:
+        return d, command
+    target, lock = goal.commands(body.goal, d.qpos, body.global_xy(d), jnp)
+    ctrl = d.ctrl.at[body.goal.servo].set(target).at[body.goal.locks].set(lock)
+    return d.replace(ctrl=ctrl), command * (1.0 - lock)
+
+
 def coupled_step(mx, body, setup, params, carry):
     """One chaos step of one instance: carry = (mjx.Data, u, diverged)."""
     d, u, bad = carry
     g = params.gains
     d = apply_events(body, d)
-    d, contact = physics_chaos_step(mx, body, d, motor_command(u, g))
+    d, command = apply_goal(body, d, motor_command(u, g))
+    d, contact = physics_chaos_step(mx, body, d, command)
     s_raw = body.sensor_raw(d, setup.sensor)
     s = sensor_value(s_raw, g, body.sensors[setup.sensor].clamp_s_in)
     bad = bad | ~jnp.all(jnp.isfinite(d.qpos)) | ~jnp.all(jnp.isfinite(d.qvel))

@@ -131,7 +131,7 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
         t = time.time()
         trace = _simulate_chunk(sweep, body, backend, params[s:s + n], chunk)
         df = pd.DataFrame(rows[s:s + n])
-        for k, v in analyse(trace, body.tc).items():
+        for k, v in analyse(trace, body.tc, body).items():
             df[k] = v
         write_parquet(df, path, {"chunk": i, "config": config})
         compute_s += time.time() - t

@@ -28,7 +28,9 @@
        feasibility search. Gravity is off: the body is a horizontal-table muscle joint whose
        motion is set by the muscles alone (with F0 ~ 100 N the gravity torque on the 0.13 kg link
        is about 3 % of one muscle's torque, but it biases every run toward the joint limit). -->
-  <option timestep="0.01" integrator="implicitfast" gravity="0 0 0"/>
+  <!-- Elliptic friction cone, as for the insect: with the default pyramid MJX 3.17 leaves MuJoCo C
+       within one step in contact (README "The insect on MJX"). -->
+  <option timestep="0.01" integrator="implicitfast" gravity="0 0 0" cone="elliptic"/>
 
   <!-- rendering only (python -m cmsweep render): a brighter headlight -->
   <visual>

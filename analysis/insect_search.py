@@ -1,0 +1,129 @@
+"""Search of the insect robot's open physical choices with the batched CPU engine (issue 6).
+
+Each candidate edits mjcf/insect.xml (or insect_goal.xml) through MjSpec: hip damping and
+armature, leg mass and length, splay angle, the swing axis (radial or tangential), the goal
+weight and the leg locks. Every candidate runs the paper's cases over many initial conditions at
+once (cmsweep.cpu_batch on all cores, or the exact path for the goal robot) and is scored by the
+shares the reproduction report uses (cmsweep.locomotion). Results go to a CSV, one row per
+candidate, so the search can be read and re-ranked later.
+
+    python analysis/insect_search.py --out analysis/insect_search.csv [--ics 32] [--goal]
+"""
+
+import argparse
+import dataclasses
+import itertools
+import math
+import pathlib
+import sys
+import tempfile
+import time
+
+import mujoco
+import numpy as np
+import pandas as pd
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
+from cmsweep import cpu_batch  # noqa: E402
+from cmsweep.bodies import load_body  # noqa: E402
+from cmsweep.exact import run_exact  # noqa: E402
+from cmsweep.measures import analyse  # noqa: E402
+from cmsweep.params import Setup, make_params  # noqa: E402
+from cmsweep.presets import PRESETS  # noqa: E402
+from cmsweep.rollout import stack_traces  # noqa: E402
+
+TMP = pathlib.Path(tempfile.mkdtemp(prefix="insect_search_"))
+
+
+def variant(model, damping=None, armature=None, leg_mass=None, leg_length=None, splay=None,
+            axis=None, weight_mass=None, lock_kp=None):
+    """A Body like load_body(model) with the edited MJCF (written to a temporary file)."""
+    base = load_body(model)
+    spec = mujoco.MjSpec.from_file(base.mjcf_path)
+    for j in spec.joints:
+        if j.name.startswith("hip"):
+            if damping is not None:
+                j.damping = [damping, 0.0, 0.0]   # 3.17: polynomial damping coefficients
+            if armature is not None:
+                j.armature = armature
+            if axis is not None:
+                j.axis = {"radial": [0, 1, 0], "tangential": [1, 0, 0]}[axis]
+    for g in spec.geoms:
+        if g.name.startswith("leg"):
+            if leg_mass is not None:
+                g.mass = leg_mass
+            if leg_length is not None or splay is not None:
+                length = leg_length if leg_length is not None else math.hypot(g.fromto[3], g.fromto[5])
+                sp = splay if splay is not None else math.atan2(g.fromto[3], -g.fromto[5])
+                g.fromto = [0, 0, 0, length * math.sin(sp), 0, -length * math.cos(sp)]
+        if g.name == "weight" and weight_mass is not None:
+            g.mass = weight_mass
+    for a in spec.actuators:
+        if a.name.startswith("lock") and lock_kp is not None:
+            a.gainprm[1], a.gainprm[2] = -lock_kp, -0.02 * lock_kp
+    model_c = spec.compile()
+    path = TMP / f"v{id(spec)}.xml"
+    path.write_text(spec.to_xml())
+    return dataclasses.replace(base, mj_model=model_c, mjcf_path=str(path))
+
+
+def run_case(body, preset, a, steps, ics):
+    e = PRESETS[preset]
+    setup = Setup(body.name, e.rule, e.sensor, steps)
+    plist = [make_params(a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(ics)]
+    if cpu_batch.supports(body):
+        trace = cpu_batch.run_batch(body, setup, plist)
+    else:
+        trace = stack_traces([run_exact(body, setup, p) for p in plist])
+    return pd.DataFrame(analyse(trace, body.tc, body))
+
+
+def summary(df, tag):
+    steady = np.isfinite(df.locomotion_onset_s)
+    out = {f"{tag}_steady": steady.mean(), f"{tag}_speed": df.speed.median(),
+           f"{tag}_stability": df.heading_stability.median(),
+           f"{tag}_onset": df.locomotion_onset_s[steady].median() if steady.any() else np.nan,
+           f"{tag}_group": df.largest_leg_group.median()}
+    if "goal_reached_s" in df:
+        out |= {f"{tag}_reached": np.isfinite(df.goal_reached_s).mean(),
+                f"{tag}_dist_end": df.goal_distance_end.median(), f"{tag}_eff": df.path_efficiency.median()}
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--ics", type=int, default=32)
+    ap.add_argument("--goal", action="store_true", help="search the goal-directed robot's choices")
+    args = ap.parse_args()
+    rows = []
+    if not args.goal:
+        grid = itertools.product([0.005, 0.011, 0.025], [0.001, 0.0025, 0.006], [0.067, 0.15],
+                                 [0.18, 0.35], ["radial", "tangential"])
+        keys = ("damping", "armature", "leg_mass", "splay", "axis")
+        cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353), ("nofb16", "insect_nofb", 1.6, 353)]
+        model = "insect"
+    else:
+        grid = itertools.product([0.1, 0.25, 0.5], [1.0, 4.0], [1.47, 1.6])
+        keys = ("weight_mass", "lock_kp", "a")
+        model = "insect_goal"
+    for values in grid:
+        choice = dict(zip(keys, values))
+        t = time.time()
+        row = dict(choice)
+        if args.goal:
+            a = choice.pop("a")
+            body = variant(model, **choice)
+            row |= summary(run_case(body, "fig16", a, 706, args.ics), "goal")
+        else:
+            body = variant(model, **choice)
+            for tag, preset, a, steps in cases:
+                row |= summary(run_case(body, preset, a, steps, args.ics), tag)
+        row["seconds"] = time.time() - t
+        rows.append(row)
+        print({k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()}, flush=True)
+        pd.DataFrame(rows).to_csv(args.out, index=False)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,57 @@
+"""Goal-directedness without destroying emergence (section 3.2.3, Fig. 15).
+
+Once per chaos step the robot senses the direction of the goal and
+  1. turns a weight on a hinge above its centre to the side opposite the goal (a position servo),
+  2. freezes the legs most nearly perpendicular to the goal direction (lock actuators: a PD pull
+     of the hip to 0, switched on by ctrl 1), and zeroes their motor torque;
+the other legs run the chaos rule unchanged, and every element, frozen or not, keeps iterating on
+its own sensor. The functions take the array module `xp` (jax.numpy or numpy), so the batched
+rollout and the exact path share them.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Goal:
+    xy: tuple                 # goal position on the plane (m)
+    radius: float             # reached = body centre within this distance (m)
+    servo: int                # actuator id of the weight hinge's position servo
+    hinge_qpos: int           # qpos address of the weight hinge
+    torso_qpos: int           # qpos address of the torso's free joint (quaternion at +3)
+    locks: np.ndarray         # (N,) lock actuator ids, in element order
+    leg_azimuth: np.ndarray   # (N,) direction of each element's leg in the torso frame (rad)
+    n_frozen: int
+
+
+def yaw(quat, xp):
+    """Heading of a body about z from its quaternion (w, x, y, z)."""
+    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
+    return xp.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _wrap(angle, xp):
+    return xp.arctan2(xp.sin(angle), xp.cos(angle))
+
+
+def commands(goal, qpos, xy, xp):
+    """(servo target angle, lock (N,) in {0, 1}) for the current state of one instance.
+
+    The goal direction is taken in the torso frame; the weight goes to the opposite azimuth, the
+    servo target chosen nearest the hinge's current angle (the hinge turns without limit)."""
+    heading = yaw(qpos[goal.torso_qpos + 3: goal.torso_qpos + 7], xp)
+    to_goal = xp.arctan2(goal.xy[1] - xy[1], goal.xy[0] - xy[0]) - heading
+    hinge = qpos[goal.hinge_qpos]
+    target = hinge + _wrap(to_goal + math.pi - hinge, xp)
+    sideways = xp.abs(xp.cos(xp.asarray(goal.leg_azimuth) - to_goal))    # 0 = perpendicular
+    rank = xp.argsort(xp.argsort(sideways))
+    lock = (rank < goal.n_frozen).astype(qpos.dtype)
+    return target, lock
+
+
+def distance_to_goal(goal, xy):
+    """Distance of (..., 2) positions to the goal (NumPy)."""
+    return np.hypot(xy[..., 0] - goal.xy[0], xy[..., 1] - goal.xy[1])

@@ -1,0 +1,121 @@
+"""Locomotion measures of a mobile body (the insect robot, section 3.2), per instance, from the
+body's (x, y) at every chaos step and the elements' outputs u_out.
+
+  displacement       net distance from the first to the last chaos step (m)
+  speed              net speed over the second half of the run (m/s): |xy_end - xy_mid| / time
+  heading_deg        direction of that net motion (degrees, counter-clockwise from +x)
+  heading_stability  1 - circular variance of the direction of motion over the second half:
+                     mean resultant length of the unit displacements over LAG chaos steps
+                     (1 = a straight line, 0 = no preferred direction)
+  locomotion_onset_s the start of steady locomotion: the earliest time from which every window of
+                     WINDOW chaos steps moves at >= MIN_SPEED with heading stability >= MIN_STABILITY,
+                     to the end of the run and for at least MIN_STEADY_S; NaN otherwise
+  n_leg_groups,      legs whose outputs move together over the last SYNC_STEPS steps (Pearson
+  largest_leg_group  correlation >= SYNC_CORR, linked transitively); the paper saw 3-4 hind legs
+                     kick together
+Goal-directed bodies add (goal.py): final and minimum distance to the goal, the time it was first
+within the goal radius, and path efficiency (distance gained / path length until then).
+"""
+
+import numpy as np
+
+LAG = 5               # chaos steps between the positions whose difference is a "direction of motion"
+WINDOW = 30           # chaos steps (5.1 s at Tc = 0.17 s) of the onset windows
+HOP = 5
+MIN_SPEED = 0.02      # m/s: 5 % of the 0.4 m body diameter per second
+MIN_STABILITY = 0.8
+MIN_STEADY_S = 15.0   # a walk, not a lucky straight stretch of a random struggle
+SYNC_STEPS = 100
+SYNC_CORR = 0.9
+
+COLUMNS = ("displacement", "speed", "heading_deg", "heading_stability", "locomotion_onset_s",
+           "n_leg_groups", "largest_leg_group")
+GOAL_COLUMNS = ("goal_distance_end", "goal_distance_min", "goal_reached_s", "path_efficiency")
+
+
+def _stability(d):
+    """Mean resultant length of the directions of displacement vectors d (..., K, 2)."""
+    norm = np.linalg.norm(d, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = np.where(norm > 1e-12, d / norm, np.nan)
+    return np.linalg.norm(np.nanmean(unit, axis=-2), axis=-1)
+
+
+def window_motion(xy, tc, window=WINDOW, hop=HOP):
+    """Speed (m/s) and heading stability in sliding windows of xy (B, T, 2): arrays (B, W), starts."""
+    starts = np.arange(0, xy.shape[1] - window + 1, hop)
+    idx = starts[:, None] + np.arange(window)
+    W = xy[:, idx]                                              # (B, W, window, 2)
+    speed = np.linalg.norm(W[:, :, -1] - W[:, :, 0], axis=-1) / ((window - 1) * tc)
+    stability = _stability(W[:, :, LAG:] - W[:, :, :-LAG])
+    return speed, stability, starts
+
+
+def locomotion_onset(speed, stability, starts, tc):
+    """Time of the first window from which every later window is steady (NaN if the last is not)."""
+    steady = (speed >= MIN_SPEED) & (stability >= MIN_STABILITY)
+    # index of the first window of the final all-steady run
+    tail = np.flip(np.cumprod(np.flip(steady, axis=1), axis=1), axis=1).astype(bool)
+    first = np.argmax(tail, axis=1)
+    onset = starts[first] * tc
+    end = (starts[-1] + WINDOW) * tc
+    return np.where(tail[:, -1] & (end - onset >= MIN_STEADY_S), onset, np.nan)
+
+
+def leg_groups(u_out, steps=SYNC_STEPS, corr=SYNC_CORR):
+    """Groups of synchronised legs from u_out (T, N): a list of sorted index tuples, largest first.
+    A leg whose output is constant over the window forms a group with the other constant legs of
+    the same value (frozen together), else stands alone."""
+    x = np.asarray(u_out[-steps:], np.float64)
+    n = x.shape[1]
+    centred = x - x.mean(axis=0)
+    sd = np.sqrt((centred ** 2).mean(axis=0))
+    moving = sd > 1e-9
+    with np.errstate(invalid="ignore", divide="ignore"):
+        c = (centred.T @ centred) / steps / np.outer(sd, sd)
+    linked = np.where(np.outer(moving, moving), c >= corr, False)
+    still = ~moving
+    linked |= np.outer(still, still) & (np.abs(x[-1][:, None] - x[-1][None, :]) < 1e-6)
+    label = np.arange(n)
+    for _ in range(n):                     # transitive closure by label propagation
+        label = np.array([label[linked[i] | (np.arange(n) == i)].min() for i in range(n)])
+    groups = [tuple(np.flatnonzero(label == g)) for g in np.unique(label)]
+    return sorted(groups, key=lambda g: (-len(g), g))
+
+
+def analyse_locomotion(xy, u_out, tc, bad):
+    """Columns of COLUMNS for a batch: xy (B, T, 2), u_out (B, T, N), bad (B,) diverged."""
+    xy = np.where(bad[:, None, None], np.nan, np.asarray(xy, np.float64))
+    T = xy.shape[1]
+    mid = T // 2
+    net = xy[:, -1] - xy[:, mid]
+    out = {"displacement": np.linalg.norm(xy[:, -1] - xy[:, 0], axis=-1),
+           "speed": np.linalg.norm(net, axis=-1) / ((T - 1 - mid) * tc),
+           "heading_deg": np.degrees(np.arctan2(net[:, 1], net[:, 0])) % 360.0,
+           "heading_stability": _stability(xy[:, mid + LAG:] - xy[:, mid:-LAG])}
+    if T >= WINDOW:
+        speed, stability, starts = window_motion(xy, tc)
+        out["locomotion_onset_s"] = locomotion_onset(speed, stability, starts, tc)
+    else:
+        out["locomotion_onset_s"] = np.full(len(xy), np.nan)
+    groups = [leg_groups(u) if not b else [] for u, b in zip(u_out, bad)]
+    out["n_leg_groups"] = np.array([len(g) if g else -1 for g in groups])
+    out["largest_leg_group"] = np.array([len(g[0]) if g else -1 for g in groups])
+    return out
+
+
+def analyse_goal(goal, xy, tc):
+    """Columns of GOAL_COLUMNS: xy (B, T, 2) of a goal-directed run starting near (0, 0)."""
+    xy = np.asarray(xy, np.float64)
+    dist = np.hypot(xy[..., 0] - goal.xy[0], xy[..., 1] - goal.xy[1])         # (B, T)
+    inside = dist <= goal.radius
+    reached = inside.any(axis=1)
+    first = np.argmax(inside, axis=1)
+    end = np.where(reached, first, xy.shape[1] - 1)
+    step_len = np.linalg.norm(np.diff(xy, axis=1), axis=-1)
+    path = np.array([step_len[i, :end[i]].sum() for i in range(len(xy))])
+    gained = dist[:, 0] - dist[np.arange(len(xy)), end]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        efficiency = np.where(path > 0, gained / path, np.nan)
+    return {"goal_distance_end": dist[:, -1], "goal_distance_min": np.nanmin(dist, axis=1),
+            "goal_reached_s": np.where(reached, (first + 1) * tc, np.nan), "path_efficiency": efficiency}
