@@ -108,8 +108,9 @@ def _add_bench(sub):
 
 
 def _add_reproduce(sub):
-    p = sub.add_parser("reproduce", help="the paper's muscle-joint claims as measured fractions: DIR/report.md")
+    p = sub.add_parser("reproduce", help="the paper's claims as measured fractions: DIR/report.md")
     p.add_argument("--quick", action="store_true", help="8 ICs per claim instead of 32")
+    p.add_argument("--claims", help="comma list of claim keys (default: all)")
     p.add_argument("--backend", choices=("mjx", "cpu"), default="cpu")
     p.add_argument("--out", required=True, help="output directory")
 
@@ -315,8 +316,14 @@ def main(argv=None):
         if args.command == "grid":
             return _cmd_grid(args)
         if args.command == "reproduce":
-            from .reproduce import run_reproduce, verdict
-            for claim, share, measured, _ in run_reproduce(args.out, args.quick, args.backend):
+            from .reproduce import CLAIMS, run_reproduce, verdict
+            claims = None
+            if args.claims:
+                claims = [c.strip() for c in args.claims.split(",") if c.strip()]
+                unknown = sorted(set(claims) - {c.key for c in CLAIMS})
+                if unknown:
+                    raise InputError(f"unknown claim(s) {', '.join(unknown)}; expected {', '.join(c.key for c in CLAIMS)}")
+            for claim, share, measured, _ in run_reproduce(args.out, args.quick, args.backend, claims):
                 print(f"{claim.key:<10} {verdict(share):<15} {measured}")
             print(f"wrote {args.out}/report.md")
             return 0

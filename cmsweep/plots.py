@@ -77,3 +77,26 @@ def fig7_maps(cells, sweep, path):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def insect_paths_and_legs(runs, title, path, goal=None, n_paths=8):
+    """Left: the body's path on the ground plane for the first n_paths ICs (start at the dot;
+    the goal, if any, as a star). Right: leg-phase plot of IC 0, u_out of every leg (rows, in ring
+    order) against time: legs that kick together show as equal stripes."""
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4.2))
+    for k, t in enumerate(runs[:n_paths]):
+        ax1.plot(t.xy[:, 0], t.xy[:, 1], lw=0.8, label=f"IC {k}")
+        ax1.plot(t.xy[0, 0], t.xy[0, 1], "k.", ms=4)
+    if goal is not None:
+        ax1.plot(*goal.xy, "r*", ms=12)
+        ax1.add_patch(plt.Circle(goal.xy, goal.radius, color="r", fill=False, lw=0.8))
+    ax1.set(xlabel="x [m]", ylabel="y [m]", aspect="equal", title="body centre on the plane")
+    ax1.legend(fontsize=6, loc="best")
+    u = np.asarray(runs[0].u_out)
+    im = ax2.imshow(u.T, aspect="auto", interpolation="nearest", cmap="coolwarm", origin="lower")
+    ax2.set(xlabel="chaos step n", ylabel="leg (element) index", title="leg-phase plot, IC 0: u_out")
+    fig.colorbar(im, ax=ax2, label="u_out")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

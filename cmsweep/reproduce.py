@@ -1,5 +1,6 @@
-"""`python -m cmsweep reproduce`: the paper's muscle-joint claims as measured fractions over many
-initial conditions, written to DIR/report.md with figures.
+"""`python -m cmsweep reproduce`: the paper's claims (muscle joint, section 3.1; insect robot,
+section 3.2) as measured fractions over many initial conditions, written to DIR/report.md with
+figures.
 
 Each claim names its figure, the parameters of its caption, the measure (from order.py,
 clusters.py, motion.py) and the share of initial conditions that meets it. Verdict: reproduced
@@ -13,6 +14,7 @@ import pathlib
 import numpy as np
 
 from .bodies import load_body
+from . import locomotion
 from .clusters import count_clusters
 from .exact import run_exact
 from .motion import angle_between, direction, direction_switches, motion_type, straightness
@@ -52,7 +54,18 @@ CLAIMS = (
           "straighter than without them", "fig10", "muscle_joint_disproportionate", 1.55),
     Claim("fig12", "Fig. 12", "obstacle at t = 3 s: collisions, then within about 3 s a new "
           "collision-free rhythmic motion", "fig12", "muscle_joint_obstacle", 1.6, steps=80),
+    Claim("insect_nofb", "Sec. 3.2.2", "insect, no sensor feedback (a = 1.47): no net locomotion, "
+          "struggling around the same spot", "insect_nofb", "insect", 1.47, steps=353),
+    Claim("insect_nofb_1.6", "Sec. 3.2.2", "insect, no sensor feedback, a = 1.6 (the paper gives no a): "
+          "no net locomotion", "insect_nofb", "insect", 1.6, steps=353),
+    Claim("fig14", "Fig. 14", "insect, Type-C feedback: after a few seconds steady locomotion in a "
+          "stable direction", "fig14", "insect", 1.47, steps=353),
+    Claim("fig16", "Fig. 16", "goal-directed insect: reaches the goal (-5, -5) from (0, 0)",
+          "fig16", "insect_goal", 1.6, steps=706),
 )
+
+# Fig. 14's "after the initial chaotic period (a few seconds)": steady locomotion by 10 s
+INSECT_ONSET_S = 10.0
 
 
 def simulate(claim, n_ics, backend, model=None):
@@ -116,6 +129,31 @@ def evaluate(claim, body, runs, baseline=None):
         st_base = np.median([straightness(t.xy[150:]) for t in baseline]) if baseline else float("nan")
         return np.mean(ok), (f"rhythmic along 135 +- 20 deg in {sum(ok)}/{n} ICs; median straightness "
                              f"{st:.2f} (without the added fibres {st_base:.2f})")
+    if claim.key.startswith("insect_nofb"):
+        loc = _locomotion(body, runs)
+        ok = (loc["speed"] < locomotion.MIN_SPEED) & ~np.isfinite(loc["locomotion_onset_s"])
+        return np.mean(ok), (f"net speed < {locomotion.MIN_SPEED} m/s and no steady locomotion in "
+                             f"{int(ok.sum())}/{n} ICs; median speed {np.median(loc['speed']):.3f} m/s")
+    if claim.key == "fig14":
+        loc = _locomotion(body, runs)
+        onset = loc["locomotion_onset_s"]
+        ok = onset <= INSECT_ONSET_S
+        steady = np.isfinite(onset)
+        groups = loc["largest_leg_group"][steady]
+        return np.mean(ok), (f"steady locomotion from <= {INSECT_ONSET_S:.0f} s in {int(ok.sum())}/{n} ICs, "
+                             f"at any time in {int(steady.sum())}/{n}" +
+                             (f" (median onset {np.median(onset[steady]):.1f} s, speed "
+                              f"{np.median(loc['speed'][steady]):.3f} m/s, largest synchronised leg "
+                              f"group {int(np.median(groups))})" if steady.any() else "") +
+                             f"; largest leg group over all ICs: median {int(np.median(loc['largest_leg_group']))}")
+    if claim.key == "fig16":
+        g = locomotion.analyse_goal(body.goal, np.stack([t.xy for t in runs]), tc)
+        ok = np.isfinite(g["goal_reached_s"])
+        med = f", median time {np.median(g['goal_reached_s'][ok]):.0f} s" if ok.any() else ""
+        return np.mean(ok), (f"within {body.goal.radius} m of the goal in {int(ok.sum())}/{n} ICs within "
+                             f"{claim.steps * tc:.0f} s{med}; median final distance "
+                             f"{np.median(g['goal_distance_end']):.2f} m (start 7.07 m), median path "
+                             f"efficiency {np.nanmedian(g['path_efficiency']):.2f}")
     if claim.key == "fig12":
         rec = np.array([recovery_time(t, tc) for t in runs])
         touched = sum(np.asarray(t.contact[int(np.ceil(3.0 / tc)):]).sum() > 0 for t in runs)
@@ -126,29 +164,40 @@ def evaluate(claim, body, runs, baseline=None):
     raise KeyError(claim.key)
 
 
+def _locomotion(body, runs):
+    xy = np.stack([t.xy for t in runs])
+    bad = np.array([bool(t.diverged) for t in runs])
+    return locomotion.analyse_locomotion(xy, np.stack([t.u_out for t in runs]), body.tc, bad)
+
+
 def verdict(share):
     return "reproduced" if share >= REPRODUCED else "partly" if share >= PARTLY else "not reproduced"
 
 
-def run_reproduce(out, quick=False, backend="cpu"):
-    from .plots import trajectory_and_clusters
+def run_reproduce(out, quick=False, backend="cpu", claims=None):
+    """claims: keys of CLAIMS to run (default all)."""
+    from .plots import insect_paths_and_legs, trajectory_and_clusters
 
     out = pathlib.Path(out)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     n_ics = 8 if quick else 32
     rows = []
-    for claim in CLAIMS:
+    for claim in [c for c in CLAIMS if claims is None or c.key in claims]:
         body, runs = simulate(claim, n_ics, backend)
         baseline = simulate(claim, n_ics, backend, model="muscle_joint")[1] if claim.key == "fig10" else None
         share, measured = evaluate(claim, body, runs, baseline)
         fig = out / "figures" / f"{claim.key}.png"
         title = f"{claim.figure} ({claim.key}): {body.name}, a = {claim.a}, IC 0"
-        trajectory_and_clusters(runs[0].xy, runs[0].u_out, title, fig)
+        if body.name.startswith("insect"):
+            insect_paths_and_legs(runs, title.replace(", IC 0", ""), fig, body.goal)
+        else:
+            trajectory_and_clusters(runs[0].xy, runs[0].u_out, title, fig)
         rows.append((claim, share, measured, fig.relative_to(out)))
-    lines = ["# Reproduction of the muscle-joint claims", "",
-             f"{n_ics} initial conditions per claim, backend `{backend}`; claims from sections 3.1.2-3.1.5 "
+    lines = ["# Reproduction of the paper's claims", "",
+             f"{n_ics} initial conditions per claim, backend `{backend}`; claims from sections 3.1.2-3.2.3 "
              f"of the paper. Verdict: reproduced if >= {REPRODUCED:.0%} of ICs meet the claim, partly if "
-             f">= {PARTLY:.0%}. Measures: `cmsweep/order.py`, `clusters.py`, `motion.py`, `reproduce.py`.", "",
+             f">= {PARTLY:.0%}. Measures: `cmsweep/order.py`, `clusters.py`, `motion.py`, `locomotion.py`, "
+             f"`reproduce.py`.", "",
              "| claim | paper | measured | verdict | figure |", "|---|---|---|---|---|"]
     for claim, share, measured, fig in rows:
         lines.append(f"| {claim.text} | {claim.figure} | {measured} | {verdict(share)} | ![]({fig}) |")

@@ -189,6 +189,13 @@ def cell_table(instances, sweep):
     frac = cells[["frac_A", "frac_B", "frac_C"]].to_numpy()
     cells["majority_class"] = np.array(list("ABC"))[np.argmax(frac, axis=1)]   # ties: the more ordered
     cells["class_score"] = frac @ np.array([2.0, 1.0, 0.0])
+    if "speed" in instances:              # mobile bodies (locomotion.py): the insect's map
+        loc = g.agg(mean_speed=("speed", "mean"), mean_heading_stability=("heading_stability", "mean"),
+                    p_steady=("locomotion_onset_s", lambda s: float(np.isfinite(s).mean())))
+        cells = cells.merge(loc.reset_index(), on=keys)
+    if "goal_reached_s" in instances:
+        reach = g.agg(p_reached=("goal_reached_s", lambda s: float(np.isfinite(s).mean())))
+        cells = cells.merge(reach.reset_index(), on=keys)
     return cells
 
 

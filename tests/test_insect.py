@@ -1,0 +1,145 @@
+"""The insect robot (section 3.2): model structure, sensors, the goal controller, locomotion
+measures, and agreement of the MJX and CPU paths with contacts."""
+
+import math
+
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+from cmsweep import cpu_batch, exact, goal, locomotion
+from cmsweep.bodies import load_body
+from cmsweep.measures import analyse, columns
+from cmsweep.params import Setup, stack
+from cmsweep.rollout import make_rollout, stack_traces
+from cmsweep.verify import ONE_STEP_TOL_CONTACT, one_step_error
+from conftest import preset_params
+
+STEPS = 6
+
+
+@pytest.fixture(scope="module")
+def insect():
+    return load_body("insect")
+
+
+@pytest.fixture(scope="module")
+def insect_goal():
+    return load_body("insect_goal")
+
+
+def test_structure_follows_table_3(insect):
+    m = insect.mj_model
+    assert insect.n_elements == 12 and insect.tc == 0.17 and insect.substeps == 17
+    hips = [m.actuator_trnid[a, 0] for a in insect.actuator_ids]
+    np.testing.assert_allclose(m.jnt_stiffness[hips], 1.0)            # K
+    np.testing.assert_allclose(m.jnt_range[hips], [[-0.8, 0.8]] * 12)  # theta_lim
+    assert all(m.jnt_type[h] == mujoco.mjtJoint.mjJNT_HINGE for h in hips)
+    leg_geoms = [m.geom(f"leg{i}").id for i in range(12)]
+    np.testing.assert_allclose(m.geom_friction[leg_geoms, 0], 0.1)    # mu
+    assert m.opt.gravity[2] == pytest.approx(-9.81)
+
+
+def test_only_robot_floor_contacts_and_angle_sensor(insect):
+    m, d = insect.mj_model, mujoco.MjData(insect.mj_model)
+    rng = np.random.default_rng(0)
+    floor = m.geom("floor").id
+    for k in range(150):
+        if k % 17 == 0:
+            d.ctrl[insect.actuator_ids] = rng.uniform(-0.7, 0.2, 12)
+        mujoco.mj_step(m, d)
+        assert all(floor in (d.contact[i].geom1, d.contact[i].geom2) for i in range(d.ncon))
+    mujoco.mj_forward(m, d)        # actuator lengths of the current qpos
+    hip_qpos = m.jnt_qposadr[m.actuator_trnid[insect.actuator_ids, 0]]
+    np.testing.assert_allclose(insect.sensor_raw(d, "angle"), d.qpos[hip_qpos], atol=1e-12)
+    assert d.qpos[2] > 0.14     # still standing on its legs (torso centre 0.158 m up at rest)
+
+
+def test_goal_commands_weight_opposite_and_perpendicular_legs_frozen(insect_goal):
+    g = insect_goal.goal
+    qpos = np.zeros(insect_goal.mj_model.nq)
+    qpos[g.torso_qpos + 3] = 1.0                      # heading 0
+    target, lock = goal.commands(g, qpos, np.zeros(2), np)
+    # goal at -135 deg: the weight goes to +45 deg; legs at azimuth 120, 150, 300, 330 deg freeze
+    assert target == pytest.approx(math.pi / 4)
+    assert sorted(np.flatnonzero(lock)) == [4, 5, 10, 11]
+    # turned by 90 degrees the frozen legs shift by three places; numpy and jax agree
+    half = math.pi / 4
+    qpos[g.torso_qpos + 3: g.torso_qpos + 7] = [math.cos(half), 0, 0, math.sin(half)]
+    t_np, l_np = goal.commands(g, qpos, np.zeros(2), np)
+    t_j, l_j = goal.commands(g, jnp.asarray(qpos, jnp.float32), jnp.zeros(2), jnp)
+    assert sorted(np.flatnonzero(l_np)) == [1, 2, 7, 8]
+    assert t_np == pytest.approx(math.pi / 4 - math.pi / 2)
+    np.testing.assert_array_equal(np.asarray(l_j), l_np)
+    assert float(t_j) == pytest.approx(t_np, abs=1e-6)
+
+
+def test_frozen_legs_stay_still_and_weight_turns(insect_goal):
+    setup = Setup("insect_goal", "C", "angle", 30)
+    p = preset_params("fig16", 0, insect_goal)
+    angles, data = [], exact.new_data(insect_goal)
+    hip_qpos = insect_goal.mj_model.jnt_qposadr[insect_goal.mj_model.actuator_trnid[insect_goal.actuator_ids, 0]]
+
+    def record(d, k):
+        if k == insect_goal.substeps - 1:
+            angles.append((d.qpos[hip_qpos].copy(), d.ctrl[insect_goal.goal.locks].copy(), d.qpos[insect_goal.goal.hinge_qpos]))
+    exact.run_exact(insect_goal, setup, p, on_substep=record)
+    theta = np.array([a for a, _, _ in angles[5:]])
+    lock = np.array([l for _, l, _ in angles[5:]]).astype(bool)
+    assert lock.sum(axis=1).tolist() == [4] * len(lock)
+    assert np.abs(theta[lock]).max() < 0.05 < np.abs(theta[~lock]).max()
+    # the weight hinge tracks the target: opposite the goal seen from the body
+    assert abs(angles[-1][2]) > 0.3
+
+
+def test_mjx_agrees_with_mujoco_c_in_contact(insect):
+    setup = Setup("insect", "C", "angle", STEPS)
+    params = [preset_params("fig14", s, insect) for s in range(2)]
+    batch = make_rollout(insect, setup)(stack(params))
+    for k, p in enumerate(params):
+        ref = exact.run_exact(insect, setup, p)
+        # float32 MJX vs float64 MuJoCo C through contacts: within 5 mm for the first chaos steps
+        np.testing.assert_allclose(batch.xy[k, :3], ref.xy[:3], atol=5e-3)
+    assert one_step_error(insect, setup, params[0]) <= ONE_STEP_TOL_CONTACT
+    assert (batch.contact > 0).all()          # feet on the floor in every chaos step
+
+
+def test_cpu_batch_runs_the_insect_like_exact(insect):
+    setup = Setup("insect", "C", "angle", 60)          # the measures need >= 60 steps
+    params = [preset_params("fig14", s, insect) for s in range(3)]
+    assert cpu_batch.supports(insect) and not cpu_batch.supports(load_body("insect_goal"))
+    fast = cpu_batch.run_batch(insect, setup, params)
+    ref = stack_traces([exact.run_exact(insect, setup, p) for p in params])
+    np.testing.assert_allclose(fast.xy[:, :3], ref.xy[:, :3], atol=1e-4)   # cold vs warm solver start
+    assert (fast.contact == -1).all()
+    cols = analyse(fast, insect.tc, insect)
+    assert set(cols) == set(columns(insect)) and "speed" in cols and "goal_reached_s" not in cols
+
+
+def test_locomotion_measures_on_synthetic_paths():
+    tc, T = 0.17, 353
+    t = np.arange(T) * tc
+    straight = np.stack([0.1 * t * math.cos(0.5), 0.1 * t * math.sin(0.5)], axis=-1)
+    rng = np.random.default_rng(0)
+    wander = np.cumsum(rng.normal(0, 0.02, (T, 2)), axis=0)
+    xy = np.stack([straight, wander])
+    u = rng.uniform(-1, 1, (2, T, 12))
+    u[0, :, 3:7] = u[0, :, 3:4]                      # legs 3-6 move together
+    out = locomotion.analyse_locomotion(xy, u, tc, np.zeros(2, bool))
+    assert out["speed"][0] == pytest.approx(0.1, rel=1e-6)
+    assert out["heading_deg"][0] == pytest.approx(math.degrees(0.5), abs=1e-6)
+    assert out["heading_stability"][0] == pytest.approx(1.0, abs=1e-9) and out["heading_stability"][1] < 0.5
+    assert out["locomotion_onset_s"][0] == 0.0 and np.isnan(out["locomotion_onset_s"][1])
+    assert out["largest_leg_group"].tolist() == [4, 1] and out["n_leg_groups"][0] == 9
+
+
+def test_goal_measures_on_a_straight_approach(insect_goal):
+    tc = insect_goal.tc
+    s = np.linspace(0, 1, 200)[:, None]
+    xy = (s * np.array([-5.0, -5.0]))[None]          # straight to the goal
+    out = locomotion.analyse_goal(insect_goal.goal, xy, tc)
+    assert out["path_efficiency"][0] == pytest.approx(1.0, abs=1e-9)
+    first = np.argmax(np.hypot(xy[0, :, 0] + 5, xy[0, :, 1] + 5) <= 0.5)
+    assert out["goal_reached_s"][0] == pytest.approx((first + 1) * tc)
+    assert out["goal_distance_end"][0] == pytest.approx(0.0, abs=1e-9)
