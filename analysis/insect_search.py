@@ -7,7 +7,9 @@ once (cmsweep.cpu_batch on all cores, or the exact path for the goal robot) and 
 shares the reproduction report uses (cmsweep.locomotion). Results go to a CSV, one row per
 candidate, so the search can be read and re-ranked later.
 
-    python analysis/insect_search.py --out analysis/insect_search.csv [--ics 32] [--goal]
+    python analysis/insect_search.py --out analysis/insect_search.csv [--ics 32]
+    python analysis/insect_search.py --out analysis/insect_search_refine.csv --refine
+    python analysis/insect_search.py --out analysis/insect_search_goal.csv --goal
 """
 
 import argparse
@@ -95,9 +97,16 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--ics", type=int, default=32)
     ap.add_argument("--goal", action="store_true", help="search the goal-directed robot's choices")
+    ap.add_argument("--refine", action="store_true", help="a finer grid around the best radial-swing leg")
     args = ap.parse_args()
     rows = []
-    if not args.goal:
+    if args.refine:
+        grid = itertools.product([0.008, 0.011, 0.015], [0.0015, 0.002, 0.0025, 0.003], [0.067], [0.1, 0.18],
+                                 ["radial"])
+        keys = ("damping", "armature", "leg_mass", "splay", "axis")
+        cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353)]
+        model = "insect"
+    elif not args.goal:
         grid = itertools.product([0.005, 0.011, 0.025], [0.001, 0.0025, 0.006], [0.067, 0.15],
                                  [0.18, 0.35], ["radial", "tangential"])
         keys = ("damping", "armature", "leg_mass", "splay", "axis")

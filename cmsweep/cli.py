@@ -99,6 +99,12 @@ def _add_grid(sub):
     p.add_argument("--out", help="output directory (default results/NAME)")
     p.add_argument("--overwrite", action="store_true", help="replace a different sweep in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--distributed", action="store_true",
+                   help="jax.distributed.initialize() from the cluster environment (SLURM, ...); "
+                        "every process runs the same command and takes its share of the chunks")
+    p.add_argument("--coordinator", help="HOST:PORT of process 0, for jax.distributed without a cluster manager")
+    p.add_argument("--num-processes", type=int)
+    p.add_argument("--process-id", type=int)
 
 
 def _add_bench(sub):
@@ -178,12 +184,35 @@ def _cmd_grid(args):
     parent = out.parent if str(out.parent) else pathlib.Path(".")
     if not out.exists() and not parent.exists() and parent != pathlib.Path("results"):
         raise InputError(f"cannot create {out}: {parent} does not exist")
+    _init_distributed(args)
     from .sweep import run_sweep
     _, cells, summary = run_sweep(sweep, out, args.backend, args.chunk, args.overwrite, args.quiet)
+    if cells is None:
+        print(f"process {summary['process']}: computed its {summary['instances']} instances in "
+              f"{summary['wall_s']:.1f} s; process 0 merges into {out}")
+        return 0
     print(f"wrote {out}/instances.parquet ({summary['instances']} instances), cells.parquet "
           f"({len(cells)} cells), fig7.png; {summary['wall_s']:.1f} s; rank correlation of p_ordered "
           f"with the class per cell: {summary['rank_corr_p_ordered_vs_class']:.2f}")
     return 0
+
+
+def _init_distributed(args):
+    explicit = (args.coordinator, args.num_processes, args.process_id)
+    if not args.distributed and all(v is None for v in explicit):
+        return
+    if not args.distributed and any(v is None for v in explicit):
+        raise InputError("--coordinator, --num-processes and --process-id go together")
+    if args.num_processes is not None and not 0 <= args.process_id < args.num_processes:
+        raise InputError("--process-id must be in [0, --num-processes)")
+    import jax
+    try:
+        if args.distributed and all(v is None for v in explicit):
+            jax.distributed.initialize()
+        else:
+            jax.distributed.initialize(args.coordinator, args.num_processes, args.process_id)
+    except (RuntimeError, ValueError) as err:
+        raise InputError(f"jax.distributed could not start: {str(err).splitlines()[0]}") from None
 
 
 def _cmd_render(args):

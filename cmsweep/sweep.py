@@ -9,6 +9,11 @@ Layout of an output directory:
   fig7.png             the two maps of Fig. 7
 Re-running the same command computes only the chunks that are missing; a different
 configuration in the same directory is refused unless overwrite is set.
+
+Several processes (jax.distributed, e.g. one per node of a cluster, all seeing the same
+filesystem) run one sweep with the same command: process p of n computes chunks i with
+i % n == p, and process 0 waits for every chunk file, then merges. The merged files equal a
+one-process run's: the chunks and their contents do not depend on who computed them.
 """
 
 import json
@@ -105,8 +110,29 @@ def _simulate_chunk(sweep, body, backend, params, chunk):
     return jax.tree_util.tree_map(lambda x: x[: len(params)], trace)
 
 
-def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, quiet=False):
+def process_share():
+    """(index, count) of this process among the jax.distributed processes ((0, 1) without)."""
+    return jax.process_index(), jax.process_count()
+
+
+def _wait_for(paths, poll_s, timeout_s):
+    t0 = time.time()
+    while not all(p.exists() for p in paths):
+        if time.time() - t0 > timeout_s:
+            missing = sum(not p.exists() for p in paths)
+            raise InputError(f"gave up after {timeout_s:.0f} s waiting for {missing} chunk(s) of the other processes")
+        time.sleep(poll_s)
+
+
+def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, quiet=False,
+              process=None, wait_timeout_s=7 * 24 * 3600.0):
+    """Run (or resume) a sweep into directory out. process = (index, count) shares the chunks
+    between processes (default: jax.distributed's); only process 0 merges and returns the
+    tables, the others return (None, None, summary of their share)."""
     out = pathlib.Path(out)
+    rank, n_proc = process or process_share()
+    if n_proc > 1 and overwrite:
+        raise InputError("--overwrite with several processes would race; clear the output directory first")
     backend = resolve_backend(backend)
     body = load_body(sweep.setup.model, sweep.setup.tc)
     if sweep.setup.sensor not in body.sensors:
@@ -125,6 +151,9 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
     for i, s in enumerate(starts):
         path = out / "chunks" / f"chunk-{i:05d}.parquet"
         n = min(chunk, len(rows) - s)
+        if i % n_proc != rank:                 # another process's share
+            progress.update(n, skipped=True)
+            continue
         if path.exists():
             progress.update(n, skipped=True)
             continue
@@ -137,6 +166,10 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
         compute_s += time.time() - t
         progress.update(n)
     progress.close()
+    if rank != 0:
+        return None, None, {"instances": sum(min(chunk, len(rows) - s) for i, s in enumerate(starts) if i % n_proc == rank),
+                            "wall_s": time.time() - t_start, "compute_s": compute_s, "process": rank}
+    _wait_for([out / "chunks" / f"chunk-{i:05d}.parquet" for i in range(len(starts))], 1.0, wait_timeout_s)
 
     instances = merge(sweep, out, config, len(starts))
     cells = cell_table(instances, sweep)

@@ -25,7 +25,10 @@
        feasibility search. Gravity is off: the body is a horizontal-table muscle joint whose
        motion is set by the muscles alone (with F0 ~ 100 N the gravity torque on the 0.13 kg link
        is about 3 % of one muscle's torque, but it biases every run toward the joint limit). -->
-  <option timestep="0.01" integrator="implicitfast" gravity="0 0 0"/>
+  <!-- Solver: at most 4 Newton iterations and 8 line-search steps (MuJoCo defaults 100 / 50). The
+       only constraint is the joint limit; Newton converges within 4 iterations here, so MJX gave
+       bitwise the same 310-step trajectories (128 instances) 1.42x faster on CPU (README, "Tuning"). -->
+  <option timestep="0.01" integrator="implicitfast" gravity="0 0 0" iterations="4" ls_iterations="8"/>
 
   <!-- rendering only (python -m cmsweep render): a brighter headlight -->
   <visual>

@@ -30,7 +30,7 @@
        is about 3 % of one muscle's torque, but it biases every run toward the joint limit). -->
   <!-- Elliptic friction cone, as for the insect: with the default pyramid MJX 3.17 leaves MuJoCo C
        within one step in contact (README "The insect on MJX"). -->
-  <option timestep="0.01" integrator="implicitfast" gravity="0 0 0" cone="elliptic"/>
+  <option timestep="0.01" integrator="implicitfast" gravity="0 0 0" cone="elliptic" iterations="4" ls_iterations="8"/>
 
   <!-- rendering only (python -m cmsweep render): a brighter headlight -->
   <visual>
