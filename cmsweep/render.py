@@ -16,25 +16,33 @@ from .exact import run_exact
 from .order import classify
 
 
-def _camera():
+def _camera(mobile):
     cam = mujoco.MjvCamera()
     cam.lookat[:] = (0.0, 0.0, 0.12)
-    cam.distance, cam.azimuth, cam.elevation = 1.1, 45.0, -25.0
+    cam.distance, cam.azimuth, cam.elevation = (2.2 if mobile else 1.1), 45.0, (-35.0 if mobile else -25.0)
     return cam
 
 
 def render_run(body, setup, params, path, every=3, size=(320, 240)):
     """Write an animated GIF of one instance. Returns (order class, number of frames)."""
+    from .measures import is_mobile
+
+    mobile = is_mobile(body)       # a walking robot: the camera follows it, the label gives its path
     cls, onset = classify(run_exact(body, setup, params).xy, body.tc)
     label = f"class {cls}" + (f", order from {onset:.1f} s" if np.isfinite(onset) else "")
     renderer = mujoco.Renderer(body.mj_model, size[1], size[0])
-    cam, frames = _camera(), []
+    cam, frames = _camera(mobile), []
 
     def take(data, k):
         if k % every == 0:
+            if mobile:
+                x, y = body.global_xy(data)
+                cam.lookat[:] = (*data.xipos[body.global_body_id, :2], 0.1)
+                label_now = f"x {x:+.2f} m, y {y:+.2f} m"
             renderer.update_scene(data, cam)
             img = Image.fromarray(renderer.render())
-            ImageDraw.Draw(img).text((6, 6), f"t = {data.time:5.2f} s   {label}", fill=(255, 255, 255))
+            ImageDraw.Draw(img).text((6, 6), f"t = {data.time:5.2f} s   {label_now if mobile else label}",
+                                     fill=(255, 255, 255))
             frames.append(img.quantize(colors=64))
 
     run_exact(body, setup, params, on_substep=take)

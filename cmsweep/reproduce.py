@@ -170,6 +170,35 @@ def _locomotion(body, runs):
     return locomotion.analyse_locomotion(xy, np.stack([t.u_out for t in runs]), body.tc, bad)
 
 
+# Why a claim fails with the bodies as they are: what was measured when it did (README sections
+# "Body variants", "The insect robot"). Printed under the table only for claims not reproduced.
+WHY = {
+    "fig4": "the tension loop locks into a lasting rhythm in about two thirds of the ICs; the rest stay "
+            "chaotic or break up again (class B). The narrower muscle range tried for figs 9 and 12 took it "
+            "to 8/32; a 5 g flange on the upper link took it from 7/10 to 1/10 (README): the claim is fragile.",
+    "fig6": "with the low length-feedback gains of Fig. 6 (g_u 0.52) the loop gain is below the swing's "
+            "threshold: the joint settles into a still co-contraction, so there is no rhythm to switch.",
+    "fig9": "as fig6: at g_u 0.52 the askew body stays still at every a. A narrower muscle operating range "
+            "(0.95, 1.05) with lmin 0.7 made a = 1.75 oscillate (32/32, not rotate) but took fig4 to 8/32.",
+    "fig10": "the four added fibres make the tension loop chaotic: the oscillation is no longer along one axis.",
+    "fig12": "at g_u 0.82 the length loop barely swings, so the post at t = 3 s is rarely touched; with the "
+             "narrower muscle range it was hit in 32/32 ICs but no collision-free rhythm followed in 0/32.",
+    "insect_nofb": "at a = 1.47 (< 1.544, two-band chaos) each leg alternates bands in a fixed phase, a gait "
+                   "that drifts; at a = 1.6 (next row) the robot struggles on the spot as the paper says.",
+    "fig14": "Type-C pulls 9-12 of the 12 legs into one phase in most ICs (hopping in place or drifting); a "
+             "search over 96 leg bodies (analysis/insect_search*.csv) found none with steady walking in more "
+             "than 12/32 ICs.",
+    "fig16": "the goal robot inherits fig14's problem: with all legs in phase there is no gait to steer; the "
+             "weight and leg locks bias the drift toward the goal (path efficiency about 0.5) but too slowly.",
+}
+
+
+# Clips linked from the report when DIR/clips holds them (made by `python -m cmsweep render`).
+CLIPS = (("fig12_obstacle.gif", "sweeps/fig12.toml", 60, 3, "the obstacle brought in at t = 3 s (muscle joint)"),
+         ("fig14_insect.gif", "sweeps/fig14.toml", 120, 6, "the insect with Type-C feedback, IC 0 (walks)"),
+         ("fig16_goal.gif", "sweeps/fig16.toml", 120, 6, "the goal-directed insect, IC 0"))
+
+
 def verdict(share):
     return "reproduced" if share >= REPRODUCED else "partly" if share >= PARTLY else "not reproduced"
 
@@ -201,5 +230,16 @@ def run_reproduce(out, quick=False, backend="cpu", claims=None):
              "| claim | paper | measured | verdict | figure |", "|---|---|---|---|---|"]
     for claim, share, measured, fig in rows:
         lines.append(f"| {claim.text} | {claim.figure} | {measured} | {verdict(share)} | ![]({fig}) |")
+    why = [(c, WHY.get(c.key, WHY.get(c.key.split("_")[0]))) for c, share, _, _ in rows if verdict(share) != "reproduced"]
+    if any(text for _, text in why):
+        lines += ["", "## Why the other claims fail (measured, see the README)", ""]
+        for text in dict.fromkeys(t for _, t in why if t):          # one line per cause
+            keys = ", ".join(c.key for c, t in why if t == text)
+            lines.append(f"- **{keys}**: {text}")
+    clips = [c for c in CLIPS if (out / "clips" / c[0]).exists()]
+    if clips:
+        lines += ["", "## Clips", ""]
+        lines += [f"- [{name}](clips/{name}): {text} — `python -m cmsweep render --spec {spec} --ic 0 "
+                  f"--steps {steps} --every {every} --out DIR/clips/{name}`" for name, spec, steps, every, text in clips]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     return rows

@@ -44,7 +44,7 @@
 
   <worldbody>
     <light pos="0 0 4" dir="0 0 -1" directional="true"/>
-    <geom name="floor" type="plane" size="0 0 0.1" contype="1" conaffinity="2" rgba="0.85 0.85 0.8 1"/>
+    <geom name="floor" type="plane" size="0 0 0.1" contype="1" conaffinity="2" rgba="0.3 0.35 0.3 1"/>
     <!-- The disc body: radius 0.20 m, 0.02 m thick, 0.47 kg, free on the plane; it starts 0.158 m
          up, its feet just touching the floor (legs 0.1476 m high plus the 0.01 m capsule radius). -->
     <body name="torso" pos="0 0 0.158">
