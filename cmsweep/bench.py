@@ -45,9 +45,7 @@ def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fi
     for B in batch_sizes:
         batch = stack([make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(B)])
         run = make_rollout(body, setup, tangent)
-        t = time.perf_counter()
-        run(batch)
-        first = time.perf_counter() - t
+        run(batch)                       # compiles (ahead of time, counted in run.compile_s)
         times = []
         for _ in range(repeats):
             t = time.perf_counter()
@@ -56,7 +54,7 @@ def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fi
         wall = min(times)
         steps = B * n_steps * body.substeps
         rows.append({"workload": _workload(preset, tangent), "backend": "mjx", "device": _device(),
-                     "batch": B, "wall_s": wall, "compile_s": max(first - wall, 0.0),
+                     "batch": B, "wall_s": wall, "compile_s": run.compile_s,
                      "rate": steps / wall, "unit": "instance-steps/s", "peak_mem_mib": _peak_mem()})
     return rows
 
@@ -170,22 +168,43 @@ def format_table(rows):
     return "\n".join(lines)
 
 
-def run_bench(quick, out=None):
+WORKLOADS = ("exact", "cpu-batch", "rollout", "tangent", "lyap", "insect")
+
+
+def run_bench(quick, out=None, steps=None, sizes=None, skip=()):
+    """The table. steps: chaos steps of the rollout workloads (default 310, the insect 353; the
+    rate per instance-step does not depend on it, the wall time does); sizes: rollout batch
+    sizes; skip: names of WORKLOADS to leave out."""
     import jax
+    unknown = set(skip) - set(WORKLOADS)
+    if unknown:
+        from .params import InputError
+        raise InputError(f"--skip: unknown workload(s) {', '.join(sorted(unknown))}; choose from {', '.join(WORKLOADS)}")
     gpu = jax.default_backend() != "cpu"
     if quick:
-        sizes, lyap_sizes = ([1024] if gpu else [16]), ([8192, 65536] if gpu else [64])
+        default_sizes, lyap_sizes = ([1024] if gpu else [16]), ([8192, 65536] if gpu else [64])
     else:
-        sizes, lyap_sizes = ([256, 1024, 4096, 16384, 32768] if gpu else [16, 64]), \
-                            ([1024, 8192, 32768, 65536] if gpu else [64, 256])
-    rows = bench_exact() + bench_cpu_batch(64 if quick else 1024)
-    rows += bench_rollout(sizes)
-    rows += bench_rollout(sizes[-1:], tangent=True)
-    rows += bench_lyap(lyap_sizes)
-    # the insect (contacts), Fig. 14, 60 s runs
-    insect = ([1024] if quick else [256, 1024, 4096]) if gpu else [4]
-    rows += bench_exact(2, 353, "fig14") + bench_cpu_batch(64 if quick or not gpu else 1024, 353, "fig14")
-    rows += bench_rollout(insect, 353, preset="fig14")
+        default_sizes, lyap_sizes = ([256, 1024, 4096, 16384, 32768] if gpu else [16, 64]), \
+                                    ([1024, 8192, 32768, 65536] if gpu else [64, 256])
+    sizes = list(sizes or default_sizes)
+    n_steps, insect_steps = steps or 310, steps or 353
+    want = [w for w in WORKLOADS if w not in skip]
+    rows = []
+    if "exact" in want:
+        rows += bench_exact(n_steps=n_steps)
+    if "cpu-batch" in want:
+        rows += bench_cpu_batch(64 if quick else 1024, n_steps)
+    if "rollout" in want:
+        rows += bench_rollout(sizes, n_steps)
+    if "tangent" in want:
+        rows += bench_rollout(sizes[-1:], n_steps, tangent=True)
+    if "lyap" in want:
+        rows += bench_lyap(lyap_sizes)
+    if "insect" in want:                      # the insect (contacts), Fig. 14
+        insect = ([1024] if quick else [256, 1024, 4096]) if gpu else [4]
+        rows += bench_exact(2, insect_steps, "fig14")
+        rows += bench_cpu_batch(64 if quick or not gpu else 1024, insect_steps, "fig14")
+        rows += bench_rollout(insect, insect_steps, preset="fig14")
     table = format_table(rows)
     cost = step_cost(4096 if gpu else 64)
     table += (f"\nXLA cost of one batched physics step (batch {cost['batch']}): "

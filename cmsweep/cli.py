@@ -111,6 +111,10 @@ def _add_bench(sub):
     p = sub.add_parser("bench", help="throughput table on the default device")
     p.add_argument("--quick", action="store_true")
     p.add_argument("--out", help="also write OUT.csv and OUT.json")
+    p.add_argument("--steps", type=int, help="chaos steps per rollout (default 310; the insect 353)")
+    p.add_argument("--sizes", help="comma list of rollout batch sizes (default by device)")
+    p.add_argument("--skip", default="", help="comma list of workloads to leave out: " + ", ".join(
+        ("exact", "cpu-batch", "rollout", "tangent", "lyap", "insect")))
 
 
 def _add_reproduce(sub):
@@ -360,7 +364,13 @@ def main(argv=None):
             return _cmd_render(args)
         if args.command == "bench":
             from .bench import run_bench
-            print(run_bench(args.quick, args.out))
+            try:
+                sizes = [int(v) for v in args.sizes.split(",")] if args.sizes else None
+            except ValueError:
+                raise InputError(f"--sizes {args.sizes!r}: expected a comma list of integers") from None
+            if args.steps is not None and args.steps < 1 or sizes and min(sizes) < 1:
+                raise InputError("--steps and --sizes must be positive")
+            print(run_bench(args.quick, args.out, args.steps, sizes, [w for w in args.skip.split(",") if w]))
             return 0
         if args.command == "lyap":
             return _cmd_lyap(args)

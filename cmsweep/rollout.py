@@ -9,6 +9,7 @@ every chaos step (`tangent.benettin`), giving the system's true maximal exponent
 
 import dataclasses
 import functools
+import time
 
 import jax
 import jax.numpy as jnp
@@ -148,8 +149,23 @@ def shard_over_devices(batch, devices):
     return jax.device_put(batch, NamedSharding(mesh, P("batch"))), pad, NamedSharding(mesh, P())
 
 
+# Compiled executables, one per (body, setup, tangent, batch shapes, devices): compiled ahead of
+# time so that the compile time is measured apart from the run (sweep summaries, bench).
+_EXECUTABLES = {}
+
+
+def _executable(fn, key, *args):
+    """(executable, seconds spent compiling it now: 0.0 when it was cached)."""
+    if key in _EXECUTABLES:
+        return _EXECUTABLES[key], 0.0
+    t = time.perf_counter()
+    _EXECUTABLES[key] = fn.lower(*args).compile()
+    return _EXECUTABLES[key], time.perf_counter() - t
+
+
 def make_rollout(body, setup, tangent=False, devices=None):
-    """A function batch_params -> Trace (NumPy arrays), compiled once per (body, setup, tangent).
+    """A function batch_params -> Trace (NumPy arrays), compiled once per (body, setup, tangent)
+    and batch shape; `run.compile_s` adds up the seconds this function spent compiling.
 
     The batch is split over all local devices (or `devices`), so a machine with several GPUs uses
     all of them with no change to the caller; each instance's lane is independent, so the result
@@ -158,13 +174,24 @@ def make_rollout(body, setup, tangent=False, devices=None):
     mx = mjx.put_model(body.mj_model)
     fn = _compiled(body, setup, tangent)
 
+    def call(mx_, batch_):
+        shapes = tuple((x.shape, str(x.dtype)) for x in jax.tree_util.tree_leaves(batch_))
+        key = (body, setup, tangent, shapes, tuple(str(d) for d in devices))
+        exe, seconds = _executable(fn, key, mx_, batch_)
+        run.compile_s += seconds
+        return exe(mx_, batch_)
+
     def run(batch):
+        batch = jax.tree_util.tree_map(np.asarray, batch)
         if len(devices) == 1:
-            return jax.tree_util.tree_map(np.asarray, fn(mx, batch))
+            with jax.default_device(devices[0]):
+                out = call(jax.device_put(mx, devices[0]), jax.device_put(batch, devices[0]))
+            return jax.tree_util.tree_map(np.asarray, out)
         sharded, pad, replicated = shard_over_devices(batch, devices)
-        out = fn(jax.device_put(mx, replicated), sharded)
+        out = call(jax.device_put(mx, replicated), sharded)
         size = len(jax.tree_util.tree_leaves(batch)[0])
         return jax.tree_util.tree_map(lambda x: np.asarray(x)[:size] if np.ndim(x) else np.asarray(x), out)
 
     run.jitted = fn
+    run.compile_s = 0.0
     return run

@@ -99,15 +99,17 @@ def _write_json(path, obj):
 
 
 def _simulate_chunk(sweep, body, backend, params, chunk):
-    """Traces of one chunk (padded to `chunk` on mjx so every call has the same shapes)."""
+    """(traces of one chunk, seconds spent compiling for it). On mjx the chunk is padded to
+    `chunk` instances so that every call has the same shapes and compiles once."""
     if backend == "cpu":
         from . import cpu_batch
         if cpu_batch.supports(body):       # all cores through mujoco.rollout
-            return cpu_batch.run_batch(body, sweep.setup, params, tangent=sweep.tangent)
-        return stack_traces([run_exact(body, sweep.setup, p, tangent=sweep.tangent) for p in params])
+            return cpu_batch.run_batch(body, sweep.setup, params, tangent=sweep.tangent), 0.0
+        return stack_traces([run_exact(body, sweep.setup, p, tangent=sweep.tangent) for p in params]), 0.0
     padded = params + [params[-1]] * (chunk - len(params))
-    trace = make_rollout(body, sweep.setup, sweep.tangent)(stack(padded))
-    return jax.tree_util.tree_map(lambda x: x[: len(params)], trace)
+    run = make_rollout(body, sweep.setup, sweep.tangent)
+    trace = run(stack(padded))
+    return jax.tree_util.tree_map(lambda x: x[: len(params)], trace), run.compile_s
 
 
 def process_share():
@@ -148,6 +150,7 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
     starts = list(range(0, len(rows), chunk))
     progress = Progress(len(rows), quiet)
     t_start, compute_s = time.time(), 0.0
+    timing = {"compile_s": 0.0, "simulate_s": 0.0, "analyse_s": 0.0}   # this process, this call
     for i, s in enumerate(starts):
         path = out / "chunks" / f"chunk-{i:05d}.parquet"
         n = min(chunk, len(rows) - s)
@@ -158,17 +161,21 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
             progress.update(n, skipped=True)
             continue
         t = time.time()
-        trace = _simulate_chunk(sweep, body, backend, params[s:s + n], chunk)
+        trace, compile_s = _simulate_chunk(sweep, body, backend, params[s:s + n], chunk)
+        t_sim = time.time()
         df = pd.DataFrame(rows[s:s + n])
         for k, v in analyse(trace, body.tc, body).items():
             df[k] = v
+        timing["analyse_s"] += time.time() - t_sim
+        timing["compile_s"] += compile_s
+        timing["simulate_s"] += t_sim - t - compile_s
         write_parquet(df, path, {"chunk": i, "config": config})
         compute_s += time.time() - t
         progress.update(n)
     progress.close()
     if rank != 0:
         return None, None, {"instances": sum(min(chunk, len(rows) - s) for i, s in enumerate(starts) if i % n_proc == rank),
-                            "wall_s": time.time() - t_start, "compute_s": compute_s, "process": rank}
+                            "wall_s": time.time() - t_start, "compute_s": compute_s, "process": rank} | timing
     _wait_for([out / "chunks" / f"chunk-{i:05d}.parquet" for i in range(len(starts))], 1.0, wait_timeout_s)
 
     instances = merge(sweep, out, config, len(starts))
@@ -177,7 +184,7 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
     from .plots import fig7_maps
     fig7_maps(cells, sweep, out / "fig7.png")
     summary = {"instances": len(instances), "wall_s": time.time() - t_start, "compute_s": compute_s,
-               "rank_corr_p_ordered_vs_class": rank_correlation(cells)}
+               "rank_corr_p_ordered_vs_class": rank_correlation(cells)} | timing
     _write_json(out / "run.json", {"config": config, "versions": versions(), "summary": summary})
     return instances, cells, summary
 

@@ -61,3 +61,25 @@ def test_verify_passes_on_a_tiny_case(capsys):
     assert main(["verify", "--cases", "fig5", "--seeds", "1", "--steps", str(SHORT)]) == 0
     out = capsys.readouterr().out
     assert "agreement: PASS" in out and "fig5" in out
+
+
+def test_bench_table_and_files(tmp_path, capsys):
+    """The bench prints its table and writes the same rows as CSV and JSON; --skip leaves
+    workloads out; the lyap rate is series per second."""
+    out = tmp_path / "bench"
+    assert main(["bench", "--quick", "--skip", "exact,cpu-batch,rollout,tangent,insect", "--out", str(out)]) == 0
+    table = capsys.readouterr().out
+    assert "lyap m=2 k=30" in table and "series/s" in table and "XLA cost" in table
+    rows = pd.read_csv(f"{out}.csv")
+    assert list(rows["workload"]) == ["lyap m=2 k=30"] and (rows["rate"] > 0).all()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--skip", "rollout,warp"], "unknown workload(s) warp"),
+    (["--sizes", "4,x"], "comma list of integers"),
+    (["--steps", "0"], "must be positive"),
+])
+def test_bench_bad_flags_are_one_line_exit_2(capsys, args, message):
+    assert main(["bench", "--quick"] + args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err

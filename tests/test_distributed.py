@@ -24,11 +24,22 @@ def _grid(*extra):
 def test_two_processes_share_chunks_and_merge_to_the_one_process_result(tmp_path):
     port = _free_port()
     shared = tmp_path / "two"
-    procs = [subprocess.Popen(_grid("--out", str(shared), "--coordinator", f"localhost:{port}",
-                                    "--num-processes", "2", "--process-id", str(i)),
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) for i in (1, 0)]
-    outs = [p.communicate(timeout=300)[0] for p in procs]
-    assert [p.returncode for p in procs] == [0, 0], outs
+    logs = [tmp_path / f"process-{i}.log" for i in (1, 0)]
+    # output to files, not pipes: a process blocked on a full pipe would stall the other at the
+    # coordination barrier
+    procs = []
+    for i, log in zip((1, 0), logs):
+        with open(log, "w") as f:
+            procs.append(subprocess.Popen(_grid("--out", str(shared), "--coordinator", f"localhost:{port}",
+                                                "--num-processes", "2", "--process-id", str(i)),
+                                          stdout=f, stderr=subprocess.STDOUT, text=True))
+    try:
+        codes = [p.wait(timeout=300) for p in procs]
+    finally:
+        for p in procs:
+            p.kill()
+    outs = [log.read_text() for log in logs]
+    assert codes == [0, 0], outs
     assert "process 1: computed its 4 instances" in outs[0]
     assert "wrote" in outs[1]
     single = tmp_path / "one"

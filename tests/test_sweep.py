@@ -121,6 +121,10 @@ def test_diverging_instance_is_a_flagged_row(tmp_path):
     assert np.isnan(bad["lyap_max"]) and not bad["ordered"] and bad["order_class"] == "C"
     good = df.iloc[0]
     assert np.isfinite(good["lyap_x"]) and np.isfinite(good["rhythmicity"])
+    # the summary splits the time: compiling (ahead of time, apart), simulating, analysing
+    summary = json.loads((out / "run.json").read_text())["summary"]
+    parts = [summary[k] for k in ("compile_s", "simulate_s", "analyse_s")]
+    assert min(parts) >= 0 and summary["simulate_s"] > 0 and sum(parts) <= summary["wall_s"]
 
 
 def test_kill_9_mid_sweep_then_resume(tiny_run, tmp_path):
