@@ -4,6 +4,9 @@ Workloads (each timed after a warm-up call that compiles; compile time reported 
   rollout      muscle joint, Fig. 7 setup (Type-A tension), 310 chaos steps, per batch size;
                instance-steps/s counts 0.01 s physics steps of one instance, chaos updates included
   rollout+tan  the same with the tangent-space exponent (jvp) in the scan
+  rollout N=24, N=48   the muscle joint with 24 and 48 fibres (analysis/make_fibres.py): cost
+               against the number of elements, at the largest batch size
+  insect       the insect robot (contacts), Fig. 14 setup
   lyap         the batched TISEAN-style estimator on 300-point series (series/s)
   exact        the single-run CPU path (MuJoCo C + NumPy float64), one core, for reference
   cpu-batch    the CPU baseline: the same closed loop with mujoco.rollout on all cores and the
@@ -32,15 +35,15 @@ def _peak_mem():
         return float("nan")
 
 
-def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fig7"):
+def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fig7", model=None):
     from .bodies import load_body
     from .params import Setup, make_params, stack
     from .presets import PRESETS
     from .rollout import make_rollout
 
     e = PRESETS[preset]
-    body = load_body(e.model)
-    setup = Setup(e.model, e.rule, e.sensor, n_steps)
+    body = load_body(model or e.model)
+    setup = Setup(body.name, e.rule, e.sensor, n_steps)
     rows = []
     for B in batch_sizes:
         batch = stack([make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(B)])
@@ -53,7 +56,7 @@ def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fi
             times.append(time.perf_counter() - t)
         wall = min(times)
         steps = B * n_steps * body.substeps
-        rows.append({"workload": _workload(preset, tangent), "backend": "mjx", "device": _device(),
+        rows.append({"workload": _workload(preset, tangent, model), "backend": "mjx", "device": _device(),
                      "batch": B, "wall_s": wall, "compile_s": run.compile_s,
                      "rate": steps / wall, "unit": "instance-steps/s", "peak_mem_mib": _peak_mem()})
     return rows
@@ -76,8 +79,13 @@ def bench_lyap(batch_sizes, n=300, repeats=2):
     return rows
 
 
-def _workload(preset, tangent=False):
-    return ("insect" if preset == "fig14" else "rollout") + ("+tan" if tangent else "")
+def _workload(preset, tangent=False, model=None):
+    """Row label: rollout / insect, '+tan' with the tangent exponent, ' N=24' for the muscle
+    joints with more fibres (analysis/make_fibres.py)."""
+    name = "insect" if preset == "fig14" else "rollout"
+    if model and model.startswith("muscle_joint_") and model.rsplit("_", 1)[1].isdigit():
+        name += " N=" + model.rsplit("_", 1)[1]
+    return name + ("+tan" if tangent else "")
 
 
 def bench_exact(n_instances=4, n_steps=310, preset="fig7"):
@@ -97,7 +105,7 @@ def bench_exact(n_instances=4, n_steps=310, preset="fig7"):
              "peak_mem_mib": float("nan")}]
 
 
-def bench_cpu_batch(batch, n_steps=310, preset="fig7"):
+def bench_cpu_batch(batch, n_steps=310, preset="fig7", model=None):
     import os
 
     from .bodies import load_body
@@ -106,11 +114,11 @@ def bench_cpu_batch(batch, n_steps=310, preset="fig7"):
     from .presets import PRESETS
 
     e = PRESETS[preset]
-    body = load_body(e.model)
-    setup = Setup(e.model, e.rule, e.sensor, n_steps)
+    body = load_body(model or e.model)
+    setup = Setup(body.name, e.rule, e.sensor, n_steps)
     plist = [make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(batch)]
     wall = _timed(lambda: run_batch(body, setup, plist))
-    return [{"workload": _workload(preset), "backend": f"cpu-batch ({os.cpu_count()} cores)", "device": "cpu",
+    return [{"workload": _workload(preset, model=model), "backend": f"cpu-batch ({os.cpu_count()} cores)", "device": "cpu",
              "batch": batch, "wall_s": wall, "compile_s": 0.0, "rate": batch * n_steps * body.substeps / wall,
              "unit": "instance-steps/s", "peak_mem_mib": float("nan")}]
 
@@ -168,7 +176,8 @@ def format_table(rows):
     return "\n".join(lines)
 
 
-WORKLOADS = ("exact", "cpu-batch", "rollout", "tangent", "lyap", "insect")
+WORKLOADS = ("exact", "cpu-batch", "rollout", "tangent", "elements", "lyap", "insect")
+FIBRE_MODELS = ("muscle_joint_24", "muscle_joint_48")   # cost against the number of elements
 
 
 def run_bench(quick, out=None, steps=None, sizes=None, skip=()):
@@ -198,6 +207,11 @@ def run_bench(quick, out=None, steps=None, sizes=None, skip=()):
         rows += bench_rollout(sizes, n_steps)
     if "tangent" in want:
         rows += bench_rollout(sizes[-1:], n_steps, tangent=True)
+    if "elements" in want:                    # 24 and 48 fibres at the largest batch (12: above)
+        for model in FIBRE_MODELS:
+            if "cpu-batch" in want:
+                rows += bench_cpu_batch(64 if quick else 1024, n_steps, model=model)
+            rows += bench_rollout(sizes[-1:], n_steps, model=model)
     if "lyap" in want:
         rows += bench_lyap(lyap_sizes)
     if "insect" in want:                      # the insect (contacts), Fig. 14

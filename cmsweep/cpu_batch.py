@@ -24,7 +24,7 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from . import chaos
+from . import chaos, goal
 from .interface import Gains, GAIN_NAMES, element_output, motor_command, sensor_value
 from .rollout import Trace
 
@@ -34,10 +34,6 @@ TANGENT_SKIP = 10
 _SENSOR = {"actuator_force": mujoco.mjtSensor.mjSENS_ACTUATORFRC,
            "actuator_length": mujoco.mjtSensor.mjSENS_ACTUATORPOS}
 _QUANTITIES = ("actuator_force", "actuator_length")
-
-
-def supports(body):
-    return not body.events and body.goal is None
 
 
 @functools.lru_cache(maxsize=None)
@@ -103,18 +99,33 @@ def run_batch(body, setup, params_list, tangent=False, nthread=None):
     xy = np.full((n, setup.n_steps, 2), np.nan)
     u_out = np.full((n, setup.n_steps, N), np.nan)
     bad = np.zeros(lanes, bool)
-    control = np.zeros((lanes, 1, model.nu))
+    control_spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS
+    control = np.zeros((lanes, 1, model.nu + 3 * model.nmocap))
+    control[:, 0, model.nu:] = np.asarray(d0.mocap_pos).ravel()      # mocap bodies stay until an event
+    qpos_of = slice(phys.start, phys.start + model.nq)
+    where = np.tile(d0.xipos[body.global_body_id, :2] - body.global_origin, (lanes, 1))   # (x, y) now
     for step in range(setup.n_steps):
         u_out[:, step] = element_output(u[:n], g if not tangent else _first(g, n))
-        control[:, 0, body.actuator_ids] = np.clip(motor_command(u, g), body.ctrl_low, body.ctrl_high)
+        command = motor_command(u, g)
+        for ev in body.events:           # as exact.apply_events, for every lane at once
+            fire = body.event_fires(ev, state[:, 0])
+            target = np.broadcast_to(np.stack(np.broadcast_arrays(*ev.target(where.T)), axis=-1), (lanes, 3))
+            control[fire, 0, model.nu + 3 * ev.mocap: model.nu + 3 * ev.mocap + 3] = target[fire]
+        if body.goal is not None:        # as exact.apply_goal
+            target, lock = goal.commands(body.goal, state[:, qpos_of], where, np)
+            control[:, 0, body.goal.servo] = target
+            control[:, 0, body.goal.locks] = lock
+            command = command * (1.0 - lock)
+        control[:, 0, body.actuator_ids] = np.clip(command, body.ctrl_low, body.ctrl_high)
         states, sens = mujoco.rollout.rollout(model, datas, state, control, nstep=body.substeps,
-                                              control_spec=mujoco.mjtState.mjSTATE_CTRL)
+                                              control_spec=control_spec)
         state, reading = states[:, -1], sens[:, -1]
+        where = reading[:, -3:-1] - body.global_origin
         bad |= ~np.isfinite(state).all(axis=1) | (state[:, 0] < state0[0] + (step + 1) * body.tc - 1e-6)
         q = reading[:, k * N:(k + 1) * N]
         s = sensor_value((q - spec.offset) / spec.scale, g, spec.clamp_s_in)
         u = chaos.update(setup.rule, u, s, a, e1, e2, xp=np)
-        xy[:, step] = reading[:n, -3:-1] - body.global_origin
+        xy[:, step] = where[:n]
         if tangent:
             dz = np.concatenate([state[n:, phys] - state[:n, phys], u[n:] - u[:n]], axis=1)
             dist = np.linalg.norm(dz, axis=1)

@@ -5,8 +5,9 @@ Once per chaos step the robot senses the direction of the goal and
   2. freezes the legs most nearly perpendicular to the goal direction (lock actuators: a PD pull
      of the hip to 0, switched on by ctrl 1), and zeroes their motor torque;
 the other legs run the chaos rule unchanged, and every element, frozen or not, keeps iterating on
-its own sensor. The functions take the array module `xp` (jax.numpy or numpy), so the batched
-rollout and the exact path share them.
+its own sensor. The functions take the array module `xp` (jax.numpy or numpy) and any leading
+batch axes, so the MJX rollout (one instance under vmap), the exact path (one instance) and the
+CPU batch (all instances at once, NumPy) share them.
 """
 
 import dataclasses
@@ -28,8 +29,8 @@ class Goal:
 
 
 def yaw(quat, xp):
-    """Heading of a body about z from its quaternion (w, x, y, z)."""
-    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
+    """Heading of a body about z from its quaternion (..., 4) = (w, x, y, z)."""
+    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
     return xp.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
@@ -38,16 +39,16 @@ def _wrap(angle, xp):
 
 
 def commands(goal, qpos, xy, xp):
-    """(servo target angle, lock (N,) in {0, 1}) for the current state of one instance.
+    """(servo target angle (...), lock (..., N) in {0, 1}) for states qpos (..., nq) at xy (..., 2).
 
     The goal direction is taken in the torso frame; the weight goes to the opposite azimuth, the
     servo target chosen nearest the hinge's current angle (the hinge turns without limit)."""
-    heading = yaw(qpos[goal.torso_qpos + 3: goal.torso_qpos + 7], xp)
-    to_goal = xp.arctan2(goal.xy[1] - xy[1], goal.xy[0] - xy[0]) - heading
-    hinge = qpos[goal.hinge_qpos]
+    heading = yaw(qpos[..., goal.torso_qpos + 3: goal.torso_qpos + 7], xp)
+    to_goal = xp.arctan2(goal.xy[1] - xy[..., 1], goal.xy[0] - xy[..., 0]) - heading
+    hinge = qpos[..., goal.hinge_qpos]
     target = hinge + _wrap(to_goal + math.pi - hinge, xp)
-    sideways = xp.abs(xp.cos(xp.asarray(goal.leg_azimuth) - to_goal))    # 0 = perpendicular
-    rank = xp.argsort(xp.argsort(sideways))
+    sideways = xp.abs(xp.cos(xp.asarray(goal.leg_azimuth) - to_goal[..., None]))    # 0 = perpendicular
+    rank = xp.argsort(xp.argsort(sideways, axis=-1), axis=-1)
     lock = (rank < goal.n_frozen).astype(qpos.dtype)
     return target, lock
 

@@ -28,12 +28,11 @@ import numpy as np
 import pandas as pd
 
 from .bodies import load_body
-from .exact import run_exact
 from .grid import GRID_KEYS, Sweep
 from .measures import analyse
 from .output import write_parquet
 from .params import InputError, stack
-from .rollout import make_rollout, stack_traces
+from .rollout import make_rollout
 
 def versions():
     import mujoco
@@ -102,10 +101,8 @@ def _simulate_chunk(sweep, body, backend, params, chunk):
     """(traces of one chunk, seconds spent compiling for it). On mjx the chunk is padded to
     `chunk` instances so that every call has the same shapes and compiles once."""
     if backend == "cpu":
-        from . import cpu_batch
-        if cpu_batch.supports(body):       # all cores through mujoco.rollout
-            return cpu_batch.run_batch(body, sweep.setup, params, tangent=sweep.tangent), 0.0
-        return stack_traces([run_exact(body, sweep.setup, p, tangent=sweep.tangent) for p in params]), 0.0
+        from . import cpu_batch            # all cores through mujoco.rollout
+        return cpu_batch.run_batch(body, sweep.setup, params, tangent=sweep.tangent), 0.0
     padded = params + [params[-1]] * (chunk - len(params))
     run = make_rollout(body, sweep.setup, sweep.tangent)
     trace = run(stack(padded))

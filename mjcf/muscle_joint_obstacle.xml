@@ -28,9 +28,10 @@
        feasibility search. Gravity is off: the body is a horizontal-table muscle joint whose
        motion is set by the muscles alone (with F0 ~ 100 N the gravity torque on the 0.13 kg link
        is about 3 % of one muscle's torque, but it biases every run toward the joint limit). -->
-  <!-- Elliptic friction cone, as for the insect: with the default pyramid MJX 3.17 leaves MuJoCo C
-       within one step in contact (README "The insect on MJX"). -->
-  <option timestep="0.01" integrator="implicitfast" gravity="0 0 0" cone="elliptic" iterations="4" ls_iterations="8"/>
+  <!-- Default (pyramidal) cone: the obstacle contact is frictionless (condim 1), so the cone type
+       does not enter the physics, and MJX 3.17 rejects condim 1 with an elliptic cone. (The
+       insect's frictional contacts need the elliptic cone: README "The insect on MJX".) -->
+  <option timestep="0.01" integrator="implicitfast" gravity="0 0 0" iterations="4" ls_iterations="8"/>
 
   <!-- rendering only (python -m cmsweep render): a brighter headlight -->
   <visual>

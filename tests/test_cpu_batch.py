@@ -3,7 +3,7 @@
 import numpy as np
 
 from cmsweep import chaos, chaos_np
-from cmsweep.cpu_batch import run_batch, supports
+from cmsweep.cpu_batch import run_batch
 from cmsweep.bodies import load_body
 from cmsweep.exact import run_exact
 from cmsweep.params import Setup
@@ -36,6 +36,18 @@ def test_batch_equals_exact_path(body):
         assert not batch.diverged.any()
 
 
-def test_bodies_with_events_or_contacts_are_left_to_the_exact_path():
-    assert supports(load_body("muscle_joint")) and supports(load_body("muscle_joint_askew"))
-    assert not supports(load_body("muscle_joint_obstacle"))
+def test_scripted_obstacle_moves_in_like_the_exact_path():
+    """The obstacle (a mocap body, event at t = 3 s) is brought in between chaos periods through
+    mujoco.rollout's control vector: the batch follows the exact path through the event and the
+    collisions after it (the cold solver start of each period: within 1e-4 m)."""
+    body = load_body("muscle_joint_obstacle")
+    e = PRESETS["fig12"]
+    setup = Setup(body.name, e.rule, e.sensor, 24)            # 24 x 0.17 s: past the event at 3 s
+    plist = [preset_params("fig12", s, body) for s in range(2)]
+    batch = run_batch(body, setup, plist, nthread=2)
+    refs = [run_exact(body, setup, p) for p in plist]
+    event_step = int(np.ceil(3.0 / body.tc))
+    assert all(r.contact[:event_step].sum() == 0 for r in refs)      # absent before 3 s
+    assert any(r.contact[event_step:].sum() > 0 for r in refs)       # then in the way
+    for i, ref in enumerate(refs):
+        np.testing.assert_allclose(batch.xy[i], ref.xy, atol=1e-4)

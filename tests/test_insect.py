@@ -75,6 +75,27 @@ def test_goal_commands_weight_opposite_and_perpendicular_legs_frozen(insect_goal
     assert float(t_j) == pytest.approx(t_np, abs=1e-6)
 
 
+def test_goal_commands_batched_equal_one_at_a_time(insect_goal, rng):
+    g = insect_goal.goal
+    qpos = rng.normal(size=(5, insect_goal.mj_model.nq))
+    qpos[:, g.torso_qpos + 3: g.torso_qpos + 7] /= np.linalg.norm(qpos[:, g.torso_qpos + 3: g.torso_qpos + 7], axis=1, keepdims=True)
+    xy = rng.normal(size=(5, 2))
+    target, lock = goal.commands(g, qpos, xy, np)
+    for k in range(5):
+        t1, l1 = goal.commands(g, qpos[k], xy[k], np)
+        assert target[k] == t1 and (lock[k] == l1).all()
+
+
+def test_cpu_batch_runs_the_goal_robot_like_exact(insect_goal):
+    """The goal controller (servo target, leg locks) computed between periods for the whole batch
+    gives the exact path's walk (cold vs warm solver start: within 1e-4 m over 12 chaos steps)."""
+    setup = Setup("insect_goal", "C", "angle", 12)
+    params = [preset_params("fig16", s, insect_goal) for s in range(2)]
+    fast = cpu_batch.run_batch(insect_goal, setup, params, nthread=2)
+    ref = stack_traces([exact.run_exact(insect_goal, setup, p) for p in params])
+    np.testing.assert_allclose(fast.xy, ref.xy, atol=1e-4)
+
+
 def test_frozen_legs_stay_still_and_weight_turns(insect_goal):
     setup = Setup("insect_goal", "C", "angle", 30)
     p = preset_params("fig16", 0, insect_goal)
@@ -108,7 +129,6 @@ def test_mjx_agrees_with_mujoco_c_in_contact(insect):
 def test_cpu_batch_runs_the_insect_like_exact(insect):
     setup = Setup("insect", "C", "angle", 60)          # the measures need >= 60 steps
     params = [preset_params("fig14", s, insect) for s in range(3)]
-    assert cpu_batch.supports(insect) and not cpu_batch.supports(load_body("insect_goal"))
     fast = cpu_batch.run_batch(insect, setup, params)
     ref = stack_traces([exact.run_exact(insect, setup, p) for p in params])
     np.testing.assert_allclose(fast.xy[:, :3], ref.xy[:, :3], atol=1e-4)   # cold vs warm solver start

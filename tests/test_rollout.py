@@ -64,11 +64,14 @@ def test_closed_loop_tracks_cpu_over_initial_horizon(body, fig4_setup, fig4_batc
 
 def test_second_call_compiles_nothing(body, fig4_setup, fig4_batch):
     plist, run, _ = fig4_batch
-    before = run.jitted._cache_size()
+    from cmsweep import rollout
+    compiled, executables = run.compile_s, len(rollout._EXECUTABLES)
     new = [preset_params("fig4", s, body) for s in (7, 8, 9)]
     new = [type(p)(1.5, 0.1, 0.2, p.gains, p.u0) for p in new]
     out = run(stack(new))
-    assert run.jitted._cache_size() == before == 1
+    again = make_rollout(body, fig4_setup)(stack(new))       # a new closure shares the executable
+    assert run.compile_s == compiled and len(rollout._EXECUTABLES) == executables
+    np.testing.assert_array_equal(again.xy, out.xy)
     assert np.isfinite(out.xy).all()
 
 
