@@ -3,13 +3,17 @@
 Each candidate edits mjcf/insect.xml (or insect_goal.xml) through MjSpec: hip damping and
 armature, leg mass and length, splay angle, the swing axis (radial or tangential), the goal
 weight and the leg locks. Every candidate runs the paper's cases over many initial conditions at
-once (cmsweep.cpu_batch on all cores, or the exact path for the goal robot) and is scored by the
+once (cmsweep.cpu_batch on all cores; the first goal search, insect_search_goal.csv, ran on the
+exact path before cpu_batch ran the goal controller) and is scored by the
 shares the reproduction report uses (cmsweep.locomotion). Results go to a CSV, one row per
 candidate, so the search can be read and re-ranked later.
 
     python analysis/insect_search.py --out analysis/insect_search.csv [--ics 32]
     python analysis/insect_search.py --out analysis/insect_search_refine.csv --refine
     python analysis/insect_search.py --out analysis/insect_search_goal.csv --goal
+    python analysis/insect_search.py --out analysis/insect_search_goal_long.csv --goal-long
+    python analysis/insect_search.py --out analysis/insect_search_goal_splay.csv --goal-splay
+    python analysis/insect_search.py --out analysis/insect_search_goal_refine.csv --goal-refine --seed 32
 """
 
 import argparse
@@ -28,17 +32,15 @@ import pandas as pd
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 from cmsweep import cpu_batch  # noqa: E402
 from cmsweep.bodies import load_body  # noqa: E402
-from cmsweep.exact import run_exact  # noqa: E402
 from cmsweep.measures import analyse  # noqa: E402
 from cmsweep.params import Setup, make_params  # noqa: E402
 from cmsweep.presets import PRESETS  # noqa: E402
-from cmsweep.rollout import stack_traces  # noqa: E402
 
 TMP = pathlib.Path(tempfile.mkdtemp(prefix="insect_search_"))
 
 
 def variant(model, damping=None, armature=None, leg_mass=None, leg_length=None, splay=None,
-            axis=None, weight_mass=None, lock_kp=None):
+            axis=None, weight_mass=None, lock_kp=None, n_frozen=None):
     """A Body like load_body(model) with the edited MJCF (written to a temporary file)."""
     base = load_body(model)
     spec = mujoco.MjSpec.from_file(base.mjcf_path)
@@ -66,17 +68,15 @@ def variant(model, damping=None, armature=None, leg_mass=None, leg_length=None, 
     model_c = spec.compile()
     path = TMP / f"v{id(spec)}.xml"
     path.write_text(spec.to_xml())
-    return dataclasses.replace(base, mj_model=model_c, mjcf_path=str(path))
+    goal = base.goal if n_frozen is None else dataclasses.replace(base.goal, n_frozen=n_frozen)
+    return dataclasses.replace(base, mj_model=model_c, mjcf_path=str(path), goal=goal)
 
 
-def run_case(body, preset, a, steps, ics):
+def run_case(body, preset, a, steps, ics, seed=0):
     e = PRESETS[preset]
     setup = Setup(body.name, e.rule, e.sensor, steps)
-    plist = [make_params(a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(ics)]
-    if cpu_batch.supports(body):
-        trace = cpu_batch.run_batch(body, setup, plist)
-    else:
-        trace = stack_traces([run_exact(body, setup, p) for p in plist])
+    plist = [make_params(a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(seed, seed + ics)]
+    trace = cpu_batch.run_batch(body, setup, plist)
     return pd.DataFrame(analyse(trace, body.tc, body))
 
 
@@ -88,6 +88,8 @@ def summary(df, tag):
            f"{tag}_group": df.largest_leg_group.median()}
     if "goal_reached_s" in df:
         out |= {f"{tag}_reached": np.isfinite(df.goal_reached_s).mean(),
+                f"{tag}_reached_120s": (df.goal_reached_s <= 120.0).mean(),
+                f"{tag}_reached_s": df.goal_reached_s.median(),
                 f"{tag}_dist_end": df.goal_distance_end.median(), f"{tag}_eff": df.path_efficiency.median()}
     return out
 
@@ -97,6 +99,14 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--ics", type=int, default=32)
     ap.add_argument("--goal", action="store_true", help="search the goal-directed robot's choices")
+    ap.add_argument("--goal-long", action="store_true",
+                    help="the goal robot over 300 s: weight, legs frozen, lock stiffness")
+    ap.add_argument("--goal-splay", action="store_true",
+                    help="leg splay (inward, vertical, outward) for the goal robot over 300 s, and its "
+                         "effect on the Fig. 14 and no-feedback cases")
+    ap.add_argument("--goal-refine", action="store_true",
+                    help="the goal robot with 2 frozen legs: weight 0.75-1.5 kg, lock stiffness 4 / 8")
+    ap.add_argument("--seed", type=int, default=0, help="first IC seed (fresh seeds check a choice)")
     ap.add_argument("--refine", action="store_true", help="a finer grid around the best radial-swing leg")
     args = ap.parse_args()
     rows = []
@@ -106,12 +116,24 @@ def main():
         keys = ("damping", "armature", "leg_mass", "splay", "axis")
         cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353)]
         model = "insect"
-    elif not args.goal:
+    elif args.goal_refine:
+        grid = itertools.product([0.75, 1.0, 1.5], [2], [4.0, 8.0], [1.6])
+        keys = ("weight_mass", "n_frozen", "lock_kp", "a")
+        model = "insect_goal"
+    elif args.goal_splay:
+        grid = itertools.product([-0.18, 0.0, 0.18], [0.25, 0.5, 1.0], [2, 4], [4.0], [1.6])
+        keys = ("splay", "weight_mass", "n_frozen", "lock_kp", "a")
+        model = "insect_goal"
+    elif not (args.goal or args.goal_long or args.goal_refine):
         grid = itertools.product([0.005, 0.011, 0.025], [0.001, 0.0025, 0.006], [0.067, 0.15],
                                  [0.18, 0.35], ["radial", "tangential"])
         keys = ("damping", "armature", "leg_mass", "splay", "axis")
         cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353), ("nofb16", "insect_nofb", 1.6, 353)]
         model = "insect"
+    elif args.goal_long:
+        grid = itertools.product([0.25, 0.5, 1.0], [2, 4, 6], [1.0, 4.0], [1.6])
+        keys = ("weight_mass", "n_frozen", "lock_kp", "a")
+        model = "insect_goal"
     else:
         grid = itertools.product([0.1, 0.25, 0.5], [1.0, 4.0], [1.47, 1.6])
         keys = ("weight_mass", "lock_kp", "a")
@@ -120,10 +142,15 @@ def main():
         choice = dict(zip(keys, values))
         t = time.time()
         row = dict(choice)
-        if args.goal:
+        if args.goal or args.goal_long or args.goal_splay or args.goal_refine:
             a = choice.pop("a")
             body = variant(model, **choice)
-            row |= summary(run_case(body, "fig16", a, 706, args.ics), "goal")
+            row |= summary(run_case(body, "fig16", a, 706 if args.goal else 1765, args.ics, args.seed), "goal")
+            if args.goal_splay:           # the same legs on the plain insect
+                legs = variant("insect", splay=choice["splay"])
+                for tag, preset, a_case in (("fig14", "fig14", 1.47), ("nofb", "insect_nofb", 1.47),
+                                            ("nofb16", "insect_nofb", 1.6)):
+                    row |= summary(run_case(legs, preset, a_case, 353, args.ics), tag)
         else:
             body = variant(model, **choice)
             for tag, preset, a, steps in cases:

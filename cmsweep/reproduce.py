@@ -60,8 +60,10 @@ CLAIMS = (
           "no net locomotion", "insect_nofb", "insect", 1.6, steps=353),
     Claim("fig14", "Fig. 14", "insect, Type-C feedback: after a few seconds steady locomotion in a "
           "stable direction", "fig14", "insect", 1.47, steps=353),
+    # the paper gives no duration for Fig. 16; 1765 chaos steps = 300 s (7.07 m at the 0.02-0.06 m/s
+    # the walkers reach needs 120-350 s)
     Claim("fig16", "Fig. 16", "goal-directed insect: reaches the goal (-5, -5) from (0, 0)",
-          "fig16", "insect_goal", 1.6, steps=706),
+          "fig16", "insect_goal", 1.6, steps=1765),
 )
 
 # Fig. 14's "after the initial chaotic period (a few seconds)": steady locomotion by 10 s
@@ -188,8 +190,8 @@ WHY = {
     "fig14": "Type-C pulls 9-12 of the 12 legs into one phase in most ICs (hopping in place or drifting); a "
              "search over 96 leg bodies (analysis/insect_search*.csv) found none with steady walking in more "
              "than 12/32 ICs.",
-    "fig16": "the goal robot inherits fig14's problem: with all legs in phase there is no gait to steer; the "
-             "weight and leg locks bias the drift toward the goal (path efficiency about 0.5) but too slowly.",
+    "fig16": "the walk's direction depends on the weight and on how many legs are held: with the paper's 4 "
+             "frozen legs no weight of 0.25-1 kg reached the goal in 300 s (README, the goal search).",
 }
 
 

@@ -34,8 +34,11 @@
       <motor ctrlrange="-2 2" gear="1"/>
     </default>
     <default class="lock">
-      <!-- kp 4 N m / rad, kd 0.08 N m s / rad: the frozen leg settles within one chaos step -->
-      <general ctrlrange="0 1" gaintype="affine" gainprm="0 -4 -0.08" biastype="none"/>
+      <!-- kp 8 N m / rad, kd 0.16 N m s / rad: the frozen leg settles within one chaos step and
+           holds against the kicks of the others. Chosen by the goal search with the weight below
+           (README, "The goal-directed robot"): kp 4 reached the goal in 0/32 ICs with the 1.5 kg
+           weight, kp 8 in 29/32. -->
+      <general ctrlrange="0 1" gaintype="affine" gainprm="0 -8 -0.16" biastype="none"/>
     </default>
     <default class="leg">
       <geom type="capsule" size="0.01" mass="0.067" rgba="0.35 0.35 0.4 1"/>
@@ -52,14 +55,18 @@
       <geom name="torso" type="cylinder" size="0.2 0.01" mass="0.47" rgba="0.7 0.5 0.3 1"/>
       <include file="insect_legs.xml"/>
       <!-- Fig. 15: a weight on an arm, on a hinge above the body centre turning about z without
-           limit. Hinge angle 0 puts the weight over the leg at azimuth 0 (torso +x). 0.25 kg at
-           0.12 m: it moves the centre of mass 1.7 cm toward the rim, loading the legs on the
-           weight's side (the legs opposite the goal) more than the others. No contacts. -->
+           limit. Hinge angle 0 puts the weight over the leg at azimuth 0 (torso +x). 1.5 kg at
+           0.12 m (the robot without it: 1.28 kg): it moves the centre of mass 6.5 cm toward the
+           rim, loading the legs on the weight's side (the legs opposite the goal) more than the
+           others. The paper gives no mass; the goal search (analysis/insect_search_goal_*.csv)
+           chose it: 0.25 kg moved the robot toward the goal at about 0.01 m/s (0/32 reached in
+           300 s), 1.5 kg with 2 frozen legs reached it in 29/32 (seeds 32-63) and 28/32 (seeds
+           64-95, not used in the choice). No contacts. -->
       <body name="weight_arm" pos="0 0 0.03">
         <joint name="weight_hinge" type="hinge" axis="0 0 1" damping="0.05" limited="false"/>
         <geom name="weight_rod" type="capsule" fromto="0 0 0 0.12 0 0" size="0.004" mass="0.005"
               contype="0" conaffinity="0" rgba="0.2 0.2 0.2 1"/>
-        <geom name="weight" type="sphere" pos="0.12 0 0" size="0.03" mass="0.25" contype="0" conaffinity="0"
+        <geom name="weight" type="sphere" pos="0.12 0 0" size="0.03" mass="1.5" contype="0" conaffinity="0"
               rgba="0.8 0.1 0.1 1"/>
       </body>
     </body>

@@ -1,6 +1,7 @@
 """The insect robot (section 3.2): model structure, sensors, the goal controller, locomotion
 measures, and agreement of the MJX and CPU paths with contacts."""
 
+import dataclasses
 import math
 
 import jax.numpy as jnp
@@ -57,20 +58,23 @@ def test_only_robot_floor_contacts_and_angle_sensor(insect):
 
 
 def test_goal_commands_weight_opposite_and_perpendicular_legs_frozen(insect_goal):
-    g = insect_goal.goal
+    g4 = dataclasses.replace(insect_goal.goal, n_frozen=4)          # the paper's four legs
     qpos = np.zeros(insect_goal.mj_model.nq)
-    qpos[g.torso_qpos + 3] = 1.0                      # heading 0
-    target, lock = goal.commands(g, qpos, np.zeros(2), np)
+    qpos[g4.torso_qpos + 3] = 1.0                      # heading 0
+    target, lock = goal.commands(g4, qpos, np.zeros(2), np)
     # goal at -135 deg: the weight goes to +45 deg; legs at azimuth 120, 150, 300, 330 deg freeze
     assert target == pytest.approx(math.pi / 4)
     assert sorted(np.flatnonzero(lock)) == [4, 5, 10, 11]
-    # turned by 90 degrees the frozen legs shift by three places; numpy and jax agree
-    half = math.pi / 4
+    # the body's 2 frozen legs: turned by 15 degrees, the goal is at -150 deg in the torso frame and
+    # the legs exactly perpendicular to it are 4 (120 deg) and 10 (300 deg); numpy and jax agree
+    g = insect_goal.goal
+    assert g.n_frozen == 2
+    half = math.radians(15) / 2
     qpos[g.torso_qpos + 3: g.torso_qpos + 7] = [math.cos(half), 0, 0, math.sin(half)]
     t_np, l_np = goal.commands(g, qpos, np.zeros(2), np)
     t_j, l_j = goal.commands(g, jnp.asarray(qpos, jnp.float32), jnp.zeros(2), jnp)
-    assert sorted(np.flatnonzero(l_np)) == [1, 2, 7, 8]
-    assert t_np == pytest.approx(math.pi / 4 - math.pi / 2)
+    assert sorted(np.flatnonzero(l_np)) == [4, 10]
+    assert t_np == pytest.approx(math.radians(30))
     np.testing.assert_array_equal(np.asarray(l_j), l_np)
     assert float(t_j) == pytest.approx(t_np, abs=1e-6)
 
@@ -108,7 +112,7 @@ def test_frozen_legs_stay_still_and_weight_turns(insect_goal):
     exact.run_exact(insect_goal, setup, p, on_substep=record)
     theta = np.array([a for a, _, _ in angles[5:]])
     lock = np.array([l for _, l, _ in angles[5:]]).astype(bool)
-    assert lock.sum(axis=1).tolist() == [4] * len(lock)
+    assert lock.sum(axis=1).tolist() == [insect_goal.goal.n_frozen] * len(lock)
     assert np.abs(theta[lock]).max() < 0.05 < np.abs(theta[~lock]).max()
     # the weight hinge tracks the target: opposite the goal seen from the body
     assert abs(angles[-1][2]) > 0.3
