@@ -14,6 +14,7 @@ candidate, so the search can be read and re-ranked later.
     python analysis/insect_search.py --out analysis/insect_search_goal_long.csv --goal-long
     python analysis/insect_search.py --out analysis/insect_search_goal_splay.csv --goal-splay
     python analysis/insect_search.py --out analysis/insect_search_goal_refine.csv --goal-refine --seed 32
+    python analysis/insect_search.py --out analysis/insect_search_scale.csv --scale
 """
 
 import argparse
@@ -40,7 +41,7 @@ TMP = pathlib.Path(tempfile.mkdtemp(prefix="insect_search_"))
 
 
 def variant(model, damping=None, armature=None, leg_mass=None, leg_length=None, splay=None,
-            axis=None, weight_mass=None, lock_kp=None, n_frozen=None):
+            axis=None, weight_mass=None, lock_kp=None, n_frozen=None, torso_mass=None):
     """A Body like load_body(model) with the edited MJCF (written to a temporary file)."""
     base = load_body(model)
     spec = mujoco.MjSpec.from_file(base.mjcf_path)
@@ -60,8 +61,14 @@ def variant(model, damping=None, armature=None, leg_mass=None, leg_length=None, 
                 length = leg_length if leg_length is not None else math.hypot(g.fromto[3], g.fromto[5])
                 sp = splay if splay is not None else math.atan2(g.fromto[3], -g.fromto[5])
                 g.fromto = [0, 0, 0, length * math.sin(sp), 0, -length * math.cos(sp)]
+                foot_depth = length * math.cos(sp)
         if g.name == "weight" and weight_mass is not None:
             g.mass = weight_mass
+        if g.name == "torso" and torso_mass is not None:
+            g.mass = torso_mass
+    if leg_length is not None:           # start with the feet just touching the floor, as the MJCF does
+        torso = spec.body("torso")
+        torso.pos = [torso.pos[0], torso.pos[1], foot_depth + 0.0104]
     for a in spec.actuators:
         if a.name.startswith("lock") and lock_kp is not None:
             a.gainprm[1], a.gainprm[2] = -lock_kp, -0.02 * lock_kp
@@ -106,6 +113,8 @@ def main():
                          "effect on the Fig. 14 and no-feedback cases")
     ap.add_argument("--goal-refine", action="store_true",
                     help="the goal robot with 2 frozen legs: weight 0.75-1.5 kg, lock stiffness 4 / 8")
+    ap.add_argument("--scale", action="store_true",
+                    help="leg length and torso mass (the robot's scale and load) for Fig. 14 and no feedback")
     ap.add_argument("--seed", type=int, default=0, help="first IC seed (fresh seeds check a choice)")
     ap.add_argument("--refine", action="store_true", help="a finer grid around the best radial-swing leg")
     args = ap.parse_args()
@@ -115,6 +124,11 @@ def main():
                                  ["radial"])
         keys = ("damping", "armature", "leg_mass", "splay", "axis")
         cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353)]
+        model = "insect"
+    elif args.scale:
+        grid = itertools.product([0.10, 0.15, 0.20], [0.25, 0.47, 1.0])
+        keys = ("leg_length", "torso_mass")
+        cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353), ("nofb16", "insect_nofb", 1.6, 353)]
         model = "insect"
     elif args.goal_refine:
         grid = itertools.product([0.75, 1.0, 1.5], [2], [4.0, 8.0], [1.6])
