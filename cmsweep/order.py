@@ -115,6 +115,8 @@ def classify_batch(xy, tc, threshold=RHYTHMIC, window=WINDOW, hop=HOP, min_run=M
 def _classify_features(f, tc, threshold, min_run, angle_tol, round_):
     rhythmic = np.nan_to_num(f.rhythmicity, nan=0.0) > threshold
     W = len(rhythmic)
+    if W == 0:              # shorter than one window after the first 10 steps: no rhythm can be seen
+        return "C", float("nan")
     # A: the longest tail of rhythmic windows with the pattern of the last window (compared with
     # the last window, not the neighbour, so that a gradual drift across a switch still counts)
     if rhythmic[-1]:
