@@ -196,8 +196,9 @@ def _cmd_grid(args):
               f"{summary['wall_s']:.1f} s; process 0 merges into {out}")
         return 0
     print(f"wrote {out}/instances.parquet ({summary['instances']} instances), cells.parquet "
-          f"({len(cells)} cells), fig7.png; {summary['wall_s']:.1f} s; rank correlation of p_ordered "
-          f"with the class per cell: {summary['rank_corr_p_ordered_vs_class']:.2f}")
+          f"({len(cells)} cells), fig7.png; {summary['wall_s']:.1f} s (compile {summary['compile_s']:.1f}, "
+          f"simulate {summary['simulate_s']:.1f}, analyse {summary['analyse_s']:.1f}); rank correlation of "
+          f"p_ordered with the class per cell: {summary['rank_corr_p_ordered_vs_class']:.2f}")
     return 0
 
 

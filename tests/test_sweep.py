@@ -108,13 +108,14 @@ def test_spec_and_flags(tmp_path):
     assert df["lyap_true"].isna().all()
 
 
-def test_diverging_instance_is_a_flagged_row(tmp_path):
+def test_diverging_instance_is_a_flagged_row(tmp_path, capsys):
     """A gain of 1e39 overflows float32 (s = inf * 0 = NaN): that instance diverges on the MJX
     engine; its row says so, with NaN measures, and the other cell of the chunk is unaffected."""
     out = tmp_path / "div"
     args = ["grid", "--a", "1.6", "--eps", "0.3", "--g-s", "2.0,1e39", "--ics", "1", "--steps", "60",
             "--backend", "mjx", "--no-tangent", "--quiet", "--out", str(out)]
     assert main(args) == 0
+    assert "(compile " in capsys.readouterr().out           # the printed line splits the time too
     df = pd.read_parquet(out / "instances.parquet").sort_values("g_s")
     assert list(df["diverged"]) == [False, True]
     bad = df.iloc[1]
