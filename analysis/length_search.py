@@ -13,19 +13,11 @@ path as the report. The tension claims (Figs 3, 4, 10) do not read this sensor.
 
 import argparse
 import dataclasses
-import pathlib
-import sys
-import time
 
-import numpy as np
-import pandas as pd
+from claim_search import search
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
-from cmsweep.bodies import load_body  # noqa: E402
-from cmsweep.exact import run_exact  # noqa: E402
-from cmsweep.params import Setup, make_params  # noqa: E402
-from cmsweep.presets import PRESETS  # noqa: E402
-from cmsweep.reproduce import CLAIMS, evaluate  # noqa: E402
+from cmsweep.presets import PRESETS
+from cmsweep.reproduce import CLAIMS
 
 
 def narrower(body, f):
@@ -35,14 +27,6 @@ def narrower(body, f):
     return dataclasses.replace(body, sensors=sensors)
 
 
-def run_claim(claim, body, ics):
-    e = PRESETS[claim.preset]
-    setup = Setup(body.name, e.rule, e.sensor, claim.steps)
-    eps = e.eps1 if claim.eps is None else claim.eps
-    plist = [make_params(claim.a, eps, eps, e.gains, s, body.n_elements) for s in range(ics)]
-    return [run_exact(body, setup, p) for p in plist]
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", required=True)
@@ -50,19 +34,7 @@ def main():
     ap.add_argument("--factors", default="1,0.75,0.5,0.35,0.25")
     args = ap.parse_args()
     claims = [c for c in CLAIMS if PRESETS[c.preset].sensor == "length"]
-    rows = []
-    for f in [float(v) for v in args.factors.split(",")]:
-        row, t = {"factor": f}, time.time()
-        for claim in claims:
-            body = narrower(load_body(claim.model), f)
-            share, text = evaluate(claim, body, run_claim(claim, body, args.ics))
-            row[claim.key] = share
-            row[claim.key + "_text"] = text
-        row["seconds"] = time.time() - t
-        rows.append(row)
-        print({k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items() if not k.endswith("_text")},
-              flush=True)
-        pd.DataFrame(rows).to_csv(args.out, index=False)
+    search(claims, narrower, [float(v) for v in args.factors.split(",")], args.ics, args.out)
 
 
 if __name__ == "__main__":

@@ -12,16 +12,10 @@ over the report's ICs and is scored by reproduce.evaluate (the report's own meas
 import argparse
 import copy
 import dataclasses
-import pathlib
-import sys
-import time
 
-import pandas as pd
+from claim_search import search
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
-from cmsweep.bodies import load_body  # noqa: E402
-from cmsweep.reproduce import CLAIMS, evaluate  # noqa: E402
-from length_search import run_claim  # noqa: E402
+from cmsweep.reproduce import CLAIMS
 
 
 def stronger(body, f):
@@ -41,18 +35,7 @@ def main():
     ap.add_argument("--factors", default="0.5,0.75,1,1.5,2")
     args = ap.parse_args()
     claims = [c for c in CLAIMS if c.model.startswith("muscle_joint")]
-    rows = []
-    for f in [float(v) for v in args.factors.split(",")]:
-        row, t = {"factor": f}, time.time()
-        for claim in claims:
-            body = stronger(load_body(claim.model), f)
-            share, text = evaluate(claim, body, run_claim(claim, body, args.ics))
-            row[claim.key], row[claim.key + "_text"] = share, text
-        row["seconds"] = time.time() - t
-        rows.append(row)
-        print({k: (round(float(v), 3) if not isinstance(v, str) else v) for k, v in row.items()
-               if not k.endswith("_text")}, flush=True)
-        pd.DataFrame(rows).to_csv(args.out, index=False)
+    search(claims, stronger, [float(v) for v in args.factors.split(",")], args.ics, args.out)
 
 
 if __name__ == "__main__":
