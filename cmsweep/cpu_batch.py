@@ -4,15 +4,17 @@ between chaos periods. The fast path of `grid --backend cpu` on machines without
 system as `rollout` (MJX) and `exact` (one instance at a time), checked against the latter.
 
 mujoco.rollout returns states and sensor readings, not mjData fields, so the body's per-element
-quantities (actuator force and length) and the global body's centre of mass are read through
-sensors added to a copy of the model (sensors do not change the dynamics). MuJoCo computes
-sensors in the forward pass of each step, so the reading after a chaos period is that of its last
-physics step: the instant `exact` and `rollout` read. Bodies with scripted events or a goal
-controller take the exact path instead (mujoco.rollout cannot move mocap bodies or change
-controls within a chaos period). Bodies with contacts (the insect) run here, but the contact
-column is -1 (not counted): mujoco.rollout returns no contact list. The state passed between chaos
-periods has no solver warm start, so with contacts the solver starts cold each period (its
-result agrees to the solver tolerance).
+quantities (actuator force and length), the global body's centre of mass and, for bodies with
+contacts, the deepest contact (a contact sensor: found, distance) are read through sensors added
+to a copy of the model (sensors do not change the dynamics). MuJoCo computes sensors in the
+forward pass of each step, as `exact` reads data.contact after each mj_step, so the reading of a
+chaos period's last physics step is the instant `exact` and `rollout` read, and the contact
+column counts the physics steps with a penetrating contact as `exact` does. Everything that
+changes once per chaos step is computed here between periods, vectorised over the batch, and
+passed to mujoco.rollout as its per-period control: the motor commands, a goal controller's
+servo target and leg locks (goal.py), and scripted events' mocap positions (the control vector
+is ctrl then mocap_pos). The state passed between chaos periods has no solver warm start, so
+with contacts the solver starts cold each period (its result agrees to the solver tolerance).
 With tangent=True every instance gets a twin 1e-8 away, renormalised every chaos step, as in
 `exact`.
 """
@@ -36,9 +38,15 @@ _SENSOR = {"actuator_force": mujoco.mjtSensor.mjSENS_ACTUATORFRC,
 _QUANTITIES = ("actuator_force", "actuator_length")
 
 
+def has_contacts(model):
+    return bool(np.any((model.geom_contype | model.geom_conaffinity) != 0))
+
+
 @functools.lru_cache(maxsize=None)
 def sensing_model(body):
-    """The body's model plus sensors: per element force, per element length, the global COM."""
+    """The body's model (compiled again from its MJCF file) plus sensors: per element force, per
+    element length, the global COM (3), and for bodies with contacts the deepest contact
+    (found, dist) of all contacts."""
     spec = mujoco.MjSpec.from_file(body.mjcf_path)
     names = [mujoco.mj_id2name(body.mj_model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in body.actuator_ids]
     for kind in _QUANTITIES:
@@ -48,6 +56,11 @@ def sensing_model(body):
     s = spec.add_sensor()
     s.type, s.objtype = mujoco.mjtSensor.mjSENS_FRAMEPOS, mujoco.mjtObj.mjOBJ_BODY   # a body's COM (xipos)
     s.objname = mujoco.mj_id2name(body.mj_model, mujoco.mjtObj.mjOBJ_BODY, body.global_body_id)
+    if has_contacts(body.mj_model):
+        s = spec.add_sensor()
+        s.type = mujoco.mjtSensor.mjSENS_CONTACT          # no object named: every contact
+        s.intprm[0] = (1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)) | (1 << int(mujoco.mjtConDataField.mjCONDATA_DIST))
+        s.intprm[1], s.intprm[2] = 1, 1                   # reduce to the one contact of least distance
     model = spec.compile()
     # the compiler recomputes muscle length ranges by simulation; keep the body's own
     model.actuator_lengthrange[:] = body.mj_model.actuator_lengthrange
@@ -97,6 +110,8 @@ def run_batch(body, setup, params_list, tangent=False, nthread=None):
     spec = body.sensors[setup.sensor]
     k = _QUANTITIES.index(spec.quantity)
     xy = np.full((n, setup.n_steps, 2), np.nan)
+    touching = has_contacts(model)
+    contact = np.zeros((n, setup.n_steps), np.int32)
     u_out = np.full((n, setup.n_steps, N), np.nan)
     bad = np.zeros(lanes, bool)
     control_spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS
@@ -120,7 +135,9 @@ def run_batch(body, setup, params_list, tangent=False, nthread=None):
         states, sens = mujoco.rollout.rollout(model, datas, state, control, nstep=body.substeps,
                                               control_spec=control_spec)
         state, reading = states[:, -1], sens[:, -1]
-        where = reading[:, -3:-1] - body.global_origin
+        where = reading[:, 2 * N: 2 * N + 2] - body.global_origin
+        if touching:                     # physics steps of this period with a penetrating contact
+            contact[:, step] = ((sens[:n, :, 2 * N + 3] > 0) & (sens[:n, :, 2 * N + 4] < 0)).sum(axis=1)
         bad |= ~np.isfinite(state).all(axis=1) | (state[:, 0] < state0[0] + (step + 1) * body.tc - 1e-6)
         q = reading[:, k * N:(k + 1) * N]
         s = sensor_value((q - spec.offset) / spec.scale, g, spec.clamp_s_in)
@@ -139,8 +156,6 @@ def run_batch(body, setup, params_list, tangent=False, nthread=None):
     diverged = bad[:n] | (bad[n:] if tangent else False)
     xy[diverged] = np.nan
     lam = np.mean(logs[TANGENT_SKIP:], axis=0) if tangent and len(logs) > TANGENT_SKIP else np.full(n, np.nan)
-    has_contacts = np.any((model.geom_contype | model.geom_conaffinity) != 0)
-    contact = np.full((n, setup.n_steps), -1 if has_contacts else 0, np.int32)
     return Trace(xy=xy, u_out=u_out, contact=contact, diverged=diverged,
                  lyap_true=np.where(diverged, np.nan, lam))
 

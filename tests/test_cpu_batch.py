@@ -51,3 +51,4 @@ def test_scripted_obstacle_moves_in_like_the_exact_path():
     assert any(r.contact[event_step:].sum() > 0 for r in refs)       # then in the way
     for i, ref in enumerate(refs):
         np.testing.assert_allclose(batch.xy[i], ref.xy, atol=1e-4)
+        np.testing.assert_array_equal(batch.contact[i], ref.contact)      # collisions counted alike

@@ -136,7 +136,9 @@ def test_cpu_batch_runs_the_insect_like_exact(insect):
     fast = cpu_batch.run_batch(insect, setup, params)
     ref = stack_traces([exact.run_exact(insect, setup, p) for p in params])
     np.testing.assert_allclose(fast.xy[:, :3], ref.xy[:, :3], atol=1e-4)   # cold vs warm solver start
-    assert (fast.contact == -1).all()
+    # penetrating contacts per chaos period, read from a contact sensor, as the exact path counts them
+    np.testing.assert_array_equal(fast.contact[:, :3], ref.contact[:, :3])
+    assert (fast.contact[:, :3] > 0).all()
     cols = analyse(fast, insect.tc, insect)
     assert set(cols) == set(columns(insect)) and "speed" in cols and "goal_reached_s" not in cols
 
