@@ -15,6 +15,7 @@ candidate, so the search can be read and re-ranked later.
     python analysis/insect_search.py --out analysis/insect_search_goal_splay.csv --goal-splay
     python analysis/insect_search.py --out analysis/insect_search_goal_refine.csv --goal-refine --seed 32
     python analysis/insect_search.py --out analysis/insect_search_scale.csv --scale
+    python analysis/insect_search.py --out analysis/insect_search_torque.csv --torque
 """
 
 import argparse
@@ -41,7 +42,7 @@ TMP = pathlib.Path(tempfile.mkdtemp(prefix="insect_search_"))
 
 
 def variant(model, damping=None, armature=None, leg_mass=None, leg_length=None, splay=None,
-            axis=None, weight_mass=None, lock_kp=None, n_frozen=None, torso_mass=None):
+            axis=None, weight_mass=None, lock_kp=None, n_frozen=None, torso_mass=None, gear=None):
     """A Body like load_body(model) with the edited MJCF (written to a temporary file)."""
     base = load_body(model)
     spec = mujoco.MjSpec.from_file(base.mjcf_path)
@@ -70,13 +71,19 @@ def variant(model, damping=None, armature=None, leg_mass=None, leg_length=None, 
         torso = spec.body("torso")
         torso.pos = [torso.pos[0], torso.pos[1], foot_depth + 0.0104]
     for a in spec.actuators:
+        if a.name.startswith("tau") and gear is not None:      # torque = gear * m
+            a.gear[0] = gear
         if a.name.startswith("lock") and lock_kp is not None:
             a.gainprm[1], a.gainprm[2] = -lock_kp, -0.02 * lock_kp
     model_c = spec.compile()
     path = TMP / f"v{id(spec)}.xml"
     path.write_text(spec.to_xml())
     goal = base.goal if n_frozen is None else dataclasses.replace(base.goal, n_frozen=n_frozen)
-    return dataclasses.replace(base, mj_model=model_c, mjcf_path=str(path), goal=goal)
+    sensors = base.sensors
+    if gear is not None:     # the motor's actuator length is gear * theta: keep s_raw = theta
+        angle = base.sensors["angle"]
+        sensors = dict(sensors, angle=dataclasses.replace(angle, scale=angle.scale * gear))
+    return dataclasses.replace(base, mj_model=model_c, mjcf_path=str(path), goal=goal, sensors=sensors)
 
 
 def run_case(body, preset, a, steps, ics, seed=0):
@@ -115,6 +122,8 @@ def main():
                     help="the goal robot with 2 frozen legs: weight 0.75-1.5 kg, lock stiffness 4 / 8")
     ap.add_argument("--scale", action="store_true",
                     help="leg length and torso mass (the robot's scale and load) for Fig. 14 and no feedback")
+    ap.add_argument("--torque", action="store_true",
+                    help="the hip motors' gear (torque per unit command) for Fig. 14 and no feedback")
     ap.add_argument("--seed", type=int, default=0, help="first IC seed (fresh seeds check a choice)")
     ap.add_argument("--refine", action="store_true", help="a finer grid around the best radial-swing leg")
     args = ap.parse_args()
@@ -128,6 +137,11 @@ def main():
     elif args.scale:
         grid = itertools.product([0.10, 0.15, 0.20], [0.25, 0.47, 1.0])
         keys = ("leg_length", "torso_mass")
+        cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353), ("nofb16", "insect_nofb", 1.6, 353)]
+        model = "insect"
+    elif args.torque:
+        grid = itertools.product([0.5, 1.0, 1.5, 2.0, 3.0])
+        keys = ("gear",)
         cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353), ("nofb16", "insect_nofb", 1.6, 353)]
         model = "insect"
     elif args.goal_refine:
