@@ -31,10 +31,11 @@ def render_run(body, setup, params, path, every=3, size=(320, 240)):
     cls, onset = classify(run_exact(body, setup, params).xy, body.tc)
     label = f"class {cls}" + (f", order from {onset:.1f} s" if np.isfinite(onset) else "")
     renderer = mujoco.Renderer(body.mj_model, size[1], size[0])
-    cam, frames = _camera(mobile), []
+    cam, frames, steps = _camera(mobile), [], [0]
 
-    def take(data, k):
-        if k % every == 0:
+    def take(data, k):        # k counts substeps within a chaos step; steps[0] counts them all
+        steps[0] += 1
+        if (steps[0] - 1) % every == 0:
             if mobile:
                 x, y = body.global_xy(data)
                 cam.lookat[:] = (*data.xipos[body.global_body_id, :2], 0.1)

@@ -196,9 +196,12 @@ WHY = {
 
 
 # Clips linked from the report when DIR/clips holds them (made by `python -m cmsweep render`).
-CLIPS = (("fig12_obstacle.gif", "sweeps/fig12.toml", 60, 3, "the obstacle brought in at t = 3 s (muscle joint)"),
-         ("fig14_insect.gif", "sweeps/fig14.toml", 120, 6, "the insect with Type-C feedback, IC 0 (walks)"),
-         ("fig16_goal.gif", "sweeps/fig16.toml", 120, 6, "the goal-directed insect, IC 0"))
+# (file, spec, IC, chaos steps, a frame every N physics steps, caption)
+CLIPS = (("fig12_obstacle.gif", "sweeps/fig12.toml", 0, 60, 3, "the obstacle brought in at t = 3 s (muscle joint), IC 0"),
+         ("fig14_insect.gif", "sweeps/fig14.toml", 0, 120, 6, "the insect with Type-C feedback, IC 0 (walks)"),
+         ("fig16_goal.gif", "sweeps/fig16.toml", 1, 1765, 170,
+          "the goal-directed insect, IC 1 (IC 0 is one of the 3 of 32 still on the way at 300 s), "
+          "the whole 300 s, a frame every 1.7 s"))
 
 
 def verdict(share):
@@ -241,7 +244,7 @@ def run_reproduce(out, quick=False, backend="cpu", claims=None):
     clips = [c for c in CLIPS if (out / "clips" / c[0]).exists()]
     if clips:
         lines += ["", "## Clips", ""]
-        lines += [f"- [{name}](clips/{name}): {text} — `python -m cmsweep render --spec {spec} --ic 0 "
-                  f"--steps {steps} --every {every} --out DIR/clips/{name}`" for name, spec, steps, every, text in clips]
+        lines += [f"- [{name}](clips/{name}): {text} — `python -m cmsweep render --spec {spec} --ic {ic} "
+                  f"--steps {steps} --every {every} --out DIR/clips/{name}`" for name, spec, ic, steps, every, text in clips]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     return rows

@@ -48,6 +48,9 @@
   <worldbody>
     <light pos="0 0 4" dir="0 0 -1" directional="true"/>
     <geom name="floor" type="plane" size="0 0 0.1" contype="1" conaffinity="2" rgba="0.3 0.35 0.3 1"/>
+    <!-- The goal disc for rendering only (a site: no mass, no contacts, no effect on the physics).
+         The controller reads the goal from insect_goal.toml's [goal] (xy, radius), not from here. -->
+    <site name="goal" type="cylinder" pos="-5 -5 0.001" size="0.5 0.001" rgba="0.9 0.2 0.2 0.5"/>
     <!-- The disc body: radius 0.20 m, 0.02 m thick, 0.47 kg, free on the plane; it starts 0.158 m
          up, its feet just touching the floor (legs 0.1476 m high plus the 0.01 m capsule radius). -->
     <body name="torso" pos="0 0 0.158">
