@@ -56,7 +56,7 @@ def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fi
             times.append(time.perf_counter() - t)
         wall = min(times)
         steps = B * n_steps * body.substeps
-        rows.append({"workload": _workload(preset, tangent, model), "backend": "mjx", "device": _device(),
+        rows.append({"workload": _workload(preset, tangent, body.n_elements if model else None), "backend": "mjx", "device": _device(),
                      "batch": B, "wall_s": wall, "compile_s": run.compile_s,
                      "rate": steps / wall, "unit": "instance-steps/s", "peak_mem_mib": _peak_mem()})
     return rows
@@ -79,12 +79,12 @@ def bench_lyap(batch_sizes, n=300, repeats=2):
     return rows
 
 
-def _workload(preset, tangent=False, model=None):
-    """Row label: rollout / insect, '+tan' with the tangent exponent, ' N=24' for the muscle
-    joints with more fibres (analysis/make_fibres.py)."""
+def _workload(preset, tangent=False, n_elements=None):
+    """Row label: rollout / insect, ' N=24' for a body other than the preset's (the muscle joints
+    with more fibres, analysis/make_fibres.py), '+tan' with the tangent exponent."""
     name = "insect" if preset == "fig14" else "rollout"
-    if model and model.startswith("muscle_joint_") and model.rsplit("_", 1)[1].isdigit():
-        name += " N=" + model.rsplit("_", 1)[1]
+    if n_elements is not None:
+        name += f" N={n_elements}"
     return name + ("+tan" if tangent else "")
 
 
@@ -118,7 +118,7 @@ def bench_cpu_batch(batch, n_steps=310, preset="fig7", model=None):
     setup = Setup(body.name, e.rule, e.sensor, n_steps)
     plist = [make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(batch)]
     wall = _timed(lambda: run_batch(body, setup, plist))
-    return [{"workload": _workload(preset, model=model), "backend": f"cpu-batch ({os.cpu_count()} cores)", "device": "cpu",
+    return [{"workload": _workload(preset, n_elements=body.n_elements if model else None), "backend": f"cpu-batch ({os.cpu_count()} cores)", "device": "cpu",
              "batch": batch, "wall_s": wall, "compile_s": 0.0, "rate": batch * n_steps * body.substeps / wall,
              "unit": "instance-steps/s", "peak_mem_mib": float("nan")}]
 

@@ -113,8 +113,8 @@ def _add_bench(sub):
     p.add_argument("--out", help="also write OUT.csv and OUT.json")
     p.add_argument("--steps", type=int, help="chaos steps per rollout (default 310; the insect 353)")
     p.add_argument("--sizes", help="comma list of rollout batch sizes (default by device)")
-    p.add_argument("--skip", default="", help="comma list of workloads to leave out: " + ", ".join(
-        ("exact", "cpu-batch", "rollout", "tangent", "elements", "lyap", "insect")))
+    from .bench import WORKLOADS
+    p.add_argument("--skip", default="", help="comma list of workloads to leave out: " + ", ".join(WORKLOADS))
 
 
 def _add_reproduce(sub):

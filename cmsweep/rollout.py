@@ -184,14 +184,12 @@ def make_rollout(body, setup, tangent=False, devices=None):
     def run(batch):
         batch = jax.tree_util.tree_map(np.asarray, batch)
         if len(devices) == 1:
-            with jax.default_device(devices[0]):
-                out = call(jax.device_put(mx, devices[0]), jax.device_put(batch, devices[0]))
+            out = call(jax.device_put(mx, devices[0]), jax.device_put(batch, devices[0]))
             return jax.tree_util.tree_map(np.asarray, out)
         sharded, pad, replicated = shard_over_devices(batch, devices)
         out = call(jax.device_put(mx, replicated), sharded)
         size = len(jax.tree_util.tree_leaves(batch)[0])
         return jax.tree_util.tree_map(lambda x: np.asarray(x)[:size] if np.ndim(x) else np.asarray(x), out)
 
-    run.jitted = fn
     run.compile_s = 0.0
     return run
