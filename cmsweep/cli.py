@@ -122,6 +122,8 @@ def _add_reproduce(sub):
     p.add_argument("--quick", action="store_true", help="8 ICs per claim instead of 32")
     p.add_argument("--claims", help="comma list of claim keys (default: all)")
     p.add_argument("--backend", choices=("mjx", "cpu"), default="cpu")
+    p.add_argument("--overwrite", action="store_true",
+                   help="recompute claims already saved in DIR (default: keep them; an interrupted run resumes)")
     p.add_argument("--out", required=True, help="output directory")
 
 
@@ -357,7 +359,7 @@ def main(argv=None):
                 unknown = sorted(set(claims) - {c.key for c in CLAIMS})
                 if unknown:
                     raise InputError(f"unknown claim(s) {', '.join(unknown)}; expected {', '.join(c.key for c in CLAIMS)}")
-            for claim, share, measured, _ in run_reproduce(args.out, args.quick, args.backend, claims):
+            for claim, share, measured, _ in run_reproduce(args.out, args.quick, args.backend, claims, args.overwrite):
                 print(f"{claim.key:<10} {verdict(share):<15} {measured}")
             print(f"wrote {args.out}/report.md")
             return 0

@@ -9,6 +9,7 @@ reproduced. The measures and thresholds are fixed here, before looking at the ou
 """
 
 import dataclasses
+import json
 import pathlib
 
 import numpy as np
@@ -208,15 +209,33 @@ def verdict(share):
     return "reproduced" if share >= REPRODUCED else "partly" if share >= PARTLY else "not reproduced"
 
 
-def run_reproduce(out, quick=False, backend="cpu", claims=None):
-    """claims: keys of CLAIMS to run (default all)."""
+def _stored(out, claim, backend, n_ics):
+    """A claim's saved result from an earlier (perhaps interrupted) run into the same DIR with the
+    same backend and number of ICs, or None."""
+    path = out / "claims" / f"{claim.key}.json"
+    if not path.exists():
+        return None
+    saved = json.loads(path.read_text())
+    if saved["backend"] != backend or saved["n_ics"] != n_ics or not (out / saved["figure"]).exists():
+        return None
+    return saved
+
+
+def run_reproduce(out, quick=False, backend="cpu", claims=None, overwrite=False):
+    """claims: keys of CLAIMS to run (default all). Each claim's result is saved as it finishes
+    (DIR/claims/KEY.json and its figure), so an interrupted run resumes with the claims still
+    missing, and a run of a few claims updates their rows; the report lists every claim saved in
+    DIR for this backend and number of ICs. overwrite: recompute the selected claims."""
     from .plots import insect_paths_and_legs, trajectory_and_clusters
 
     out = pathlib.Path(out)
     (out / "figures").mkdir(parents=True, exist_ok=True)
+    (out / "claims").mkdir(exist_ok=True)
     n_ics = 8 if quick else 32
     rows = []
     for claim in [c for c in CLAIMS if claims is None or c.key in claims]:
+        if not overwrite and _stored(out, claim, backend, n_ics):
+            continue
         body, runs = simulate(claim, n_ics, backend)
         baseline = simulate(claim, n_ics, backend, model="muscle_joint")[1] if claim.key == "fig10" else None
         share, measured = evaluate(claim, body, runs, baseline)
@@ -226,7 +245,13 @@ def run_reproduce(out, quick=False, backend="cpu", claims=None):
             insect_paths_and_legs(runs, title.replace(", IC 0", ""), fig, body.goal)
         else:
             trajectory_and_clusters(runs[0].xy, runs[0].u_out, title, fig)
-        rows.append((claim, share, measured, fig.relative_to(out)))
+        saved = {"backend": backend, "n_ics": n_ics, "share": float(share), "measured": measured,
+                 "figure": str(fig.relative_to(out))}
+        tmp = out / "claims" / f"{claim.key}.json.tmp"
+        tmp.write_text(json.dumps(saved, indent=1))
+        tmp.replace(out / "claims" / f"{claim.key}.json")      # atomic: a claim is saved whole or not at all
+    done = [(c, _stored(out, c, backend, n_ics)) for c in CLAIMS]
+    rows = [(c, s["share"], s["measured"], s["figure"]) for c, s in done if s]
     lines = ["# Reproduction of the paper's claims", "",
              f"{n_ics} initial conditions per claim, backend `{backend}`; claims from sections 3.1.2-3.2.3 "
              f"of the paper. Verdict: reproduced if >= {REPRODUCED:.0%} of ICs meet the claim, partly if "
@@ -235,6 +260,9 @@ def run_reproduce(out, quick=False, backend="cpu", claims=None):
              "| claim | paper | measured | verdict | figure |", "|---|---|---|---|---|"]
     for claim, share, measured, fig in rows:
         lines.append(f"| {claim.text} | {claim.figure} | {measured} | {verdict(share)} | ![]({fig}) |")
+    missing = [c.key for c, s in done if not s]
+    if missing:
+        lines += ["", f"Not run yet into this directory: {', '.join(missing)}."]
     why = [(c, WHY.get(c.key, WHY.get(c.key.split("_")[0]))) for c, share, _, _ in rows if verdict(share) != "reproduced"]
     if any(text for _, text in why):
         lines += ["", "## Why the other claims fail (measured, see the README)", ""]
@@ -247,4 +275,4 @@ def run_reproduce(out, quick=False, backend="cpu", claims=None):
         lines += [f"- [{name}](clips/{name}): {text} — `python -m cmsweep render --spec {spec} --ic {ic} "
                   f"--steps {steps} --every {every} --out DIR/clips/{name}`" for name, spec, ic, steps, every, text in clips]
     (out / "report.md").write_text("\n".join(lines) + "\n")
-    return rows
+    return [r for r in rows if claims is None or r[0].key in claims]

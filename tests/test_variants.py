@@ -87,6 +87,16 @@ def test_reproduce_quick_writes_a_full_report(tmp_path):
     # the no-feedback claim holds on this body in every IC
     assert "class C and no clusters in 8/8 ICs | reproduced" in report
 
+    # resumable: a claim saved in DIR is kept, a missing one is computed, the report lists both
+    import json
+    (tmp_path / "claims" / "fig3.json").unlink()
+    fig5 = tmp_path / "claims" / "fig5.json"
+    fig5.write_text(json.dumps(json.loads(fig5.read_text()) | {"measured": "kept from the first run"}))
+    assert main(["reproduce", "--quick", "--claims", "fig3", "--out", str(tmp_path)]) == 0
+    report = (tmp_path / "report.md").read_text()
+    assert "kept from the first run" in report and "class C and no clusters in 8/8 ICs" in report
+    assert (tmp_path / "claims" / "fig3.json").exists() and "Not run yet" not in report
+
 
 def test_render_writes_a_gif(tmp_path):
     """Offscreen rendering (OSMesa; .ci/run installs libosmesa6) in a fresh process, since MuJoCo
