@@ -115,6 +115,55 @@ def _gram_schmidt(vectors):
     return jnp.stack(rows), jnp.stack(stretches)
 
 
+# The local fits are millions of tiny (m x m) symmetric problems per batch. jnp.linalg's batched
+# eigvalsh / solve call cuSolver on GPUs, which refused a batch of 8192 series x 297 fits
+# ("gpusolverDnSsyevjBatched ... invalid value", H100, jax 0.11.2); written out for a static small
+# m they are elementwise array arithmetic that runs on any backend and fuses into a few kernels.
+JACOBI_SWEEPS = 6     # cyclic Jacobi converges quadratically; m = 2 is exact after one rotation
+
+
+def small_eigvalsh(a):
+    """Eigenvalues, ascending, of symmetric (..., m, m) with m static and small (cyclic Jacobi)."""
+    m = a.shape[-1]
+    A = [[a[..., i, j] for j in range(m)] for i in range(m)]
+    for _ in range(JACOBI_SWEEPS if m > 2 else 1):
+        for p in range(m):
+            for q in range(p + 1, m):
+                # rotation that zeroes A[p][q] (Golub & Van Loan, Algorithm 8.4.1)
+                apq = A[p][q]
+                nonzero = apq != 0
+                tau = (A[q][q] - A[p][p]) / (2.0 * jnp.where(nonzero, apq, 1.0))
+                t = jnp.sign(tau) / (jnp.abs(tau) + jnp.sqrt(1.0 + tau * tau))
+                t = jnp.where(nonzero, jnp.where(tau == 0, 1.0, t), 0.0)
+                c = 1.0 / jnp.sqrt(1.0 + t * t)
+                s = t * c
+                for r in range(m):                       # columns p, q
+                    arp, arq = A[r][p], A[r][q]
+                    A[r][p], A[r][q] = c * arp - s * arq, s * arp + c * arq
+                for r in range(m):                       # rows p, q
+                    apr, aqr = A[p][r], A[q][r]
+                    A[p][r], A[q][r] = c * apr - s * aqr, s * apr + c * aqr
+    return jnp.sort(jnp.stack([A[i][i] for i in range(m)], axis=-1), axis=-1)
+
+
+def small_spd_solve(a, b):
+    """x with a x = b for symmetric positive definite (..., m, m) a and (..., m) b, m static and
+    small (Cholesky, written out)."""
+    m = a.shape[-1]
+    L = [[None] * m for _ in range(m)]
+    for j in range(m):
+        L[j][j] = jnp.sqrt(a[..., j, j] - sum((L[j][k] ** 2 for k in range(j)), jnp.zeros_like(a[..., 0, 0])))
+        for i in range(j + 1, m):
+            L[i][j] = (a[..., i, j] - sum((L[i][k] * L[j][k] for k in range(j)), jnp.zeros_like(a[..., 0, 0]))) / L[j][j]
+    y = []
+    for i in range(m):                                   # L y = b
+        y.append((b[..., i] - sum((L[i][k] * y[k] for k in range(i)), jnp.zeros_like(b[..., 0]))) / L[i][i])
+    x = [None] * m
+    for i in reversed(range(m)):                         # L^T x = y
+        x[i] = (y[i] - sum((L[k][i] * x[k] for k in range(i + 1, m)), jnp.zeros_like(b[..., 0]))) / L[i][i]
+    return jnp.stack(x, axis=-1)
+
+
 def _one_series(x, m, k):
     x = jnp.asarray(x, jnp.float32)
     lo, hi = jnp.min(x), jnp.max(x)
@@ -130,10 +179,10 @@ def _one_series(x, m, k):
     Xc = Xn - Xn.mean(axis=1, keepdims=True)
     yc = yn - yn.mean(axis=1, keepdims=True)
     cov = jnp.einsum("tki,tkj->tij", Xc, Xc) / k
-    eig = jnp.linalg.eigvalsh(cov)
+    eig = small_eigvalsh(cov)
     singular = jnp.any(eig[:, 0] <= SINGULAR_RTOL * jnp.maximum(eig.mean(axis=1), 1e-30))
     safe = cov + jnp.where(singular, 1.0, 0.0) * jnp.eye(m)   # keep the solve finite; result is masked
-    coef = jnp.linalg.solve(safe, jnp.einsum("tki,tk->ti", Xc, yc)[..., None] / k)[..., 0]
+    coef = small_spd_solve(safe, jnp.einsum("tki,tk->ti", Xc, yc) / k)
     jac = jnp.zeros((n_c, m, m)).at[:, 0, :].set(coef)
     if m > 1:
         jac = jac.at[:, 1:, :-1].set(jnp.broadcast_to(jnp.eye(m - 1), (n_c, m - 1, m - 1)))
@@ -159,10 +208,24 @@ def _batched(m, k):
     return jax.jit(run)
 
 
-def lyap_spec_batch(series, m=2, k=30):
+# Series per compiled call: the neighbour search holds a (T, T) distance matrix per series, so
+# 8192 series of 300 points take about 3 GB; larger batches go through in chunks of this size.
+BATCH_CHUNK = 8192
+
+
+def lyap_spec_batch(series, m=2, k=30, chunk=BATCH_CHUNK):
     """JAX, float32: series (B, T) -> (exponents (B, m) largest first, singular (B,) bool).
-    A series that is singular or not finite gets NaN exponents and singular = True."""
+    A series that is singular or not finite gets NaN exponents and singular = True. Batches
+    larger than `chunk` run chunk by chunk (the last padded, so one compiled shape serves all)."""
     series = np.asarray(series, dtype=np.float32)
     _check(series.shape[-1], m, k)
-    lam, bad = _batched(m, k)(series)
-    return np.asarray(lam), np.asarray(bad)
+    run = _batched(m, k)
+    B = len(series)
+    if B <= chunk:
+        lam, bad = run(series)
+        return np.asarray(lam), np.asarray(bad)
+    padded = np.concatenate([series, np.repeat(series[-1:], (-B) % chunk, axis=0)])
+    parts = [run(padded[s:s + chunk]) for s in range(0, len(padded), chunk)]   # dispatched asynchronously
+    lam = np.concatenate([np.asarray(p[0]) for p in parts])[:B]
+    bad = np.concatenate([np.asarray(p[1]) for p in parts])[:B]
+    return lam, bad

@@ -79,3 +79,35 @@ def test_exactly_periodic_is_a_singular_flag_not_a_crash():
 def test_too_short_series_is_an_error():
     with pytest.raises(SeriesError):
         lyap_spec_np(np.arange(20.0), m=2, k=30)
+
+
+@pytest.mark.parametrize("m", [1, 2, 3, 4])
+def test_small_linear_algebra_equals_numpy_float64(m):
+    """The written-out eigvalsh and SPD solve of the local fits (no cuSolver) against NumPy, on
+    neighbour covariances like the estimator's, including rank-deficient ones (singular flag)."""
+    import jax.numpy as jnp
+
+    from cmsweep.lyapunov import SINGULAR_RTOL, small_eigvalsh, small_spd_solve
+
+    rng = np.random.default_rng(m)
+    X = rng.uniform(0, 1, (200, 30, m))
+    if m > 1:
+        X[:20, :, -1] = X[:20, :, 0]                 # neighbours spanning m - 1 dimensions
+    cov = np.einsum("tki,tkj->tij", X - X.mean(1, keepdims=True), X - X.mean(1, keepdims=True)) / 30
+    eig = np.asarray(small_eigvalsh(jnp.asarray(cov, jnp.float32)))
+    ref = np.linalg.eigvalsh(cov)
+    np.testing.assert_allclose(eig, ref, atol=2e-6 * ref.max())
+    singular = eig[:, 0] <= SINGULAR_RTOL * eig.mean(axis=1)
+    assert list(singular) == [m > 1] * 20 + [False] * 180
+    b = rng.normal(size=(180, m))
+    x = np.asarray(small_spd_solve(jnp.asarray(cov[20:], jnp.float32), jnp.asarray(b, jnp.float32)))
+    np.testing.assert_allclose(x, np.linalg.solve(cov[20:], b[..., None])[..., 0], rtol=1e-3, atol=1e-4)
+
+
+def test_chunked_batch_equals_one_call(series):
+    """A batch larger than the chunk goes through in padded chunks with the same results."""
+    x = np.stack([series[n] for n in ("henon", "logistic 1.7", "sine", "noise", "logistic 2.0")])
+    whole = lyap_spec_batch(x)
+    chunked = lyap_spec_batch(x, chunk=2)
+    np.testing.assert_array_equal(whole[1], chunked[1])
+    np.testing.assert_allclose(whole[0], chunked[0], rtol=1e-6, atol=1e-7)
