@@ -221,6 +221,14 @@ def _stored(out, claim, backend, n_ics):
     return saved
 
 
+def _device(backend):
+    if backend == "cpu":
+        return "CPU (MuJoCo C, float64)"
+    import jax
+    d = jax.devices()[0]
+    return f"{d.platform.upper()} {getattr(d, 'device_kind', '')} (MJX, float32)".strip()
+
+
 def run_reproduce(out, quick=False, backend="cpu", claims=None, overwrite=False):
     """claims: keys of CLAIMS to run (default all). Each claim's result is saved as it finishes
     (DIR/claims/KEY.json and its figure), so an interrupted run resumes with the claims still
@@ -245,8 +253,8 @@ def run_reproduce(out, quick=False, backend="cpu", claims=None, overwrite=False)
             insect_paths_and_legs(runs, title.replace(", IC 0", ""), fig, body.goal)
         else:
             trajectory_and_clusters(runs[0].xy, runs[0].u_out, title, fig)
-        saved = {"backend": backend, "n_ics": n_ics, "share": float(share), "measured": measured,
-                 "figure": str(fig.relative_to(out))}
+        saved = {"backend": backend, "device": _device(backend), "n_ics": n_ics, "share": float(share),
+                 "measured": measured, "figure": str(fig.relative_to(out))}
         tmp = out / "claims" / f"{claim.key}.json.tmp"
         tmp.write_text(json.dumps(saved, indent=1))
         tmp.replace(out / "claims" / f"{claim.key}.json")      # atomic: a claim is saved whole or not at all
@@ -256,7 +264,7 @@ def run_reproduce(out, quick=False, backend="cpu", claims=None, overwrite=False)
              f"{n_ics} initial conditions per claim, backend `{backend}`; claims from sections 3.1.2-3.2.3 "
              f"of the paper. Verdict: reproduced if >= {REPRODUCED:.0%} of ICs meet the claim, partly if "
              f">= {PARTLY:.0%}. Measures: `cmsweep/order.py`, `clusters.py`, `motion.py`, `locomotion.py`, "
-             f"`reproduce.py`.", "",
+             f"`reproduce.py`. Run on: {', '.join(sorted({s.get('device', 'not recorded') for _, s in done if s}))}.", "",
              "| claim | paper | measured | verdict | figure |", "|---|---|---|---|---|"]
     for claim, share, measured, fig in rows:
         lines.append(f"| {claim.text} | {claim.figure} | {measured} | {verdict(share)} | ![]({fig}) |")

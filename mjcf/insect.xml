@@ -14,8 +14,13 @@
   <!-- 0.01 s step as the paper; implicitfast integrates the hip springs and damping implicitly.
        Elliptic friction cones (Coulomb's cone, not MuJoCo's default pyramid): with the pyramid
        MJX 3.17 left MuJoCo C by 0.04-0.13 rad/s in qvel within one 0.01 s step in contact;
-       with the elliptic cone by 7.6e-6 (measured, README "The insect on MJX"). -->
-  <option timestep="0.01" integrator="implicitfast" gravity="0 0 -9.81" cone="elliptic"/>
+       with the elliptic cone by 7.6e-6 (measured, README "The insect on MJX").
+       Line search capped at 20 steps (MuJoCo's default 50): MuJoCo C's line search ends within 20
+       here (Fig. 14 setup, 8 ICs x 30 chaos steps: x, y within 3.4e-10 m of the default's), while
+       MJX under vmap runs every one of the ls_iterations in every solver iteration, so the cap made
+       the MJX insect 1.69x faster on the CPU (README, "Tuning"). Newton's iterations stay at 100:
+       contacts need them (a cap of 4 moved x, y by 7 mm within 5 chaos steps). -->
+  <option timestep="0.01" integrator="implicitfast" gravity="0 0 -9.81" cone="elliptic" ls_iterations="20"/>
 
   <visual>
     <headlight ambient="0.4 0.4 0.4" diffuse="0.7 0.7 0.7" specular="0.1 0.1 0.1"/>
