@@ -11,6 +11,8 @@ Workloads (each timed after a warm-up call that compiles; compile time reported 
   exact        the single-run CPU path (MuJoCo C + NumPy float64), one core, for reference
   cpu-batch    the CPU baseline: the same closed loop with mujoco.rollout on all cores and the
                chaos update vectorised in NumPy (cmsweep.cpu_batch); the ratio column divides by it
+Memory: `call MiB` is the device memory one compiled rollout call needs (XLA's memory analysis),
+`peak MiB` the device's peak so far in this process (so it carries over from earlier rows).
 The table goes to stdout and, with --out, to CSV and JSON.
 """
 
@@ -58,7 +60,8 @@ def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fi
         steps = B * n_steps * body.substeps
         rows.append({"workload": _workload(preset, tangent, body.n_elements if model else None), "backend": "mjx", "device": _device(),
                      "batch": B, "wall_s": wall, "compile_s": run.compile_s,
-                     "rate": steps / wall, "unit": "instance-steps/s", "peak_mem_mib": _peak_mem()})
+                     "rate": steps / wall, "unit": "instance-steps/s", "peak_mem_mib": _peak_mem(),
+                     "call_mem_mib": run.memory_bytes / 2**20})
     return rows
 
 
@@ -165,14 +168,14 @@ def format_table(rows):
         family = r["workload"].split("+")[0]
         return next((b["rate"] for b in rows if b["backend"].startswith("cpu-batch") and b["workload"] == family), None)
     head = f"{'workload':<14} {'backend':<20} {'device':<22} {'batch':>6} {'rate':>12} {'unit':<17} " \
-           f"{'wall s':>8} {'compile s':>9} {'peak MiB':>9} {'x cpu-batch':>11}"
+           f"{'wall s':>8} {'compile s':>9} {'call MiB':>9} {'peak MiB':>9} {'x cpu-batch':>11}"
     lines = [head]
     for r in rows:
         base = base_of(r)
         ratio = r["rate"] / base if base and r["unit"] == "instance-steps/s" else float("nan")
         lines.append(f"{r['workload']:<14} {r['backend']:<20} {r['device'][:22]:<22} {r['batch']:>6} "
                      f"{r['rate']:>12.4g} {r['unit']:<17} {r['wall_s']:>8.3f} {r['compile_s']:>9.1f} "
-                     f"{r['peak_mem_mib']:>9.0f} {ratio:>8.2f}")
+                     f"{r.get('call_mem_mib', float('nan')):>9.0f} {r['peak_mem_mib']:>9.0f} {ratio:>8.2f}")
     return "\n".join(lines)
 
 

@@ -179,6 +179,7 @@ def make_rollout(body, setup, tangent=False, devices=None):
         key = (body, setup, tangent, shapes, tuple(str(d) for d in devices))
         exe, seconds = _executable(fn, key, mx_, batch_)
         run.compile_s += seconds
+        run.memory_bytes = _memory_bytes(exe)
         return exe(mx_, batch_)
 
     def run(batch):
@@ -192,4 +193,16 @@ def make_rollout(body, setup, tangent=False, devices=None):
         return jax.tree_util.tree_map(lambda x: np.asarray(x)[:size] if np.ndim(x) else np.asarray(x), out)
 
     run.compile_s = 0.0
+    run.memory_bytes = float("nan")     # device memory of the last call's executable (set by call)
     return run
+
+
+def _memory_bytes(exe):
+    """Arguments + outputs + temporaries of a compiled executable, from XLA's memory analysis (per
+    device; NaN where the backend does not report it): what one call needs, unlike the process-wide
+    peak counter."""
+    try:
+        m = exe.memory_analysis()
+        return float(m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes)
+    except Exception:                  # backends without memory analysis
+        return float("nan")

@@ -73,6 +73,9 @@ def test_second_call_compiles_nothing(body, fig4_setup, fig4_batch):
     assert run.compile_s == compiled and len(rollout._EXECUTABLES) == executables
     np.testing.assert_array_equal(again.xy, out.xy)
     assert np.isfinite(out.xy).all()
+    # the call's device memory (XLA's memory analysis) holds at least its inputs and the trace
+    trace_bytes = sum(np.asarray(x).nbytes for x in (out.xy, out.u_out, out.contact))
+    assert run.memory_bytes >= trace_bytes
 
 
 def test_diverging_instance_is_flagged_and_isolated(body, fig4_setup, fig4_batch):
