@@ -2,6 +2,7 @@
 strength_search.py): run reproduce's claims for each value of one factor on the exact path, over
 the report's ICs, scored by reproduce.evaluate (the report's own measures), one CSV row a value."""
 
+import argparse
 import pathlib
 import sys
 import time
@@ -39,3 +40,13 @@ def search(claims, modify, factors, ics, out):
                if not k.endswith("_text")}, flush=True)
         pd.DataFrame(rows).to_csv(out, index=False)
     return rows
+
+
+def main(claims, modify, default_factors):
+    """The searches' command line: --out CSV [--ics 32] [--factors a,b,...]."""
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--ics", type=int, default=32)
+    ap.add_argument("--factors", default=default_factors)
+    args = ap.parse_args()
+    search(claims, modify, [float(v) for v in args.factors.split(",")], args.ics, args.out)

@@ -11,10 +11,9 @@ path as the report. The tension claims (Figs 3, 4, 10) do not read this sensor.
     python analysis/length_search.py --out analysis/length_search.csv [--ics 32]
 """
 
-import argparse
 import dataclasses
 
-from claim_search import search
+from claim_search import main
 
 from cmsweep.presets import PRESETS
 from cmsweep.reproduce import CLAIMS
@@ -27,15 +26,5 @@ def narrower(body, f):
     return dataclasses.replace(body, sensors=sensors)
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--ics", type=int, default=32)
-    ap.add_argument("--factors", default="1,0.75,0.5,0.35,0.25")
-    args = ap.parse_args()
-    claims = [c for c in CLAIMS if PRESETS[c.preset].sensor == "length"]
-    search(claims, narrower, [float(v) for v in args.factors.split(",")], args.ics, args.out)
-
-
 if __name__ == "__main__":
-    main()
+    main([c for c in CLAIMS if PRESETS[c.preset].sensor == "length"], narrower, "1,0.75,0.5,0.35,0.25")

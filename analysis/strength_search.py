@@ -9,11 +9,10 @@ over the report's ICs and is scored by reproduce.evaluate (the report's own meas
     python analysis/strength_search.py --out analysis/strength_search.csv [--factors 0.5,0.75,1,1.5,2]
 """
 
-import argparse
 import copy
 import dataclasses
 
-from claim_search import search
+from claim_search import main
 
 from cmsweep.reproduce import CLAIMS
 
@@ -28,15 +27,5 @@ def stronger(body, f):
     return dataclasses.replace(body, mj_model=model, sensors=sensors)
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--ics", type=int, default=32)
-    ap.add_argument("--factors", default="0.5,0.75,1,1.5,2")
-    args = ap.parse_args()
-    claims = [c for c in CLAIMS if c.model.startswith("muscle_joint")]
-    search(claims, stronger, [float(v) for v in args.factors.split(",")], args.ics, args.out)
-
-
 if __name__ == "__main__":
-    main()
+    main([c for c in CLAIMS if c.model.startswith("muscle_joint")], stronger, "0.5,0.75,1,1.5,2")

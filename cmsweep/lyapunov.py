@@ -152,15 +152,15 @@ def small_spd_solve(a, b):
     m = a.shape[-1]
     L = [[None] * m for _ in range(m)]
     for j in range(m):
-        L[j][j] = jnp.sqrt(a[..., j, j] - sum((L[j][k] ** 2 for k in range(j)), jnp.zeros_like(a[..., 0, 0])))
+        L[j][j] = jnp.sqrt(a[..., j, j] - sum(L[j][k] ** 2 for k in range(j)))
         for i in range(j + 1, m):
-            L[i][j] = (a[..., i, j] - sum((L[i][k] * L[j][k] for k in range(j)), jnp.zeros_like(a[..., 0, 0]))) / L[j][j]
+            L[i][j] = (a[..., i, j] - sum(L[i][k] * L[j][k] for k in range(j))) / L[j][j]
     y = []
     for i in range(m):                                   # L y = b
-        y.append((b[..., i] - sum((L[i][k] * y[k] for k in range(i)), jnp.zeros_like(b[..., 0]))) / L[i][i])
+        y.append((b[..., i] - sum(L[i][k] * y[k] for k in range(i))) / L[i][i])
     x = [None] * m
     for i in reversed(range(m)):                         # L^T x = y
-        x[i] = (y[i] - sum((L[k][i] * x[k] for k in range(i + 1, m)), jnp.zeros_like(b[..., 0]))) / L[i][i]
+        x[i] = (y[i] - sum(L[k][i] * x[k] for k in range(i + 1, m))) / L[i][i]
     return jnp.stack(x, axis=-1)
 
 

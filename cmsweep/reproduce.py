@@ -240,7 +240,6 @@ def run_reproduce(out, quick=False, backend="cpu", claims=None, overwrite=False)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     (out / "claims").mkdir(exist_ok=True)
     n_ics = 8 if quick else 32
-    rows = []
     for claim in [c for c in CLAIMS if claims is None or c.key in claims]:
         if not overwrite and _stored(out, claim, backend, n_ics):
             continue
