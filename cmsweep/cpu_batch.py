@@ -112,7 +112,7 @@ def run_batch(body, setup, params_list, tangent=False, nthread=None):
     xy = np.full((n, setup.n_steps, 2), np.nan)
     touching = has_contacts(model)
     contact = np.zeros((n, setup.n_steps), np.int32)
-    com, found, dist = 2 * N, 2 * N + 3, 2 * N + 4       # sensing_model's layout after the 2N per-element values
+    com, found, depth = 2 * N, 2 * N + 3, 2 * N + 4      # sensing_model's layout after the 2N per-element values
     u_out = np.full((n, setup.n_steps, N), np.nan)
     bad = np.zeros(lanes, bool)
     control_spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS
@@ -138,7 +138,7 @@ def run_batch(body, setup, params_list, tangent=False, nthread=None):
         state, reading = states[:, -1], sens[:, -1]
         where = reading[:, com: com + 2] - body.global_origin
         if touching:                     # physics steps of this period with a penetrating contact
-            contact[:, step] = ((sens[:n, :, found] > 0) & (sens[:n, :, dist] < 0)).sum(axis=1)
+            contact[:, step] = ((sens[:n, :, found] > 0) & (sens[:n, :, depth] < 0)).sum(axis=1)
         bad |= ~np.isfinite(state).all(axis=1) | (state[:, 0] < state0[0] + (step + 1) * body.tc - 1e-6)
         q = reading[:, k * N:(k + 1) * N]
         s = sensor_value((q - spec.offset) / spec.scale, g, spec.clamp_s_in)

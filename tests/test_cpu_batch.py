@@ -52,3 +52,17 @@ def test_scripted_obstacle_moves_in_like_the_exact_path():
     for i, ref in enumerate(refs):
         np.testing.assert_allclose(batch.xy[i], ref.xy, atol=1e-4)
         np.testing.assert_array_equal(batch.contact[i], ref.contact)      # collisions counted alike
+
+
+def test_tangent_twins_with_contacts_leave_the_instances_alone():
+    """With the tangent on, a contact body runs a twin lane per instance: the instances' paths
+    and contact counts equal the run without twins, and each gets a finite exponent."""
+    body = load_body("insect")
+    e = PRESETS["fig14"]
+    setup = Setup(body.name, e.rule, e.sensor, 15)
+    plist = [preset_params("fig14", s, body) for s in range(2)]
+    plain = run_batch(body, setup, plist, nthread=2)
+    twins = run_batch(body, setup, plist, tangent=True, nthread=2)
+    np.testing.assert_array_equal(twins.xy, plain.xy)
+    np.testing.assert_array_equal(twins.contact, plain.contact)
+    assert plain.contact.sum() > 0 and np.isfinite(twins.lyap_true).all()
