@@ -40,7 +40,8 @@ def _plane(cells, sweep):
 def fig7_maps(cells, sweep, path):
     """Fig. 7: upper, probability that lambda_max <= delta (the paper's measure) per (a, eps);
     lower, the orderliness class (majority over ICs; colour A green, B yellow, C red) with the
-    tangent-space probability of order printed in each cell when it was computed."""
+    tangent-space probability of order printed in each cell when it was computed (a third map of
+    it instead when there are too many cells to print)."""
     from matplotlib.colors import ListedColormap
 
     xk, yk = _plane(cells, sweep)
@@ -58,20 +59,30 @@ def fig7_maps(cells, sweep, path):
         mid = (v[1:] + v[:-1]) / 2
         return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
 
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(6, 8.5))
+    # Beyond about 400 cells the numbers are unreadable: the tangent probability gets its own map.
+    has_true = bool(np.isfinite(PT).any())
+    numbers = has_true and len(xs) * len(ys) <= 400
+    panels = 3 if has_true and not numbers else 2
+    fig, axes = plt.subplots(panels, 1, figsize=(6, 4.25 * panels))
+    ax1, ax2 = axes[0], axes[1]
     m1 = ax1.pcolormesh(edges(xs), edges(ys), P, cmap="viridis", vmin=0, vmax=1)
     fig.colorbar(m1, ax=ax1, label="P(lambda_max <= delta)")
     ax1.set(xlabel="a", ylabel="eps", title="Lyapunov exponent of the global variable (time series)")
     cmap = ListedColormap([CLASS_COLOURS["C"], CLASS_COLOURS["B"], CLASS_COLOURS["A"]])
     ax2.pcolormesh(edges(xs), edges(ys), cls, cmap=cmap, vmin=-0.5, vmax=2.5)
-    if np.isfinite(PT).any() and len(xs) * len(ys) <= 400:
+    if numbers:
         for i, yv in enumerate(ys):
             for j, xv in enumerate(xs):
                 if np.isfinite(PT[i, j]):
                     ax2.text(xv, yv, f"{PT[i, j]:.1f}", ha="center", va="center", fontsize=6)
     handles = [plt.Rectangle((0, 0), 1, 1, color=CLASS_COLOURS[c]) for c in "ABC"]
     ax2.legend(handles, ["A", "B", "C"], loc="upper right", fontsize=7, title="class", title_fontsize=7)
-    ax2.set(xlabel="a", ylabel="eps", title="orderliness of motion (numbers: P(tangent exponent <= delta))")
+    ax2.set(xlabel="a", ylabel="eps", title="orderliness of motion" +
+            (" (numbers: P(tangent exponent <= delta))" if numbers else " (majority class)"))
+    if panels == 3:
+        m3 = axes[2].pcolormesh(edges(xs), edges(ys), PT, cmap="viridis", vmin=0, vmax=1)
+        fig.colorbar(m3, ax=axes[2], label="P(tangent exponent <= delta)")
+        axes[2].set(xlabel="a", ylabel="eps", title="true exponent of the whole system (tangent space)")
     fig.suptitle(f"{sweep.name}: {sweep.setup.model}, Type-{sweep.setup.rule}, {sweep.setup.sensor}, "
                  f"{sweep.ics} ICs per cell", fontsize=9)
     fig.tight_layout()

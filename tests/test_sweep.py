@@ -150,3 +150,23 @@ def test_kill_9_mid_sweep_then_resume(tiny_run, tmp_path):
     assert main(TINY + ["--backend", "cpu", "--out", str(out)]) == 0
     for f in ("instances.parquet", "cells.parquet"):
         assert (out / f).read_bytes() == (tiny_run / f).read_bytes()
+
+
+def test_fig7_maps_gives_the_tangent_probability_its_own_map_when_cells_are_too_many(tiny_run, tmp_path):
+    """Up to 400 cells the tangent probability is printed in the class map; beyond, it gets a
+    third panel (the full-resolution grid has 2,601 cells)."""
+    import matplotlib.image as mpimg
+
+    from cmsweep.grid import load_spec, resolve
+    from cmsweep.plots import fig7_maps
+
+    sweep = resolve(load_spec("sweeps/fig7_full.toml"), {})
+    a, eps = np.meshgrid(np.round(np.arange(1.3, 1.51, 0.01), 2), np.round(np.arange(0, 0.21, 0.01), 2))
+    big = pd.DataFrame({"a": a.ravel(), "eps1": eps.ravel(), "p_ordered": 0.5, "class_score": 1.0,
+                        "p_true_ordered": (a.ravel() < 1.4).astype(float)})
+    assert len(big) == 441
+    heights = {}
+    for name, cells in (("small", big[big.a < 1.485]), ("big", big)):   # 19 x 21 = 399 cells
+        fig7_maps(cells, sweep, tmp_path / f"{name}.png")
+        heights[name] = mpimg.imread(tmp_path / f"{name}.png").shape[0]
+    assert heights["big"] > 1.4 * heights["small"]
