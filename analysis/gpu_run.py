@@ -14,6 +14,7 @@ a call stopped at its limit still returns what finished. Items:
   tangent    MJX rollout with the tangent exponent at 26,010
   insect     insect (contacts): cpu_batch and MJX at 4096
   rollout    MJX rollout at 1024, 4096 and 26,010 (batch scaling)
+  bigbatch   MJX rollout at 65,536 and 262,144 (how far the batch scaling goes past the grid)
   breakdown  ms per batched physics step at 26,010: mjx.forward, mjx.step, physics.step, unroll 4
   reproduce  `cmsweep reproduce --backend mjx --out analysis/reproduce_gpu` (resumes: only the
              claims not saved there yet), in a child process with the time left; tarred to DIR
@@ -40,7 +41,7 @@ import jax  # noqa: E402
 from cmsweep import bench  # noqa: E402
 from cmsweep.bench import bench_cpu_batch, bench_lyap, bench_rollout, format_table  # noqa: E402
 
-ITEMS = ("grid", "lyap", "cpu", "tangent", "insect", "rollout", "breakdown", "reproduce", "elements", "cost")
+ITEMS = ("grid", "lyap", "cpu", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost")
 
 
 def main():
@@ -119,6 +120,7 @@ def main():
     item("insect", 100, lambda: bench_cpu_batch(4 if small else 1024, steps, "fig14")
          + bench_rollout([mid], steps, preset="fig14"))
     item("rollout", 90, lambda: bench_rollout([4, mid, big] if small else [1024, mid, big], steps))
+    item("bigbatch", 70, lambda: bench_rollout([16, 32] if small else [65536, 262144], steps))
     item("breakdown", 60, breakdown)
     item("reproduce", 150, reproduce)
     item("elements", 120, elements)
