@@ -58,7 +58,7 @@ def _add_lyap(sub):
     p.add_argument("file", help="one-column text file, or a parquet file with --column")
     p.add_argument("-m", type=int, default=2, help="embedding dimension (default 2)")
     p.add_argument("-k", type=int, default=30, help="number of nearest neighbours (default 30)")
-    p.add_argument("--column", help="parquet column to read (e.g. x)")
+    p.add_argument("--column", help="parquet column name (e.g. x), or a text file's column number (1 = first)")
     p.add_argument("--backend", choices=("numpy", "jax"), default="numpy",
                    help="numpy: float64 reference; jax: the batched float32 estimator")
 
@@ -168,6 +168,8 @@ def _read_series(path, column):
         x = np.loadtxt(path, ndmin=2, comments="#")
     except ValueError as e:
         raise InputError(f"cannot read {path} as numbers: {str(e).splitlines()[0]}")
+    if column is not None and not str(column).isdigit():
+        raise InputError(f"--column for a text file is a column number (1 = first), not {column!r}")
     col = 0 if column is None else int(column) - 1
     if x.size == 0 or not 0 <= col < x.shape[1]:
         raise InputError(f"{path} has no column {col + 1}")

@@ -72,7 +72,7 @@ def leg_groups(u_out, steps=SYNC_STEPS, corr=SYNC_CORR):
     sd = np.sqrt((centred ** 2).mean(axis=0))
     moving = sd > 1e-9
     with np.errstate(invalid="ignore", divide="ignore"):
-        c = (centred.T @ centred) / steps / np.outer(sd, sd)
+        c = (centred.T @ centred) / len(x) / np.outer(sd, sd)   # runs shorter than steps too
     linked = np.where(np.outer(moving, moving), c >= corr, False)
     still = ~moving
     linked |= np.outer(still, still) & (np.abs(x[-1][:, None] - x[-1][None, :]) < 1e-6)

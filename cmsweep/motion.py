@@ -43,12 +43,12 @@ def angle_between(d1, d2):
     return min(d, 180.0 - d)
 
 
-def direction_switches(xy, threshold=RHYTHMIC, angle_tol=ANGLE_TOL):
-    """Number of changes of pattern (period or direction) between rhythmic windows that follow
-    each other without overlap: overlapping windows drift gradually across a switch, so each
-    rhythmic window is compared with the one a full window later, and a counted switch moves the
-    comparison past it."""
-    f = window_features(xy)
+def direction_switches(xy, threshold=RHYTHMIC, angle_tol=ANGLE_TOL, start=10):
+    """Number of changes of pattern (period or direction) between rhythmic windows (from chaos
+    step start on) that follow each other without overlap: overlapping windows drift gradually
+    across a switch, so each rhythmic window is compared with the one a full window later, and a
+    counted switch moves the comparison past it."""
+    f = window_features(xy, start=start)
     rhythmic = np.nan_to_num(f.rhythmicity, nan=0.0) > threshold
     gap = max(1, WINDOW // HOP)
     switches, i = 0, 0
@@ -88,18 +88,21 @@ def motion_type(xy, start=150):
     leaning      its mean offset exceeds LEANING times its spread (held to one side, small swing);
     alternating  rhythmic windows with at least one direction switch;
     oscillation  rhythmic (rhythmicity > RHYTHMIC over the window) without switches;
-    aperiodic    anything else."""
+    aperiodic    anything else;
+    diverged     the state became non-finite in the window (no motion type)."""
     from .rhythm import rhythmicity
 
     w = xy[start:]
-    if not np.all(np.isfinite(w)) or np.ptp(w, axis=0).max() < STILL:
+    if not np.all(np.isfinite(w)):
+        return "diverged"
+    if np.ptp(w, axis=0).max() < STILL:
         return "still"
     rate, same = rotation(w)
     if same >= ROTATING and abs(rate) > 0.1:
         return "rotation"
     if lean(w) > LEANING:
         return "leaning"
-    if direction_switches(xy) > 0:
+    if direction_switches(xy, start=start) > 0:
         return "alternating"
     if rhythmicity(xy, start) > RHYTHMIC:
         return "oscillation"

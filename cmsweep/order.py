@@ -4,9 +4,10 @@ Paper's measure (section 3.1.3): lambda_x, lambda_y = largest time-series expone
 lyap_spec, m = 2, k = 30) of x and y sampled every chaos step, steps 10..309 (300 samples);
 lambda_max = max(lambda_x, lambda_y); ordered = lambda_max <= DELTA. The paper says "zero or
 negative"; an estimate is never exactly zero, so DELTA is a small positive tolerance. A singular
-local fit (exactly periodic data: TISEAN stops with exit code 19) gives NaN exponents and
-lyap_singular = True; it is counted as ordered, since only (near-)exactly repeating data make
-the fit singular.
+local fit (exactly periodic data: TISEAN stops with exit code 19) gives that series NaN
+exponents and lyap_singular = True; a singular series counts as ordered, since only (near-)
+exactly repeating data make the fit singular, so lambda_max is the other series' exponent and
+NaN only when both are singular (then ordered).
 
 Orderliness class (Table 2), from sliding windows of the (x, y) trajectory (window WINDOW chaos
 steps, hop HOP). In each window: rhythmicity r (cmsweep.rhythm), the dominant period (lag of
@@ -27,7 +28,7 @@ import dataclasses
 import numpy as np
 
 from .lyapunov import lyap_spec_batch
-from .rhythm import RHYTHMIC, autocorrelation
+from .rhythm import RHYTHMIC, first_peak, pooled_autocorrelation
 
 DELTA = 0.02
 LYAP_START, LYAP_STOP = 10, 310
@@ -40,12 +41,11 @@ def paper_measure(xy, m=2, k=30, delta=DELTA, start=LYAP_START, stop=LYAP_STOP):
     xy = np.asarray(xy)
     lx, sx = lyap_spec_batch(xy[:, start:stop, 0], m, k)
     ly, sy = lyap_spec_batch(xy[:, start:stop, 1], m, k)
-    lam_max = np.fmax(lx[:, 0], ly[:, 0])
-    singular = sx | sy
+    lam_max = np.fmax(lx[:, 0], ly[:, 0])          # a singular series is NaN: the other one decides
     finite = np.isfinite(xy[:, start:stop]).all(axis=(1, 2))
-    ordered = finite & (singular | (lam_max <= delta))
-    return {"lyap_x": lx[:, 0], "lyap_y": ly[:, 0], "lyap_max": np.where(singular, np.nan, lam_max),
-            "lyap_singular": singular & finite, "ordered": ordered}
+    ordered = finite & ((sx & sy) | (lam_max <= delta))
+    return {"lyap_x": lx[:, 0], "lyap_y": ly[:, 0], "lyap_max": lam_max,
+            "lyap_singular": (sx | sy) & finite, "ordered": ordered}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,13 +62,7 @@ def window_features(xy, window=WINDOW, hop=HOP, start=10, max_lag=20):
     xy = np.asarray(xy, np.float64)
     starts = np.arange(start, xy.shape[-2] - window + 1, hop)
     W = xy[..., starts[:, None] + np.arange(window), :]               # (..., W, window, 2)
-    ac, var = autocorrelation(np.swapaxes(W, -1, -2), max_lag)        # (..., W, 2, lags), (..., W, 2)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        weighted = (ac * var[..., None]).sum(axis=-2) / var.sum(axis=-1)[..., None]
-    tail = np.nan_to_num(weighted[..., 2:], nan=-np.inf)
-    period = np.argmax(tail, axis=-1) + 2
-    best = tail.max(axis=-1)
-    r = np.where(np.isfinite(best), best, np.nan)
+    r, period = first_peak(pooled_autocorrelation(np.swapaxes(W, -1, -2), max_lag))   # (..., W)
     c = W - W.mean(axis=-2, keepdims=True)
     cov = np.einsum("...ti,...tj->...ij", c, c) / window
     evals, evecs = np.linalg.eigh(cov)

@@ -215,9 +215,11 @@ CLASS_SCORE = {"A": 2, "B": 1, "C": 0}
 
 def cell_table(instances, sweep):
     keys = ["cell"] + list(GRID_KEYS)
-    g = instances.groupby(keys, sort=True)
+    # P(true exponent <= delta) over the instances that have one: NaN, not 0, under --no-tangent
+    true_known = instances["true_ordered"].where(np.isfinite(instances["lyap_true"])).astype(float)
+    g = instances.assign(_true_known=true_known).groupby(keys, sort=True)
     cells = g.agg(n=("ic", "size"), n_diverged=("diverged", "sum"),
-                  p_ordered=("ordered", "mean"), p_true_ordered=("true_ordered", "mean"),
+                  p_ordered=("ordered", "mean"), p_true_ordered=("_true_known", "mean"),
                   mean_lyap_max=("lyap_max", "mean"), mean_lyap_true=("lyap_true", "mean"),
                   p_singular=("lyap_singular", "mean"), mean_rhythmicity=("rhythmicity", "mean"),
                   mean_clusters=("n_clusters", "mean")).reset_index()

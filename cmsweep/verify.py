@@ -26,7 +26,7 @@ from .exact import run_exact
 from .interface import motor_command
 from .params import Setup, make_params, stack, unstack
 from .presets import PRESETS
-from .rhythm import autocorrelation, rhythmicity
+from .rhythm import first_peak, pooled_autocorrelation
 from .rollout import make_rollout, physics_chaos_step
 
 # Thresholds: float32 physics over one chaos step stays within ~1e-5 of float64 (measured);
@@ -62,11 +62,9 @@ class Agreement:
 
 def run_statistics(xy, skip=10):
     w = xy[skip:]
-    r = float(rhythmicity(xy, skip))
-    v = np.moveaxis(w, -1, 0)
-    ac, var = autocorrelation(v, min(60, len(w) - 2))
-    weighted = (ac * var[:, None]).sum(0) / max(var.sum(), 1e-300)
-    period = int(np.argmax(weighted[2:]) + 2) if len(weighted) > 2 else 0
+    max_lag = min(60, len(w) - 2)
+    r, period = first_peak(pooled_autocorrelation(np.moveaxis(w, -1, 0), max_lag)) if max_lag >= 2 else (np.nan, 0)
+    r, period = float(r), int(period)
     return {"range_x": float(np.ptp(w[:, 0])), "range_y": float(np.ptp(w[:, 1])),
             "mean_abs_x": float(np.mean(np.abs(w[:, 0]))), "mean_abs_y": float(np.mean(np.abs(w[:, 1]))),
             "rhythmicity": r, "period": period}

@@ -1,5 +1,6 @@
 """The command line: one instance to parquet + PNG on both backends, verify, bad input."""
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -83,3 +84,51 @@ def test_bench_bad_flags_are_one_line_exit_2(capsys, args, message):
     assert main(["bench", "--quick"] + args) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err
+
+
+def henon_x(n=300, burn=1000):
+    x, y, out = 0.1, 0.1, []
+    for i in range(burn + n):
+        x, y = 1 - 1.4 * x * x + y, 0.3 * x
+        if i >= burn:
+            out.append(x)
+    return np.array(out)
+
+
+def test_lyap_prints_the_spectrum_of_a_file(tmp_path, capsys):
+    """Hénon x, 300 points, m = 2: the NumPy float64 reference's spectrum, largest first, near
+    the known 0.42 (REFERENCE.md; 300 points give 0.39); the JAX backend within float32."""
+    from cmsweep.lyapunov import lyap_spec_np
+
+    series = henon_x()
+    path = tmp_path / "henon.txt"
+    np.savetxt(path, series)
+    ref, _ = lyap_spec_np(series, 2, 30)
+    for backend, tol in (("numpy", 1e-6), ("jax", 5e-3)):
+        assert main(["lyap", str(path), "--backend", backend]) == 0
+        printed = [float(v) for v in capsys.readouterr().out.split()[1:]]
+        np.testing.assert_allclose(printed, ref, atol=tol)
+    assert abs(ref[0] - 0.42) < 0.06
+
+
+def test_lyap_bad_input_and_singular_series(tmp_path, capsys):
+    text = tmp_path / "p2.txt"
+    np.savetxt(text, np.tile([0.2, 0.8], 150))
+    assert main(["lyap", str(text)]) == 1                  # exactly periodic: singular, said so
+    assert "singular" in capsys.readouterr().err
+    table = tmp_path / "xy.parquet"
+    pd.DataFrame({"x": henon_x(), "y": henon_x()}).to_parquet(table)
+    for args, message in (([str(text), "--column", "x"], "column number"),
+                          ([str(text), "--column", "3"], "no column 3"),
+                          ([str(table)], "give --column"),
+                          ([str(tmp_path / "none.txt")], "no such file")):
+        assert main(["lyap"] + args) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_gcm_reports_the_coherent_phase_and_refuses_bad_a(capsys):
+    assert main(["gcm", "--a", "2.0", "--eps", "0.6", "--n", "12", "--ics", "3"]) == 0
+    assert "clusters per IC 1 1 1; phase: coherent" in capsys.readouterr().out
+    assert main(["gcm", "--a", "2.5", "--eps", "0.6"]) == 2
+    assert "outside (0, 2]" in capsys.readouterr().err

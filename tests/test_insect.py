@@ -158,6 +158,9 @@ def test_locomotion_measures_on_synthetic_paths():
     assert out["heading_stability"][0] == pytest.approx(1.0, abs=1e-9) and out["heading_stability"][1] < 0.5
     assert out["locomotion_onset_s"][0] == 0.0 and np.isnan(out["locomotion_onset_s"][1])
     assert out["largest_leg_group"].tolist() == [4, 1] and out["n_leg_groups"][0] == 9
+    # a run shorter than the 100-step sync window still groups equal legs (correlation 1)
+    short = locomotion.analyse_locomotion(xy[:, :60], u[:, :60], tc, np.zeros(2, bool))
+    assert short["largest_leg_group"].tolist() == [4, 1]
 
 
 def test_goal_measures_on_a_straight_approach(insect_goal):

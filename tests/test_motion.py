@@ -41,3 +41,17 @@ def test_motion_types():
     assert motion_type(0.1 * rng.normal(size=(310, 2))) == "aperiodic"
     assert motion_type(np.full((310, 2), 0.02) + 1e-5 * rng.normal(size=(310, 2))) == "still"
     assert lean(swing(30)) < 0.01
+
+
+def test_a_diverged_window_is_not_called_still():
+    xy = swing(30)
+    xy[200:] = np.nan
+    assert motion_type(xy) == "diverged"
+
+
+def test_motion_type_judges_only_its_window():
+    """A switch of direction at step 80 is outside steps 150.. : one steady oscillation there."""
+    early_switch = np.concatenate([swing(10, period=3)[:80], swing(100, period=3)[80:]])
+    assert direction_switches(early_switch) >= 1
+    assert motion_type(early_switch) == "oscillation"
+    assert motion_type(early_switch, start=10) == "alternating"

@@ -71,3 +71,21 @@ def test_run_shorter_than_one_window_is_class_c_not_an_error():
     cls, onset = classify(xy[:45], 0.21)
     assert cls == "C" and np.isnan(onset)
     assert classify(xy, 0.21)[0] == "A"           # long enough: the same rotation is class A
+
+
+def test_one_singular_series_leaves_the_verdict_to_the_other():
+    """x exactly still or periodic (singular fit) must not make a chaotic y ordered."""
+    x, chaos = 0.3, []
+    for _ in range(400):
+        x = 1 - 1.9 * x * x
+        chaos.append(x)
+    y = np.array(chaos[-310:])
+    still = np.zeros(310)
+    period2 = np.tile([0.1, -0.1], 155)
+    xy = np.stack([np.stack([still, y], -1), np.stack([period2, y], -1),
+                   np.stack([period2, still], -1)])
+    m = paper_measure(xy)
+    assert list(m["lyap_singular"]) == [True, True, True]
+    assert list(m["ordered"]) == [False, False, True]
+    assert m["lyap_max"][0] == pytest.approx(m["lyap_y"][0]) and m["lyap_max"][0] > 0.4
+    assert np.isnan(m["lyap_max"][2])
