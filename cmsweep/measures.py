@@ -7,6 +7,8 @@ holds besides the parameters.
   order_class, order_onset_s                         Table 2 class by the stated rule (order.py)
   rhythmicity                                        of (x, y) over steps 150.. (rhythm.py;
                                                      the second half for runs under 300 steps)
+  still                                              the body is at rest over those steps: x and
+                                                     y move less than motion.STILL peak to peak
   n_clusters                                         element clusters at the end (clusters.py)
   diverged                                           a non-finite state appeared; measures NaN
 Mobile bodies (a free-floating global body: the insect) add locomotion.COLUMNS, goal-directed
@@ -17,6 +19,7 @@ import numpy as np
 
 from . import locomotion
 from .clusters import count_clusters
+from .motion import STILL
 from .order import DELTA, classify_batch, paper_measure
 from .rhythm import rhythmicity
 
@@ -25,7 +28,7 @@ from .rhythm import rhythmicity
 MIN_STEPS = 60
 
 COLUMNS = ("lyap_x", "lyap_y", "lyap_max", "lyap_singular", "ordered", "lyap_true", "true_ordered",
-           "order_class", "order_onset_s", "rhythmicity", "n_clusters", "diverged")
+           "order_class", "order_onset_s", "rhythmicity", "still", "n_clusters", "diverged")
 
 
 def is_mobile(body):
@@ -64,6 +67,8 @@ def analyse(trace, tc, body=None):
     out["order_class"], out["order_onset_s"] = cls, onset
     late = min(150, xy.shape[1] // 2)     # the late window of rhythm.py, shortened for short runs
     out["rhythmicity"] = np.where(bad, np.nan, rhythmicity(clean, late))
+    # at rest: class C by the rule (no rhythm), but a fixed point, not chaos; this column tells them apart
+    out["still"] = ~bad & (np.ptp(clean[:, late:], axis=1).max(axis=-1) < STILL)
     out["n_clusters"] = np.array([count_clusters(u) if not b else -1 for u, b in zip(trace.u_out, bad)])
     out["diverged"] = bad
     if body is not None and is_mobile(body):

@@ -20,18 +20,25 @@ All functions take NumPy arrays with any leading batch axes.
 import numpy as np
 
 RHYTHMIC = 0.8
+# A body at rest still moves by the rounding of its integrator (x, y ranges of 1e-11 to 1e-9 m in
+# the Fig. 7 grid's resting runs); that residue has an autocorrelation of its own and is no
+# rhythm, so a window whose pooled standard deviation is below MOTION_FLOOR (in the units of xy,
+# metres) counts as motionless.
+MOTION_FLOOR = 1e-6
 
 
 def pooled_autocorrelation(w, max_lag):
     """w (..., axes, T) -> autocorrelation at lags 0..max_lag (..., max_lag + 1), pooled over the
     axes: sum of the axes' autocovariances (biased: lag k's products summed and divided by T)
-    divided by the sum of their variances. NaN where every axis is constant or a value is not
-    finite."""
+    divided by the sum of their variances. NaN where the motion is below MOTION_FLOOR (a constant
+    window included) or a value is not finite."""
     v = w - w.mean(axis=-1, keepdims=True)
     T = v.shape[-1]
     cov = np.stack([(v[..., : T - k] * v[..., k:]).sum(axis=-1) / T for k in range(max_lag + 1)], axis=-1)
+    var = cov[..., 0].sum(axis=-1)
+    var = np.where(var < MOTION_FLOOR ** 2, np.nan, var)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return cov.sum(axis=-2) / cov[..., 0].sum(axis=-1)[..., None]
+        return cov.sum(axis=-2) / var[..., None]
 
 
 def first_peak(ac):

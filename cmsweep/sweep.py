@@ -222,6 +222,7 @@ def cell_table(instances, sweep):
                   p_ordered=("ordered", "mean"), p_true_ordered=("_true_known", "mean"),
                   mean_lyap_max=("lyap_max", "mean"), mean_lyap_true=("lyap_true", "mean"),
                   p_singular=("lyap_singular", "mean"), mean_rhythmicity=("rhythmicity", "mean"),
+                  p_still=("still", "mean"),
                   mean_clusters=("n_clusters", "mean")).reset_index()
     for c in "ABC":
         cells[f"frac_{c}"] = g["order_class"].apply(lambda s, c=c: float((s == c).mean())).to_numpy()

@@ -65,3 +65,20 @@ def test_rhythm_onset_finds_where_a_lasting_swing_starts():
     assert 100 <= rhythm_onset(xy) <= 130
     assert rhythm_onset(swing(3)) == 10
     assert rhythm_onset(0.1 * rng.normal(size=(T, 2))) == -1
+
+
+def test_a_body_at_rest_is_still_not_rhythmic():
+    """The rounding residue of a resting body (1e-10 m) has an autocorrelation of its own: it is
+    below the motion floor, so neither rhythmic nor a class; the row says `still`."""
+    from cmsweep.measures import analyse
+    from cmsweep.rollout import Trace
+
+    residue = 1e-10 * swing(3)
+    assert np.isnan(rhythmicity(residue)) and classify(residue, 0.21)[0] == "C"
+    xy = np.stack([swing(3), residue, swing(3) * 1e-3])           # moving, at rest, a 0.2 mm swing
+    B = len(xy)
+    trace = Trace(xy=xy, u_out=np.random.default_rng(0).uniform(-1, 1, (B, T, 12)),
+                  contact=np.zeros((B, T), np.int32), diverged=np.zeros(B, bool), lyap_true=np.zeros(B))
+    cols = analyse(trace, 0.21)
+    assert cols["still"].tolist() == [False, True, True]
+    assert cols["order_class"].tolist() == ["A", "C", "A"]      # a small swing is still a rhythm
