@@ -132,3 +132,24 @@ def test_gcm_reports_the_coherent_phase_and_refuses_bad_a(capsys):
     assert "clusters per IC 1 1 1; phase: coherent" in capsys.readouterr().out
     assert main(["gcm", "--a", "2.5", "--eps", "0.6"]) == 2
     assert "outside (0, 2]" in capsys.readouterr().err
+
+
+def test_verify_criteria_fail_where_they_should():
+    """The pass rule of `verify`, on constructed results: a large one-step error, a short
+    horizon or ensemble statistics more than 25 % apart each fail it."""
+    from cmsweep.verify import Agreement, all_ok, statistics_agree
+
+    stats = {"range_x": 0.1, "range_y": 0.05, "mean_abs_x": 0.03, "mean_abs_y": 0.02, "rhythmicity": 0.9, "period": 3}
+
+    def result(one_step=1e-6, horizon=40, contacts=False, mjx=stats):
+        return Agreement("fig4", 0, one_step, horizon, 310, stats, mjx, contacts)
+
+    assert result().ok and all_ok([result()])
+    assert not result(one_step=2e-4).ok and not all_ok([result(), result(one_step=2e-4)])
+    assert not result(horizon=9).ok
+    assert result(one_step=5e-3, horizon=5, contacts=True).ok          # contact bodies: 1e-2, 5
+    assert not result(one_step=2e-2, contacts=True).ok
+    assert not statistics_agree(stats, stats | {"range_x": 0.14})              # 25 % of the larger
+    assert not statistics_agree(stats, stats | {"period": 2})
+    assert statistics_agree(stats, stats | {"range_x": 0.11})
+    assert not all_ok([result(mjx=stats | {"range_y": 0.08})])

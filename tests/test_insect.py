@@ -169,6 +169,13 @@ def test_goal_measures_on_a_straight_approach(insect_goal):
     xy = (s * np.array([-5.0, -5.0]))[None]          # straight to the goal
     out = locomotion.analyse_goal(insect_goal.goal, xy, tc)
     assert out["path_efficiency"][0] == pytest.approx(1.0, abs=1e-9)
-    first = np.argmax(np.hypot(xy[0, :, 0] + 5, xy[0, :, 1] + 5) <= 0.5)
-    assert out["goal_reached_s"][0] == pytest.approx((first + 1) * tc)
+    # distance 7.07 (1 - s) <= 0.5 first at s = 185/199 (index 185), recorded at the end of step 186
+    assert out["goal_reached_s"][0] == pytest.approx(186 * tc)
     assert out["goal_distance_end"][0] == pytest.approx(0.0, abs=1e-9)
+    # an L-shaped path that stops 3 m short: x to -5, then y to -2
+    leg1 = np.stack([np.linspace(0, -5, 100), np.zeros(100)], -1)
+    leg2 = np.stack([np.full(40, -5.0), np.linspace(0, -2, 41)[1:]], -1)
+    short = locomotion.analyse_goal(insect_goal.goal, np.concatenate([leg1, leg2])[None], tc)
+    assert short["goal_distance_end"][0] == pytest.approx(3.0) and short["goal_distance_min"][0] == pytest.approx(3.0)
+    assert np.isnan(short["goal_reached_s"][0])
+    assert short["path_efficiency"][0] == pytest.approx((5 * np.sqrt(2) - 3) / 7, abs=1e-9)

@@ -84,8 +84,9 @@ def test_reproduce_quick_writes_a_full_report(tmp_path):
     for row, claim in zip(rows, CLAIMS):
         assert claim.figure in row and any(v in row for v in ("| reproduced |", "| partly |", "| not reproduced |"))
         assert (tmp_path / "figures" / f"{claim.key}.png").exists()
-    # the no-feedback claim holds on this body in every IC
+    # the no-feedback claim holds on this body in every IC, and Type-B length is rhythmic at once
     assert "class C and no clusters in 8/8 ICs | reproduced" in report
+    assert "class A with onset <= 3 s in 8/8 ICs | reproduced" in report
 
     # resumable: a claim saved in DIR is kept, a missing one is computed, the report lists both
     import json
@@ -119,3 +120,10 @@ def test_render_writes_a_gif(tmp_path):
             im.seek(i)
             frames.append(np.asarray(im.convert("L"), dtype=float))
     assert frames[0].std() > 5 and np.abs(frames[0] - frames[1]).mean() > 0.1   # a picture, and it moves
+
+
+def test_verdict_thresholds():
+    from cmsweep.reproduce import verdict
+
+    assert [verdict(s) for s in (1.0, 0.8, 0.79, 0.3, 0.29, 0.0)] == [
+        "reproduced", "reproduced", "partly", "partly", "not reproduced", "not reproduced"]
