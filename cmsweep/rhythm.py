@@ -43,8 +43,9 @@ def pooled_autocorrelation(w, max_lag):
 
 def first_peak(ac):
     """ac (..., lags) from pooled_autocorrelation -> (height, lag) of the largest value at lags
-    >= 2 that follow the first lag with ac <= 0 (the lag is the dominant period), at least 0. Height 0 and
-    lag 0 where ac does not cross zero (drift); NaN and lag 0 where ac is NaN (no motion)."""
+    >= 2 that follow the first lag with ac <= 0 (the lag is the dominant period), at least 0.
+    Height 0 and lag 0 where ac does not cross zero (drift); NaN and lag 0 where ac is NaN (no
+    motion)."""
     lags = np.arange(ac.shape[-1])
     crossed = np.cumsum(np.nan_to_num(ac, nan=1.0) <= 0, axis=-1) > 0
     allowed = crossed & (lags >= 2)

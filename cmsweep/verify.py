@@ -63,7 +63,9 @@ class Agreement:
 def run_statistics(xy, skip=10):
     w = xy[skip:]
     max_lag = min(60, len(w) - 2)
-    r, period = first_peak(pooled_autocorrelation(np.moveaxis(w, -1, 0), max_lag)) if max_lag >= 2 else (np.nan, 0)
+    r, period = np.nan, 0
+    if max_lag >= 2:
+        r, period = first_peak(pooled_autocorrelation(np.moveaxis(w, -1, 0), max_lag))
     r, period = float(r), int(period)
     return {"range_x": float(np.ptp(w[:, 0])), "range_y": float(np.ptp(w[:, 1])),
             "mean_abs_x": float(np.mean(np.abs(w[:, 0]))), "mean_abs_y": float(np.mean(np.abs(w[:, 1]))),
