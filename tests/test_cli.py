@@ -33,6 +33,29 @@ def test_cpu_and_mjx_runs_agree(tmp_path):
     assert (cpu[["x", "y"]] - mjx[["x", "y"]]).abs().max().max() < 1e-3
 
 
+
+def test_run_flags_reach_the_simulation(tmp_path):
+    """Values unlike every default (a, eps1 != eps2, seed, a gain, the length sensor's gain switch
+    and the rule): the written trace is the exact path's run of those parameters, bit for bit."""
+    from cmsweep.bodies import load_body
+    from cmsweep.exact import run_exact
+    from cmsweep.params import Setup, gains_with, initial_u, make_params
+    from cmsweep.presets import PRESETS
+
+    out = tmp_path / "b.parquet"
+    assert main(["run", "--rule", "B", "--sensor", "length", "--a", "1.62", "--eps1", "0.2", "--eps2", "0.4",
+                 "--seed", "3", "--g-u", "1.5", "--steps", str(SHORT), "--backend", "cpu", "--no-plot",
+                 "--out", str(out)]) == 0
+    body = load_body("muscle_joint")
+    gains = gains_with(PRESETS["fig5"].gains, g_u=1.5)            # the length gains, one overridden
+    want = run_exact(body, Setup("muscle_joint", "B", "length", SHORT), make_params(1.62, 0.2, 0.4, gains, 3, 12))
+    df = pd.read_parquet(out)
+    np.testing.assert_array_equal(df[["x", "y"]].to_numpy(), want.xy)
+    np.testing.assert_array_equal(df[[f"u_out_{i}" for i in range(12)]].to_numpy(), want.u_out)
+    meta = read_metadata(out)
+    assert meta["u0"] == pytest.approx(initial_u(3, 12).tolist()) and meta["eps2"] == 0.4
+    assert meta["gains"]["g_u"] == 1.5 and meta["gains"]["g_s"] == PRESETS["fig5"].gains.g_s
+
 @pytest.mark.parametrize("args, message", [
     (["--model", "nope"], "unknown model"),
     (["--rule", "D"], "unknown rule"),

@@ -170,3 +170,31 @@ def test_fig7_maps_gives_the_tangent_probability_its_own_map_when_cells_are_too_
         fig7_maps(cells, sweep, tmp_path / f"{name}.png")
         heights[name] = mpimg.imread(tmp_path / f"{name}.png").shape[0]
     assert heights["big"] > 1.4 * heights["small"]
+
+
+def test_cells_are_the_instances_aggregated(tiny_run):
+    """Every cell column recomputed from instances.parquet by a plain groupby."""
+    df = pd.read_parquet(tiny_run / "instances.parquet")
+    cells = pd.read_parquet(tiny_run / "cells.parquet").set_index("cell").sort_index()
+    g = df.groupby("cell")
+    pd.testing.assert_series_equal(cells["p_ordered"], g["ordered"].mean(), check_names=False)
+    pd.testing.assert_series_equal(cells["p_true_ordered"], g["true_ordered"].mean(), check_names=False)
+    pd.testing.assert_series_equal(cells["mean_lyap_true"], g["lyap_true"].mean(), check_names=False)
+    pd.testing.assert_series_equal(cells["p_still"], g["still"].mean(), check_names=False)
+    for c in "ABC":
+        pd.testing.assert_series_equal(cells[f"frac_{c}"], g["order_class"].apply(lambda s: (s == c).mean()),
+                                       check_names=False)
+    score = g["order_class"].apply(lambda s: s.map({"A": 2, "B": 1, "C": 0}).mean())
+    pd.testing.assert_series_equal(cells["class_score"], score, check_names=False)
+    counts = g["order_class"].value_counts().unstack(fill_value=0).reindex(columns=list("ABC"), fill_value=0)
+    ties_to_ordered = counts.idxmax(axis=1)                     # idxmax keeps the first (more ordered) on ties
+    assert (cells["majority_class"] == ties_to_ordered).all()
+
+
+def test_rank_correlation_needs_three_cells():
+    from cmsweep.sweep import rank_correlation
+
+    cells = pd.DataFrame({"p_ordered": [0.1, 0.5, 0.9, 0.3], "class_score": [0.0, 1.0, 2.0, 0.5]})
+    assert rank_correlation(cells) == pytest.approx(1.0)
+    assert rank_correlation(cells.assign(class_score=[2.0, 1.0, 0.0, 1.5])) == pytest.approx(-1.0)
+    assert np.isnan(rank_correlation(cells.iloc[:2]))
