@@ -9,7 +9,10 @@ body's (x, y) at every chaos step and the elements' outputs u_out.
                      (1 = a straight line, 0 = no preferred direction)
   locomotion_onset_s the start of steady locomotion: the earliest time from which every window of
                      WINDOW chaos steps moves at >= MIN_SPEED with heading stability >= MIN_STABILITY,
-                     to the end of the run and for at least MIN_STEADY_S; NaN otherwise
+                     to the end of the run and for at least MIN_STEADY_S; NaN otherwise. A
+                     window's speed is its net displacement over its span, so a window that
+                     walks only in its last part can pass: the onset can precede the start of a
+                     walk by up to (1 - MIN_SPEED / speed) of a window (4 s for a walk at 0.1 m/s)
   n_leg_groups,      legs whose outputs move together over the last SYNC_STEPS steps (Pearson
   largest_leg_group  correlation >= SYNC_CORR, linked transitively); the paper saw 3-4 hind legs
                      kick together

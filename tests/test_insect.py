@@ -179,3 +179,21 @@ def test_goal_measures_on_a_straight_approach(insect_goal):
     assert short["goal_distance_end"][0] == pytest.approx(3.0) and short["goal_distance_min"][0] == pytest.approx(3.0)
     assert np.isnan(short["goal_reached_s"][0])
     assert short["path_efficiency"][0] == pytest.approx((5 * np.sqrt(2) - 3) / 7, abs=1e-9)
+
+
+def test_locomotion_onset_of_a_walk_that_starts_late():
+    """Still for 100 steps, then 0.1 m/s along x (T 353, Tc 0.17): the first steady window is the
+    first one (windows every 5 steps) with at least 6 of its 29 intervals walking (0.1 * 6 / 29 >=
+    0.02 m/s): step 80, 13.6 s, 3.4 s before the walk (the documented lead); a walk of only 10 s
+    is not steady locomotion."""
+    tc, T = 0.17, 353
+    t = np.arange(T)
+    x = 0.1 * tc * np.clip(t - 100, 0, None)
+    xy = np.stack([np.stack([x, np.zeros(T)], -1),
+                   np.stack([0.1 * tc * np.clip(t - (T - 60), 0, None), np.zeros(T)], -1)])
+    out = locomotion.analyse_locomotion(xy, np.zeros((2, T, 12)), tc, np.zeros(2, bool))
+    first_ok = min(s for s in range(0, T - 29, 5) if 0.1 * tc * max(0, s + 29 - 100) / (29 * tc) >= 0.02)
+    assert first_ok == 80 and out["locomotion_onset_s"][0] == pytest.approx(80 * tc)
+    assert out["displacement"][0] == pytest.approx(0.1 * tc * (T - 1 - 100))
+    assert out["speed"][0] == pytest.approx(0.1)          # the second half walks throughout
+    assert np.isnan(out["locomotion_onset_s"][1])
