@@ -141,6 +141,16 @@ def test_cpu_batch_runs_the_insect_like_exact(insect):
     assert (fast.contact[:, :3] > 0).all()
     cols = analyse(fast, insect.tc, insect)
     assert set(cols) == set(columns(insect)) and "speed" in cols and "goal_reached_s" not in cols
+    # the batched columns are the single-run measures of each trace
+    from cmsweep.clusters import count_clusters
+    from cmsweep.order import classify
+    from cmsweep.rhythm import rhythmicity
+    for k in range(3):
+        assert cols["order_class"][k] == classify(fast.xy[k], insect.tc)[0]
+        assert cols["n_clusters"][k] == count_clusters(fast.u_out[k])
+        np.testing.assert_allclose(cols["rhythmicity"][k], rhythmicity(fast.xy[k], 30), equal_nan=True)
+        net = fast.xy[k, -1] - fast.xy[k, 30]
+        assert cols["speed"][k] == pytest.approx(np.hypot(*net) / (29 * insect.tc))
 
 
 def test_locomotion_measures_on_synthetic_paths():
