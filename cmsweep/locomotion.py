@@ -41,7 +41,9 @@ def _stability(d):
     norm = np.linalg.norm(d, axis=-1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
         unit = np.where(norm > 1e-12, d / norm, np.nan)
-    return np.linalg.norm(np.nanmean(unit, axis=-2), axis=-1)
+    n = np.isfinite(unit[..., 0]).sum(axis=-1)[..., None]
+    with np.errstate(invalid="ignore", divide="ignore"):     # no motion at all: NaN, no warning
+        return np.linalg.norm(np.nansum(unit, axis=-2) / np.where(n > 0, n, np.nan), axis=-1)
 
 
 def window_motion(xy, tc, window=WINDOW, hop=HOP):

@@ -39,7 +39,8 @@ def _plane(cells, sweep):
 
 def fig7_maps(cells, sweep, path):
     """Fig. 7: upper, probability that lambda_max <= delta (the paper's measure) per (a, eps);
-    lower, the orderliness class (majority over ICs; colour A green, B yellow, C red) with the
+    lower, the orderliness class (majority over ICs; colour A green, B yellow, C red; a dot where
+    most ICs end at rest, `still`) with the
     tangent-space probability of order printed in each cell when it was computed (a third map of
     it instead when there are too many cells to print)."""
     from matplotlib.colors import ListedColormap
@@ -76,7 +77,13 @@ def fig7_maps(cells, sweep, path):
                 if np.isfinite(PT[i, j]):
                     ax2.text(xv, yv, f"{PT[i, j]:.1f}", ha="center", va="center", fontsize=6)
     handles = [plt.Rectangle((0, 0), 1, 1, color=CLASS_COLOURS[c]) for c in "ABC"]
-    ax2.legend(handles, ["A", "B", "C"], loc="upper right", fontsize=7, title="class", title_fontsize=7)
+    labels = ["A", "B", "C"]
+    if "p_still" in cells:      # class C by the rule, but a body at rest is a fixed point, not chaos
+        still = cells.groupby([yk, xk])["p_still"].mean().reset_index()
+        still = still[still["p_still"] >= 0.5]
+        handles.append(ax2.scatter(still[xk], still[yk], s=2, c="k", marker="."))
+        labels.append("at rest")
+    ax2.legend(handles, labels, loc="upper right", fontsize=7, title="class", title_fontsize=7)
     ax2.set(xlabel="a", ylabel="eps", title="orderliness of motion" +
             (" (numbers: P(tangent exponent <= delta))" if numbers else " (majority class)"))
     if panels == 3:
