@@ -1,7 +1,8 @@
 """Search of the insect robot's open physical choices with the batched CPU engine (issue 6).
 
 Each candidate edits mjcf/insect.xml (or insect_goal.xml) through MjSpec: hip damping and
-armature, leg mass and length, splay angle, the swing axis (radial or tangential), the goal
+armature, leg mass and length, splay angle, the swing axis (radial, tangential, parallel,
+oblique), the goal
 weight and the leg locks. Every candidate runs the paper's cases over many initial conditions at
 once (cmsweep.cpu_batch on all cores; the first goal search, insect_search_goal.csv, ran on the
 exact path before cpu_batch ran the goal controller) and is scored by the
@@ -16,6 +17,7 @@ candidate, so the search can be read and re-ranked later.
     python analysis/insect_search.py --out analysis/insect_search_goal_refine.csv --goal-refine --seed 32
     python analysis/insect_search.py --out analysis/insect_search_scale.csv --scale
     python analysis/insect_search.py --out analysis/insect_search_torque.csv --torque
+    python analysis/insect_search.py --out analysis/insect_search_swing.csv --swing
 """
 
 import argparse
@@ -53,7 +55,7 @@ def variant(model, damping=None, armature=None, leg_mass=None, leg_length=None, 
             if armature is not None:
                 j.armature = armature
             if axis is not None:
-                j.axis = {"radial": [0, 1, 0], "tangential": [1, 0, 0]}[axis]
+                j.axis = _hip_axis(spec, j, axis)
     for g in spec.geoms:
         if g.name.startswith("leg"):
             if leg_mass is not None:
@@ -84,6 +86,24 @@ def variant(model, damping=None, armature=None, leg_mass=None, leg_length=None, 
         angle = base.sensors["angle"]
         sensors = dict(sensors, angle=dataclasses.replace(angle, scale=angle.scale * gear))
     return dataclasses.replace(base, mj_model=model_c, mjcf_path=str(path), goal=goal, sensors=sensors)
+
+
+def _hip_axis(spec, joint, swing):
+    """The hinge axis in the leg's frame (local x radial, local y along the rim): radial and
+    tangential swing as in FEASIBILITY.md; parallel = every leg swings in the same global x-z
+    plane (hinge along global y, as an insect's legs swing fore and aft); oblique = halfway
+    between radial and tangential swing (the same turn in every leg's frame)."""
+    if swing == "radial":
+        return [0, 1, 0]
+    if swing == "tangential":
+        return [1, 0, 0]
+    if swing == "oblique":
+        return [math.sqrt(0.5), math.sqrt(0.5), 0]
+    if swing == "parallel":
+        leg = spec.body("leg" + joint.name[len("hip"):])
+        azimuth = math.atan2(leg.pos[1], leg.pos[0])
+        return [math.sin(azimuth), math.cos(azimuth), 0]     # global y in the leg's frame
+    raise ValueError(f"unknown swing {swing!r}")
 
 
 def run_case(body, preset, a, steps, ics, seed=0):
@@ -124,6 +144,8 @@ def main():
                     help="leg length and torso mass (the robot's scale and load) for Fig. 14 and no feedback")
     ap.add_argument("--torque", action="store_true",
                     help="the hip motors' gear (torque per unit command) for Fig. 14 and no feedback")
+    ap.add_argument("--swing", action="store_true",
+                    help="parallel and oblique swing axes (besides radial) x hip damping and armature")
     ap.add_argument("--seed", type=int, default=0, help="first IC seed (fresh seeds check a choice)")
     ap.add_argument("--refine", action="store_true", help="a finer grid around the best radial-swing leg")
     args = ap.parse_args()
@@ -142,6 +164,12 @@ def main():
     elif args.torque:
         grid = itertools.product([0.5, 1.0, 1.5, 2.0, 3.0])
         keys = ("gear",)
+        cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353), ("nofb16", "insect_nofb", 1.6, 353)]
+        model = "insect"
+    elif args.swing:
+        grid = itertools.product([0.008, 0.011, 0.015], [0.0015, 0.0025], [0.067], [0.18],
+                                 ["parallel", "oblique", "radial"])
+        keys = ("damping", "armature", "leg_mass", "splay", "axis")
         cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353), ("nofb16", "insect_nofb", 1.6, 353)]
         model = "insect"
     elif args.goal_refine:
