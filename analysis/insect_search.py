@@ -18,6 +18,7 @@ candidate, so the search can be read and re-ranked later.
     python analysis/insect_search.py --out analysis/insect_search_scale.csv --scale
     python analysis/insect_search.py --out analysis/insect_search_torque.csv --torque
     python analysis/insect_search.py --out analysis/insect_search_swing.csv --swing
+    python analysis/insect_search.py --out analysis/insect_search_goal_parallel.csv --goal-parallel
 """
 
 import argparse
@@ -144,6 +145,8 @@ def main():
                     help="leg length and torso mass (the robot's scale and load) for Fig. 14 and no feedback")
     ap.add_argument("--torque", action="store_true",
                     help="the hip motors' gear (torque per unit command) for Fig. 14 and no feedback")
+    ap.add_argument("--goal-parallel", action="store_true",
+                    help="the goal robot with parallel-swing legs: weight x frozen legs x lock stiffness")
     ap.add_argument("--swing", action="store_true",
                     help="parallel and oblique swing axes (besides radial) x hip damping and armature")
     ap.add_argument("--seed", type=int, default=0, help="first IC seed (fresh seeds check a choice)")
@@ -172,6 +175,10 @@ def main():
         keys = ("damping", "armature", "leg_mass", "splay", "axis")
         cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353), ("nofb16", "insect_nofb", 1.6, 353)]
         model = "insect"
+    elif args.goal_parallel:
+        grid = itertools.product([0.5, 1.0, 1.5, 2.5], [2, 4], [8.0], [1.6], ["parallel"])
+        keys = ("weight_mass", "n_frozen", "lock_kp", "a", "axis")
+        model = "insect_goal"
     elif args.goal_refine:
         grid = itertools.product([0.75, 1.0, 1.5], [2], [4.0, 8.0], [1.6])
         keys = ("weight_mass", "n_frozen", "lock_kp", "a")
@@ -180,7 +187,7 @@ def main():
         grid = itertools.product([-0.18, 0.0, 0.18], [0.25, 0.5, 1.0], [2, 4], [4.0], [1.6])
         keys = ("splay", "weight_mass", "n_frozen", "lock_kp", "a")
         model = "insect_goal"
-    elif not (args.goal or args.goal_long or args.goal_refine):
+    elif not (args.goal or args.goal_long or args.goal_refine or args.goal_parallel):
         grid = itertools.product([0.005, 0.011, 0.025], [0.001, 0.0025, 0.006], [0.067, 0.15],
                                  [0.18, 0.35], ["radial", "tangential"])
         keys = ("damping", "armature", "leg_mass", "splay", "axis")
@@ -198,7 +205,7 @@ def main():
         choice = dict(zip(keys, values))
         t = time.time()
         row = dict(choice)
-        if args.goal or args.goal_long or args.goal_splay or args.goal_refine:
+        if args.goal or args.goal_long or args.goal_splay or args.goal_refine or args.goal_parallel:
             a = choice.pop("a")
             body = variant(model, **choice)
             row |= summary(run_case(body, "fig16", a, 706 if args.goal else 1765, args.ics, args.seed), "goal")
