@@ -106,16 +106,24 @@ def test_frozen_legs_stay_still_and_weight_turns(insect_goal):
     angles, data = [], exact.new_data(insect_goal)
     hip_qpos = insect_goal.mj_model.jnt_qposadr[insect_goal.mj_model.actuator_trnid[insect_goal.actuator_ids, 0]]
 
+    weight = mujoco.mj_name2id(insect_goal.mj_model, mujoco.mjtObj.mjOBJ_GEOM, "weight")
+    torso = mujoco.mj_name2id(insect_goal.mj_model, mujoco.mjtObj.mjOBJ_BODY, "torso")
+    bearing = []       # world direction of the weight from the body centre, and of the goal from it
+
     def record(d, k):
         if k == insect_goal.substeps - 1:
             angles.append((d.qpos[hip_qpos].copy(), d.ctrl[insect_goal.goal.locks].copy(), d.qpos[insect_goal.goal.hinge_qpos]))
+            w, c = d.geom_xpos[weight][:2] - d.xpos[torso][:2], np.asarray(insect_goal.goal.xy) - d.xpos[torso][:2]
+            bearing.append((math.atan2(w[1], w[0]), math.atan2(c[1], c[0])))
     exact.run_exact(insect_goal, setup, p, on_substep=record)
     theta = np.array([a for a, _, _ in angles[5:]])
     lock = np.array([l for _, l, _ in angles[5:]]).astype(bool)
     assert lock.sum(axis=1).tolist() == [insect_goal.goal.n_frozen] * len(lock)
     assert np.abs(theta[lock]).max() < 0.05 < np.abs(theta[~lock]).max()
-    # the weight hinge tracks the target: opposite the goal seen from the body
-    assert abs(angles[-1][2]) > 0.3
+    # the weight sits opposite the goal, seen from the body centre in the world frame (after the
+    # servo has had a few chaos periods to turn it there)
+    opposite = [abs(math.remainder(w - g - math.pi, 2 * math.pi)) for w, g in bearing[10:]]
+    assert max(opposite) < 0.05          # measured 0.002
 
 
 def test_mjx_agrees_with_mujoco_c_in_contact(insect):
