@@ -152,6 +152,7 @@ def main():
     ap.add_argument("--seed", type=int, default=0, help="first IC seed (fresh seeds check a choice)")
     ap.add_argument("--refine", action="store_true", help="a finer grid around the best radial-swing leg")
     args = ap.parse_args()
+    goal_search = any((args.goal, args.goal_long, args.goal_splay, args.goal_refine, args.goal_parallel))
     rows = []
     if args.refine:
         grid = itertools.product([0.008, 0.011, 0.015], [0.0015, 0.002, 0.0025, 0.003], [0.067], [0.1, 0.18],
@@ -187,7 +188,7 @@ def main():
         grid = itertools.product([-0.18, 0.0, 0.18], [0.25, 0.5, 1.0], [2, 4], [4.0], [1.6])
         keys = ("splay", "weight_mass", "n_frozen", "lock_kp", "a")
         model = "insect_goal"
-    elif not (args.goal or args.goal_long or args.goal_refine or args.goal_parallel):
+    elif not goal_search:
         grid = itertools.product([0.005, 0.011, 0.025], [0.001, 0.0025, 0.006], [0.067, 0.15],
                                  [0.18, 0.35], ["radial", "tangential"])
         keys = ("damping", "armature", "leg_mass", "splay", "axis")
@@ -205,7 +206,7 @@ def main():
         choice = dict(zip(keys, values))
         t = time.time()
         row = dict(choice)
-        if args.goal or args.goal_long or args.goal_splay or args.goal_refine or args.goal_parallel:
+        if goal_search:
             a = choice.pop("a")
             body = variant(model, **choice)
             row |= summary(run_case(body, "fig16", a, 706 if args.goal else 1765, args.ics, args.seed), "goal")

@@ -59,14 +59,20 @@ def first_peak(ac):
     return np.where(still, np.nan, height), np.where(still, 0, lag)
 
 
+def rhythm_peak(xy, start=150, stop=None, max_lag=60):
+    """(rhythmicity, dominant period in chaos steps) of (x, y) in steps [start, stop):
+    xy (..., n_steps, 2) -> two (...,) arrays; NaN and 0 where the window is too short for lag 2."""
+    w = np.moveaxis(np.asarray(xy, dtype=np.float64)[..., start:stop, :], -1, -2)  # (..., 2, T)
+    max_lag = min(max_lag, w.shape[-1] - 2)
+    if max_lag < 2:
+        return np.full(w.shape[:-2], np.nan), np.zeros(w.shape[:-2], int)
+    return first_peak(pooled_autocorrelation(w, max_lag))
+
+
 def rhythmicity(xy, start=150, stop=None, max_lag=60):
     """Rhythmicity of (x, y) in steps [start, stop): xy (..., n_steps, 2) -> (...,) in [0, 1]
     (0: no oscillation); NaN where the window is constant (no motion) or non-finite."""
-    w = np.moveaxis(np.asarray(xy, dtype=np.float64)[..., start:stop, :], -1, -2)  # (..., 2, T)
-    max_lag = min(max_lag, w.shape[-1] - 2)
-    if max_lag < 2:                              # window too short for lag 2
-        return np.full(w.shape[:-2], np.nan)
-    return first_peak(pooled_autocorrelation(w, max_lag))[0]
+    return rhythm_peak(xy, start, stop, max_lag)[0]
 
 
 def sliding_rhythmicity(xy, window=40, hop=10, start=10, max_lag=20):

@@ -155,12 +155,13 @@ _EXECUTABLES = {}
 
 
 def _executable(fn, key, *args):
-    """(executable, seconds spent compiling it now: 0.0 when it was cached)."""
+    """(executable, its device memory in bytes, seconds spent compiling it now: 0.0 when cached)."""
     if key in _EXECUTABLES:
-        return _EXECUTABLES[key], 0.0
+        return *_EXECUTABLES[key], 0.0
     t = time.perf_counter()
-    _EXECUTABLES[key] = fn.lower(*args).compile()
-    return _EXECUTABLES[key], time.perf_counter() - t
+    exe = fn.lower(*args).compile()
+    _EXECUTABLES[key] = exe, _memory_bytes(exe)
+    return *_EXECUTABLES[key], time.perf_counter() - t
 
 
 def make_rollout(body, setup, tangent=False, devices=None):
@@ -177,9 +178,8 @@ def make_rollout(body, setup, tangent=False, devices=None):
     def call(mx_, batch_):
         shapes = tuple((x.shape, str(x.dtype)) for x in jax.tree_util.tree_leaves(batch_))
         key = (body, setup, tangent, shapes, tuple(str(d) for d in devices))
-        exe, seconds = _executable(fn, key, mx_, batch_)
+        exe, run.memory_bytes, seconds = _executable(fn, key, mx_, batch_)
         run.compile_s += seconds
-        run.memory_bytes = _memory_bytes(exe)
         return exe(mx_, batch_)
 
     def run(batch):

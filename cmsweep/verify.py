@@ -26,7 +26,7 @@ from .exact import run_exact
 from .interface import motor_command
 from .params import Setup, make_params, stack, unstack
 from .presets import PRESETS
-from .rhythm import first_peak, pooled_autocorrelation
+from .rhythm import rhythm_peak
 from .rollout import make_rollout, physics_chaos_step
 
 # Thresholds: float32 physics over one chaos step stays within ~1e-5 of float64 (measured);
@@ -62,11 +62,7 @@ class Agreement:
 
 def run_statistics(xy, skip=10):
     w = xy[skip:]
-    max_lag = min(60, len(w) - 2)
-    r, period = np.nan, 0
-    if max_lag >= 2:
-        r, period = first_peak(pooled_autocorrelation(np.moveaxis(w, -1, 0), max_lag))
-    r, period = float(r), int(period)
+    r, period = (v.item() for v in rhythm_peak(xy, skip))
     return {"range_x": float(np.ptp(w[:, 0])), "range_y": float(np.ptp(w[:, 1])),
             "mean_abs_x": float(np.mean(np.abs(w[:, 0]))), "mean_abs_y": float(np.mean(np.abs(w[:, 1]))),
             "rhythmicity": r, "period": period}

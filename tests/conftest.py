@@ -29,3 +29,23 @@ def preset_params(name, seed, body):
 @pytest.fixture
 def rng():
     return np.random.default_rng(1234)
+
+
+def logistic_series(a, n=300, x0=0.3, skip=1000):
+    """n iterates of x -> 1 - a x^2 after `skip` (float64), the reference orbits of the tests."""
+    x, out = x0, []
+    for i in range(n + skip):
+        x = 1 - a * x * x
+        if i >= skip:
+            out.append(x)
+    return np.array(out)
+
+
+def henon_series(n=300, skip=1000):
+    """n values of the Hénon map's x (a = 1.4, b = 0.3) after `skip`."""
+    x, y, out = 0.1, 0.1, []
+    for i in range(n + skip):
+        x, y = 1 - 1.4 * x * x + y, 0.3 * x
+        if i >= skip:
+            out.append(x)
+    return np.array(out)

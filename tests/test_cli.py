@@ -6,7 +6,7 @@ import pytest
 
 from cmsweep.cli import main
 from cmsweep.output import read_metadata
-from conftest import SHORT
+from conftest import SHORT, henon_series
 
 RUN = ["run", "--model", "muscle_joint", "--rule", "A", "--sensor", "tension", "--a", "1.55",
        "--eps1", "0.3", "--eps2", "0.3", "--seed", "0", "--steps", str(SHORT)]
@@ -109,21 +109,12 @@ def test_bench_bad_flags_are_one_line_exit_2(capsys, args, message):
     assert err.count("\n") == 1 and message in err
 
 
-def henon_x(n=300, burn=1000):
-    x, y, out = 0.1, 0.1, []
-    for i in range(burn + n):
-        x, y = 1 - 1.4 * x * x + y, 0.3 * x
-        if i >= burn:
-            out.append(x)
-    return np.array(out)
-
-
 def test_lyap_prints_the_spectrum_of_a_file(tmp_path, capsys):
     """Hénon x, 300 points, m = 2: the NumPy float64 reference's spectrum, largest first, near
     the known 0.42 (REFERENCE.md; 300 points give 0.39); the JAX backend within float32."""
     from cmsweep.lyapunov import lyap_spec_np
 
-    series = henon_x()
+    series = henon_series()
     path = tmp_path / "henon.txt"
     np.savetxt(path, series)
     ref, _ = lyap_spec_np(series, 2, 30)
@@ -140,7 +131,7 @@ def test_lyap_bad_input_and_singular_series(tmp_path, capsys):
     assert main(["lyap", str(text)]) == 1                  # exactly periodic: singular, said so
     assert "singular" in capsys.readouterr().err
     table = tmp_path / "xy.parquet"
-    pd.DataFrame({"x": henon_x(), "y": henon_x()}).to_parquet(table)
+    pd.DataFrame({"x": henon_series(), "y": henon_series()}).to_parquet(table)
     for args, message in (([str(text), "--column", "x"], "column number"),
                           ([str(text), "--column", "3"], "no column 3"),
                           ([str(table)], "give --column"),

@@ -4,27 +4,10 @@ import numpy as np
 import pytest
 
 from cmsweep.lyapunov import SeriesError, lyap_spec_batch, lyap_spec_np
+from conftest import henon_series, logistic_series
 
 # Largest exponents of x -> 1 - a x^2 (long orbits; shared/REFERENCE.md)
 LOGISTIC = {1.5: 0.241, 1.6: 0.370, 1.7: 0.435, 1.9: 0.549, 2.0: np.log(2)}
-
-
-def logistic_series(a, n=300, x0=0.3, skip=1000):
-    x, out = x0, []
-    for i in range(n + skip):
-        x = 1 - a * x * x
-        if i >= skip:
-            out.append(x)
-    return np.array(out)
-
-
-def henon_series(n=300, skip=1000):
-    x, y, out = 0.1, 0.1, []
-    for i in range(n + skip):
-        x, y = 1 - 1.4 * x * x + y, 0.3 * x
-        if i >= skip:
-            out.append(x)
-    return np.array(out)
 
 
 @pytest.fixture(scope="module")

@@ -5,6 +5,7 @@ import pytest
 
 from cmsweep.behaviour import traces
 from cmsweep.order import classify, paper_measure
+from conftest import logistic_series
 
 TC = 0.21
 
@@ -26,11 +27,8 @@ def test_synthetic_classes():
     cls, onset = classify(late, TC)
     assert cls == "A" and 100 * TC <= onset <= 130 * TC
     assert classify(rng.normal(size=(310, 2)), TC) == ("C", pytest.approx(np.nan, nan_ok=True))
-    x, chaos = 0.3, []
-    for _ in range(700):
-        x = 1 - 1.6 * x * x
-        chaos.append(x)
-    assert classify(np.stack([chaos[-310:], chaos[-311:-1]], axis=1), TC)[0] == "C"
+    chaos = logistic_series(1.6, n=311, skip=389)
+    assert classify(np.stack([chaos[1:], chaos[:-1]], axis=1), TC)[0] == "C"
 
 
 def test_paper_runs_classified_as_the_paper_describes():
@@ -75,11 +73,7 @@ def test_run_shorter_than_one_window_is_class_c_not_an_error():
 
 def test_one_singular_series_leaves_the_verdict_to_the_other():
     """x exactly still or periodic (singular fit) must not make a chaotic y ordered."""
-    x, chaos = 0.3, []
-    for _ in range(400):
-        x = 1 - 1.9 * x * x
-        chaos.append(x)
-    y = np.array(chaos[-310:])
+    y = logistic_series(1.9, n=310, skip=90)
     still = np.zeros(310)
     period2 = np.tile([0.1, -0.1], 155)
     xy = np.stack([np.stack([still, y], -1), np.stack([period2, y], -1),

@@ -6,6 +6,7 @@ import pytest
 
 from cmsweep.order import classify, window_features
 from cmsweep.rhythm import rhythm_onset, rhythmicity
+from conftest import logistic_series
 
 T = 310
 n = np.arange(T)
@@ -50,11 +51,8 @@ def test_drift_and_noise_are_not_rhythm():
 
 
 def test_logistic_map_scores_about_one_half_and_still_is_nan():
-    x, chaos = 0.3, []
-    for _ in range(700):
-        x = 1 - 1.6 * x * x
-        chaos.append(x)
-    xy = np.stack([chaos[-T:], chaos[-T - 1:-1]], axis=1)
+    chaos = logistic_series(1.6, n=T + 1, skip=699 - T)
+    xy = np.stack([chaos[1:], chaos[:-1]], axis=1)
     assert 0.4 < rhythmicity(xy) < 0.65
     assert np.isnan(rhythmicity(np.zeros((T, 2))))
 
