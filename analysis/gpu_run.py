@@ -20,6 +20,8 @@ a call stopped at its limit still returns what finished. Items:
              claims not saved there yet), in a child process with the time left; tarred to DIR
   elements   24 and 48 fibres, cpu_batch and MJX at 26,010
   cost       XLA's cost analysis of one physics step (bench.step_cost)
+  tuning     the muscle joint at 26,010 in child processes, one per setting of TUNING (XLA flags,
+             MJX's sparse Jacobian): rate, and the largest |x, y| difference from the default run
 
 --small shrinks every size so the script can be checked on a CPU. Session 4's H100 numbers came
 from an earlier order of the same items, session 5's (analysis/bench_gpu_h100_s5.*, the full grid in
@@ -42,7 +44,18 @@ import jax  # noqa: E402
 from cmsweep import bench  # noqa: E402
 from cmsweep.bench import bench_cpu_batch, bench_lyap, bench_rollout, format_table  # noqa: E402
 
-ITEMS = ("grid", "lyap", "cpu", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost")
+ITEMS = ("grid", "lyap", "cpu", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost",
+         "tuning")
+
+# (label, XLA_FLAGS, sparse Jacobian). MJX's 'auto' Jacobian is dense below nv = 60 (the muscle
+# joint has nv = 1), so "default" is the dense one. Command buffers (CUDA graphs) replay a
+# sequence of kernels with one launch: the lever if MJX's many small kernels per step are
+# launch-bound; WHILE/CONDITIONAL let the graph take in the scan's loop itself.
+TUNING = (("default", "", False),
+          ("jacobian sparse", "", True),
+          ("command buffers off", "--xla_gpu_enable_command_buffer=", False),
+          ("command buffers with loops",
+           "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL", False))
 
 
 def main():
@@ -114,6 +127,21 @@ def main():
             r += bench_rollout([big], steps, model=model)
         return r
 
+    def tuning():
+        r, ref = [], f"/tmp/gpu_run_tune_{os.getpid()}.npy"
+        for label, flags, sparse in TUNING:
+            code = ("import sys; sys.path.insert(0, 'analysis'); import gpu_run; "
+                    f"gpu_run.tune_child({sparse}, {big}, {steps}, {ref!r}, {label!r})")
+            res = subprocess.run([sys.executable, "-c", code], env=os.environ | {"XLA_FLAGS": flags},
+                                 capture_output=True, text=True, timeout=max(left() - 5, 1))
+            found = [ln[4:] for ln in res.stdout.splitlines() if ln.startswith("ROW ")]
+            if not found:
+                notes["tuning " + label] = f"failed (rc {res.returncode}): {res.stderr[-300:]}"
+                continue
+            r.append(json.loads(found[0]))
+            print("TUNING", found[0], flush=True)
+        return r
+
     item("grid", 120, grid)
     item("lyap", 30, lambda: bench_lyap([64] if small else [8192, 32768, 65536]))
     item("cpu", 40, lambda: bench_cpu_batch(16 if small else 4096, steps))
@@ -126,7 +154,34 @@ def main():
     item("reproduce", 150, reproduce)
     item("elements", 120, elements)
     item("cost", 30, lambda: notes.update(step_cost=bench.step_cost(64 if small else 4096)))
+    item("tuning", 90, tuning)
     print("DONE", f"{time.time() - T0:.0f} s", json.dumps(notes, default=float), flush=True)
+
+
+def tune_child(sparse, batch, n_steps, ref_path, label):
+    """One TUNING setting in this (child) process: print 'ROW {json}' with the Fig. 7 rollout's
+    rate at `batch` and max |x, y| against the default run's trace (saved at ref_path)."""
+    import mujoco
+    import numpy as np
+
+    from cmsweep.bench import bench_rollout
+    from cmsweep.bodies import load_body
+    from cmsweep.params import Setup, make_params, stack
+    from cmsweep.presets import PRESETS
+    from cmsweep.rollout import make_rollout
+
+    body = load_body("muscle_joint")
+    if sparse:       # before anything compiles: the cached Body is this process's own
+        body.mj_model.opt.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
+    row = bench_rollout([batch], n_steps)[0]
+    e = PRESETS["fig7"]
+    xy = make_rollout(body, Setup(body.name, e.rule, e.sensor, n_steps))(
+        stack([make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(batch)])).xy
+    if not os.path.exists(ref_path):
+        np.save(ref_path, xy)
+    row["max_dxy_vs_default"] = float(np.nanmax(np.abs(xy - np.load(ref_path))))
+    row["workload"] += f" [{label}]"
+    print("ROW", json.dumps(row, default=float), flush=True)
 
 
 def step_breakdown(batch, n=20):
