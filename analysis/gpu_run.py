@@ -20,6 +20,8 @@ a call stopped at its limit still returns what finished. Items:
              claims not saved there yet), in a child process with the time left; tarred to DIR
   elements   24 and 48 fibres, cpu_batch and MJX at 26,010
   cost       XLA's cost analysis of one physics step (bench.step_cost)
+  multiproc  a small grid by two jax.distributed processes sharing this GPU into one directory,
+             against the one-process run (issue 8's multi-process path on a GPU): equal tables?
   tuning     the muscle joint at 26,010 in child processes, one per setting of TUNING (XLA flags,
              MJX's sparse Jacobian): rate, and the largest |x, y| difference from the default run
 
@@ -45,7 +47,7 @@ from cmsweep import bench  # noqa: E402
 from cmsweep.bench import bench_cpu_batch, bench_lyap, bench_rollout, format_table  # noqa: E402
 
 ITEMS = ("grid", "lyap", "cpu", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost",
-         "tuning")
+         "tuning", "multiproc")
 
 # (label, XLA_FLAGS, sparse Jacobian). MJX's 'auto' Jacobian is dense below nv = 60 (the muscle
 # joint has nv = 1), so "default" is the dense one. Command buffers (CUDA graphs) replay a
@@ -142,6 +144,38 @@ def main():
             print("TUNING", found[0], flush=True)
         return r
 
+    def multiproc():
+        import socket
+
+        import pandas as pd
+        with socket.socket() as sock:
+            sock.bind(("localhost", 0))
+            port = sock.getsockname()[1]
+        grid_args = ["--preset", "fig7", "--a", "1.5:1.6:0.01" if not small else "1.5,1.6", "--eps", "0:0.5:0.1",
+                     "--ics", "2", "--steps", "310" if not small else "60", "--backend", "mjx", "--chunk", "32", "--quiet"]
+        base = f"/tmp/gpu_run_multiproc_{os.getpid()}"
+        os.makedirs(base)
+        cmd = [sys.executable, "-m", "cmsweep", "grid", *grid_args]
+        t = time.time()
+        logs = [open(f"{out}/multiproc_{i}.log", "w") for i in (0, 1)]
+        procs = [subprocess.Popen(cmd + ["--out", f"{base}/two", "--coordinator", f"localhost:{port}",
+                                         "--num-processes", "2", "--process-id", str(i)], stdout=logs[i],
+                                  stderr=subprocess.STDOUT) for i in (1, 0)]
+        codes = [p.wait(timeout=max(left() - 60, 1)) for p in procs]
+        two_s = time.time() - t
+        t = time.time()
+        one = subprocess.run(cmd + ["--out", f"{base}/one"], capture_output=True, text=True)
+        one_s = time.time() - t
+        equal, n = {}, 0
+        if codes == [0, 0] and one.returncode == 0:
+            for name in ("instances.parquet", "cells.parquet"):
+                a, b = pd.read_parquet(f"{base}/two/{name}"), pd.read_parquet(f"{base}/one/{name}")
+                equal[name] = bool(a.equals(b))
+                n = n or len(a)
+        notes["multiproc"] = {"return_codes": codes + [one.returncode], "two_processes_s": two_s,
+                              "one_process_s": one_s, "tables_equal": equal, "instances": n}
+        print("MULTIPROC", notes["multiproc"], flush=True)
+
     item("grid", 120, grid)
     item("lyap", 30, lambda: bench_lyap([64] if small else [8192, 32768, 65536]))
     item("cpu", 40, lambda: bench_cpu_batch(16 if small else 4096, steps))
@@ -155,6 +189,7 @@ def main():
     item("elements", 120, elements)
     item("cost", 30, lambda: notes.update(step_cost=bench.step_cost(64 if small else 4096)))
     item("tuning", 90, tuning)
+    item("multiproc", 60, multiproc)
     print("DONE", f"{time.time() - T0:.0f} s", json.dumps(notes, default=float), flush=True)
 
 
