@@ -19,6 +19,7 @@ candidate, so the search can be read and re-ranked later.
     python analysis/insect_search.py --out analysis/insect_search_torque.csv --torque
     python analysis/insect_search.py --out analysis/insect_search_swing.csv --swing
     python analysis/insect_search.py --out analysis/insect_search_goal_parallel.csv --goal-parallel
+    python analysis/insect_search.py --out analysis/insect_search_goal_steer.csv --goal-steer
 """
 
 import argparse
@@ -45,7 +46,7 @@ TMP = pathlib.Path(tempfile.mkdtemp(prefix="insect_search_"))
 
 
 def variant(model, damping=None, armature=None, leg_mass=None, leg_length=None, splay=None,
-            axis=None, weight_mass=None, lock_kp=None, n_frozen=None, torso_mass=None, gear=None):
+            axis=None, weight_mass=None, lock_kp=None, n_frozen=None, torso_mass=None, gear=None, freeze=None):
     """A Body like load_body(model) with the edited MJCF (written to a temporary file)."""
     base = load_body(model)
     spec = mujoco.MjSpec.from_file(base.mjcf_path)
@@ -81,7 +82,11 @@ def variant(model, damping=None, armature=None, leg_mass=None, leg_length=None, 
     model_c = spec.compile()
     path = TMP / f"v{id(spec)}.xml"
     path.write_text(spec.to_xml())
-    goal = base.goal if n_frozen is None else dataclasses.replace(base.goal, n_frozen=n_frozen)
+    goal = base.goal
+    if n_frozen is not None:
+        goal = dataclasses.replace(goal, n_frozen=n_frozen)
+    if freeze is not None:
+        goal = dataclasses.replace(goal, freeze=freeze)
     sensors = base.sensors
     if gear is not None:     # the motor's actuator length is gear * theta: keep s_raw = theta
         angle = base.sensors["angle"]
@@ -147,12 +152,16 @@ def main():
                     help="the hip motors' gear (torque per unit command) for Fig. 14 and no feedback")
     ap.add_argument("--goal-parallel", action="store_true",
                     help="the goal robot with parallel-swing legs: weight x frozen legs x lock stiffness")
+    ap.add_argument("--goal-steer", action="store_true",
+                    help="the goal robot with parallel-swing legs steered by freezing the legs on the goal's "
+                         "side or the far side (a differential drive): rule x frozen legs x weight")
     ap.add_argument("--swing", action="store_true",
                     help="parallel and oblique swing axes (besides radial) x hip damping and armature")
     ap.add_argument("--seed", type=int, default=0, help="first IC seed (fresh seeds check a choice)")
     ap.add_argument("--refine", action="store_true", help="a finer grid around the best radial-swing leg")
     args = ap.parse_args()
-    goal_search = any((args.goal, args.goal_long, args.goal_splay, args.goal_refine, args.goal_parallel))
+    goal_search = any((args.goal, args.goal_long, args.goal_splay, args.goal_refine, args.goal_parallel,
+                       args.goal_steer))
     rows = []
     if args.refine:
         grid = itertools.product([0.008, 0.011, 0.015], [0.0015, 0.002, 0.0025, 0.003], [0.067], [0.1, 0.18],
@@ -179,6 +188,10 @@ def main():
     elif args.goal_parallel:
         grid = itertools.product([0.5, 1.0, 1.5, 2.5], [2, 4], [8.0], [1.6], ["parallel"])
         keys = ("weight_mass", "n_frozen", "lock_kp", "a", "axis")
+        model = "insect_goal"
+    elif args.goal_steer:
+        grid = itertools.product(["goal_side", "away_side"], [2, 4], [0.1, 1.5], [8.0], [1.6], ["parallel"])
+        keys = ("freeze", "n_frozen", "weight_mass", "lock_kp", "a", "axis")
         model = "insect_goal"
     elif args.goal_refine:
         grid = itertools.product([0.75, 1.0, 1.5], [2], [4.0, 8.0], [1.6])

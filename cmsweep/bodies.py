@@ -169,7 +169,7 @@ def load_body(name, tc=None):
 
 
 def _goal(name, model, spec, act_ids):
-    from .goal import Goal
+    from .goal import FREEZE_RULES, Goal
 
     def ident(kind, obj_name):
         i = mujoco.mj_name2id(model, kind, obj_name)
@@ -185,6 +185,9 @@ def _goal(name, model, spec, act_ids):
     azimuth = np.arctan2(model.body_pos[leg_body, 1], model.body_pos[leg_body, 0])
     hinge = ident(mujoco.mjtObj.mjOBJ_JOINT, spec["hinge"])
     torso = ident(mujoco.mjtObj.mjOBJ_JOINT, spec["torso_joint"])
+    freeze = spec.get("freeze", "perpendicular")
+    if freeze not in FREEZE_RULES:
+        raise BodyError(f"{name}: [goal] freeze must be one of {', '.join(FREEZE_RULES)}, got {freeze!r}")
     return Goal(tuple(float(v) for v in spec["xy"]), float(spec["radius"]),
                 ident(mujoco.mjtObj.mjOBJ_ACTUATOR, spec["servo"]), int(model.jnt_qposadr[hinge]),
-                int(model.jnt_qposadr[torso]), locks, azimuth, int(spec["n_frozen"]))
+                int(model.jnt_qposadr[torso]), locks, azimuth, int(spec["n_frozen"]), freeze)

@@ -3,7 +3,9 @@
 Once per chaos step the robot senses the direction of the goal and
   1. turns a weight on a hinge above its centre to the side opposite the goal (a position servo),
   2. freezes the legs most nearly perpendicular to the goal direction (lock actuators: a PD pull
-     of the hip to 0, switched on by ctrl 1), and zeroes their motor torque;
+     of the hip to 0, switched on by ctrl 1), and zeroes their motor torque; `freeze` can instead
+     name the legs nearest the goal ("goal_side") or farthest from it ("away_side"), the steering
+     of a body whose legs all swing along one axis (a differential drive: the free side pushes);
 the other legs run the chaos rule unchanged, and every element, frozen or not, keeps iterating on
 its own sensor. The functions take the array module `xp` (jax.numpy or numpy) and any leading
 batch axes, so the MJX rollout (one instance under vmap), the exact path (one instance) and the
@@ -26,6 +28,10 @@ class Goal:
     locks: np.ndarray         # (N,) lock actuator ids, in element order
     leg_azimuth: np.ndarray   # (N,) direction of each element's leg in the torso frame (rad)
     n_frozen: int
+    freeze: str = "perpendicular"   # which legs: "perpendicular" (the paper), "goal_side", "away_side"
+
+
+FREEZE_RULES = ("perpendicular", "goal_side", "away_side")
 
 
 def yaw(quat, xp):
@@ -47,8 +53,9 @@ def commands(goal, qpos, xy, xp):
     to_goal = xp.arctan2(goal.xy[1] - xy[..., 1], goal.xy[0] - xy[..., 0]) - heading
     hinge = qpos[..., goal.hinge_qpos]
     target = hinge + _wrap(to_goal + math.pi - hinge, xp)
-    sideways = xp.abs(xp.cos(xp.asarray(goal.leg_azimuth) - to_goal[..., None]))    # 0 = perpendicular
-    rank = xp.argsort(xp.argsort(sideways, axis=-1), axis=-1)
+    toward = xp.cos(xp.asarray(goal.leg_azimuth) - to_goal[..., None])    # 1 = the leg points at the goal
+    key = {"perpendicular": xp.abs(toward), "goal_side": -toward, "away_side": toward}[goal.freeze]
+    rank = xp.argsort(xp.argsort(key, axis=-1), axis=-1)              # frozen: the n smallest keys
     lock = (rank < goal.n_frozen).astype(qpos.dtype)
     return target, lock
 

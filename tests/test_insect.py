@@ -79,6 +79,30 @@ def test_goal_commands_weight_opposite_and_perpendicular_legs_frozen(insect_goal
     assert float(t_j) == pytest.approx(t_np, abs=1e-6)
 
 
+def test_goal_side_and_away_side_freeze_the_legs_nearest_and_farthest_from_the_goal(insect_goal):
+    qpos = np.zeros(insect_goal.mj_model.nq)
+    qpos[insect_goal.goal.torso_qpos + 3] = 1.0                     # heading 0: goal at -135 deg
+    frozen = {}
+    for rule in ("goal_side", "away_side"):
+        g = dataclasses.replace(insect_goal.goal, n_frozen=2, freeze=rule)
+        _, lock_np = goal.commands(g, qpos, np.zeros(2), np)
+        _, lock_j = goal.commands(g, jnp.asarray(qpos, jnp.float32), jnp.zeros(2), jnp)
+        np.testing.assert_array_equal(np.asarray(lock_j), lock_np)
+        frozen[rule] = sorted(np.flatnonzero(lock_np))
+    # legs every 30 deg from 0: those at 210 and 240 deg flank -135 (= 225) deg, 30 and 60 deg face away
+    assert frozen == {"goal_side": [7, 8], "away_side": [1, 2]}
+
+
+def test_unknown_freeze_rule_is_a_body_error(tmp_path, monkeypatch):
+    from cmsweep import bodies
+    for f in ("insect_goal.toml", "insect_goal.xml", "insect_legs.xml"):
+        text = (bodies.MJCF_DIR / f).read_text()
+        (tmp_path / f).write_text(text.replace("n_frozen = 2", 'n_frozen = 2\nfreeze = "sideways"'))
+    monkeypatch.setattr(bodies, "MJCF_DIR", tmp_path)
+    with pytest.raises(bodies.BodyError, match="freeze must be one of"):
+        bodies.load_body.__wrapped__("insect_goal")
+
+
 def test_goal_commands_batched_equal_one_at_a_time(insect_goal, rng):
     g = insect_goal.goal
     qpos = rng.normal(size=(5, insect_goal.mj_model.nq))
