@@ -20,6 +20,7 @@ candidate, so the search can be read and re-ranked later.
     python analysis/insect_search.py --out analysis/insect_search_swing.csv --swing
     python analysis/insect_search.py --out analysis/insect_search_goal_parallel.csv --goal-parallel
     python analysis/insect_search.py --out analysis/insect_search_goal_steer.csv --goal-steer
+    python analysis/insect_search.py --out analysis/insect_search_goal_steer_refine.csv --goal-steer-refine --seed 32
 """
 
 import argparse
@@ -155,13 +156,15 @@ def main():
     ap.add_argument("--goal-steer", action="store_true",
                     help="the goal robot with parallel-swing legs steered by freezing the legs on the goal's "
                          "side or the far side (a differential drive): rule x frozen legs x weight")
+    ap.add_argument("--goal-steer-refine", action="store_true",
+                    help="around the best steering: far-side legs frozen 3-6 x weight 0.05-0.3 kg")
     ap.add_argument("--swing", action="store_true",
                     help="parallel and oblique swing axes (besides radial) x hip damping and armature")
     ap.add_argument("--seed", type=int, default=0, help="first IC seed (fresh seeds check a choice)")
     ap.add_argument("--refine", action="store_true", help="a finer grid around the best radial-swing leg")
     args = ap.parse_args()
     goal_search = any((args.goal, args.goal_long, args.goal_splay, args.goal_refine, args.goal_parallel,
-                       args.goal_steer))
+                       args.goal_steer, args.goal_steer_refine))
     rows = []
     if args.refine:
         grid = itertools.product([0.008, 0.011, 0.015], [0.0015, 0.002, 0.0025, 0.003], [0.067], [0.1, 0.18],
@@ -191,6 +194,10 @@ def main():
         model = "insect_goal"
     elif args.goal_steer:
         grid = itertools.product(["goal_side", "away_side"], [2, 4], [0.1, 1.5], [8.0], [1.6], ["parallel"])
+        keys = ("freeze", "n_frozen", "weight_mass", "lock_kp", "a", "axis")
+        model = "insect_goal"
+    elif args.goal_steer_refine:
+        grid = itertools.product(["away_side"], [3, 4, 5, 6], [0.05, 0.1, 0.3], [8.0], [1.6], ["parallel"])
         keys = ("freeze", "n_frozen", "weight_mass", "lock_kp", "a", "axis")
         model = "insect_goal"
     elif args.goal_refine:
