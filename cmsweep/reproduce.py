@@ -189,8 +189,9 @@ WHY = {
     "insect_nofb": "at a = 1.47 (< 1.544, two-band chaos) each leg alternates bands in a fixed phase, a gait "
                    "that drifts; at a = 1.6 (next row) the robot struggles on the spot as the paper says.",
     "fig14": "Type-C pulls 9-12 of the 12 legs into one phase in most ICs (hopping in place or drifting); a "
-             "search over 96 leg bodies (analysis/insect_search*.csv) found none with steady walking in more "
-             "than 12/32 ICs.",
+             "search over 128 leg bodies (analysis/insect_search*.csv) found no radial-swing body with steady "
+             "walking in more than 12/32 ICs; legs that all swing along one axis walk steadily in 18-25/32, but "
+             "from <= 10 s only in 5-6/32 (README, the insect search).",
     "fig16": "the walk's direction depends on the weight and on how many legs are held: with the paper's 4 "
              "frozen legs no weight of 0.25-1 kg reached the goal in 300 s (README, the goal search).",
 }
