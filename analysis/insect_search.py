@@ -3,7 +3,7 @@
 Each candidate edits mjcf/insect.xml (or insect_goal.xml) through MjSpec: hip damping and
 armature, leg mass and length, splay angle, the swing axis (radial, tangential, parallel,
 oblique), the goal
-weight and the leg locks. Every candidate runs the paper's cases over many initial conditions at
+weight, the leg locks and which legs freeze. Every candidate runs the paper's cases over many initial conditions at
 once (cmsweep.cpu_batch on all cores; the first goal search, insect_search_goal.csv, ran on the
 exact path before cpu_batch ran the goal controller) and is scored by the
 shares the reproduction report uses (cmsweep.locomotion). Results go to a CSV, one row per
@@ -135,109 +135,83 @@ def summary(df, tag):
     return out
 
 
+# The plain insect's cases: (tag, preset, a, chaos steps = 60 s)
+CASES = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353), ("nofb16", "insect_nofb", 1.6, 353)]
+LEG_KEYS = ("damping", "armature", "leg_mass", "splay", "axis")
+GOAL_KEYS = ("freeze", "n_frozen", "weight_mass", "lock_kp", "a", "axis")
+
+
+@dataclasses.dataclass(frozen=True)
+class Search:
+    help: str
+    keys: tuple               # the variant() arguments (and 'a' for goal searches) the grid's values fill
+    grid: tuple               # one list of values per key
+    cases: tuple = ()         # plain-insect cases; empty = a goal search (Fig. 16 over 300 s)
+
+
+# One entry per command-line flag (--name); the default search is "legs" (stage 1).
+SEARCHES = {
+    "legs": Search("stage 1: damping x armature x leg mass x splay x radial/tangential swing", LEG_KEYS,
+                   ([0.005, 0.011, 0.025], [0.001, 0.0025, 0.006], [0.067, 0.15], [0.18, 0.35], ["radial", "tangential"]),
+                   CASES),
+    "refine": Search("a finer grid around the best radial-swing leg", LEG_KEYS,
+                     ([0.008, 0.011, 0.015], [0.0015, 0.002, 0.0025, 0.003], [0.067], [0.1, 0.18], ["radial"]), CASES[:2]),
+    "scale": Search("leg length and torso mass (the robot's scale and load) for Fig. 14 and no feedback",
+                    ("leg_length", "torso_mass"), ([0.10, 0.15, 0.20], [0.25, 0.47, 1.0]), CASES),
+    "torque": Search("the hip motors' gear (torque per unit command) for Fig. 14 and no feedback", ("gear",),
+                     ([0.5, 1.0, 1.5, 2.0, 3.0],), CASES),
+    "swing": Search("parallel and oblique swing axes (besides radial) x hip damping and armature", LEG_KEYS,
+                    ([0.008, 0.011, 0.015], [0.0015, 0.0025], [0.067], [0.18], ["parallel", "oblique", "radial"]), CASES),
+    "goal": Search("the goal-directed robot over 120 s: weight x lock stiffness x a", ("weight_mass", "lock_kp", "a"),
+                   ([0.1, 0.25, 0.5], [1.0, 4.0], [1.47, 1.6])),
+    "goal-long": Search("the goal robot over 300 s: weight, legs frozen, lock stiffness",
+                        ("weight_mass", "n_frozen", "lock_kp", "a"), ([0.25, 0.5, 1.0], [2, 4, 6], [1.0, 4.0], [1.6])),
+    "goal-splay": Search("leg splay (inward, vertical, outward) for the goal robot over 300 s, and its effect on "
+                         "the Fig. 14 and no-feedback cases", ("splay", "weight_mass", "n_frozen", "lock_kp", "a"),
+                         ([-0.18, 0.0, 0.18], [0.25, 0.5, 1.0], [2, 4], [4.0], [1.6])),
+    "goal-refine": Search("the goal robot with 2 frozen legs: weight 0.75-1.5 kg, lock stiffness 4 / 8",
+                          ("weight_mass", "n_frozen", "lock_kp", "a"), ([0.75, 1.0, 1.5], [2], [4.0, 8.0], [1.6])),
+    "goal-parallel": Search("the goal robot with parallel-swing legs: weight x frozen legs x lock stiffness",
+                            ("weight_mass", "n_frozen", "lock_kp", "a", "axis"),
+                            ([0.5, 1.0, 1.5, 2.5], [2, 4], [8.0], [1.6], ["parallel"])),
+    "goal-steer": Search("the goal robot with parallel-swing legs steered by freezing the legs on the goal's side "
+                         "or the far side (a differential drive): rule x frozen legs x weight", GOAL_KEYS,
+                         (["goal_side", "away_side"], [2, 4], [0.1, 1.5], [8.0], [1.6], ["parallel"])),
+    "goal-steer-refine": Search("around the best steering: far-side legs frozen 3-6 x weight 0.05-0.3 kg", GOAL_KEYS,
+                                (["away_side"], [3, 4, 5, 6], [0.05, 0.1, 0.3], [8.0], [1.6], ["parallel"])),
+}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", required=True)
     ap.add_argument("--ics", type=int, default=32)
-    ap.add_argument("--goal", action="store_true", help="search the goal-directed robot's choices")
-    ap.add_argument("--goal-long", action="store_true",
-                    help="the goal robot over 300 s: weight, legs frozen, lock stiffness")
-    ap.add_argument("--goal-splay", action="store_true",
-                    help="leg splay (inward, vertical, outward) for the goal robot over 300 s, and its "
-                         "effect on the Fig. 14 and no-feedback cases")
-    ap.add_argument("--goal-refine", action="store_true",
-                    help="the goal robot with 2 frozen legs: weight 0.75-1.5 kg, lock stiffness 4 / 8")
-    ap.add_argument("--scale", action="store_true",
-                    help="leg length and torso mass (the robot's scale and load) for Fig. 14 and no feedback")
-    ap.add_argument("--torque", action="store_true",
-                    help="the hip motors' gear (torque per unit command) for Fig. 14 and no feedback")
-    ap.add_argument("--goal-parallel", action="store_true",
-                    help="the goal robot with parallel-swing legs: weight x frozen legs x lock stiffness")
-    ap.add_argument("--goal-steer", action="store_true",
-                    help="the goal robot with parallel-swing legs steered by freezing the legs on the goal's "
-                         "side or the far side (a differential drive): rule x frozen legs x weight")
-    ap.add_argument("--goal-steer-refine", action="store_true",
-                    help="around the best steering: far-side legs frozen 3-6 x weight 0.05-0.3 kg")
-    ap.add_argument("--swing", action="store_true",
-                    help="parallel and oblique swing axes (besides radial) x hip damping and armature")
     ap.add_argument("--seed", type=int, default=0, help="first IC seed (fresh seeds check a choice)")
-    ap.add_argument("--refine", action="store_true", help="a finer grid around the best radial-swing leg")
+    for name, search in SEARCHES.items():
+        if name != "legs":
+            ap.add_argument("--" + name, action="store_true", help=search.help)
     args = ap.parse_args()
-    goal_search = any((args.goal, args.goal_long, args.goal_splay, args.goal_refine, args.goal_parallel,
-                       args.goal_steer, args.goal_steer_refine))
+    chosen = [n for n in SEARCHES if n != "legs" and getattr(args, n.replace("-", "_"))] or ["legs"]
+    if len(chosen) > 1:
+        ap.error("choose one search")
+    name = chosen[0]
+    search = SEARCHES[name]
     rows = []
-    if args.refine:
-        grid = itertools.product([0.008, 0.011, 0.015], [0.0015, 0.002, 0.0025, 0.003], [0.067], [0.1, 0.18],
-                                 ["radial"])
-        keys = ("damping", "armature", "leg_mass", "splay", "axis")
-        cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353)]
-        model = "insect"
-    elif args.scale:
-        grid = itertools.product([0.10, 0.15, 0.20], [0.25, 0.47, 1.0])
-        keys = ("leg_length", "torso_mass")
-        cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353), ("nofb16", "insect_nofb", 1.6, 353)]
-        model = "insect"
-    elif args.torque:
-        grid = itertools.product([0.5, 1.0, 1.5, 2.0, 3.0])
-        keys = ("gear",)
-        cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353), ("nofb16", "insect_nofb", 1.6, 353)]
-        model = "insect"
-    elif args.swing:
-        grid = itertools.product([0.008, 0.011, 0.015], [0.0015, 0.0025], [0.067], [0.18],
-                                 ["parallel", "oblique", "radial"])
-        keys = ("damping", "armature", "leg_mass", "splay", "axis")
-        cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353), ("nofb16", "insect_nofb", 1.6, 353)]
-        model = "insect"
-    elif args.goal_parallel:
-        grid = itertools.product([0.5, 1.0, 1.5, 2.5], [2, 4], [8.0], [1.6], ["parallel"])
-        keys = ("weight_mass", "n_frozen", "lock_kp", "a", "axis")
-        model = "insect_goal"
-    elif args.goal_steer:
-        grid = itertools.product(["goal_side", "away_side"], [2, 4], [0.1, 1.5], [8.0], [1.6], ["parallel"])
-        keys = ("freeze", "n_frozen", "weight_mass", "lock_kp", "a", "axis")
-        model = "insect_goal"
-    elif args.goal_steer_refine:
-        grid = itertools.product(["away_side"], [3, 4, 5, 6], [0.05, 0.1, 0.3], [8.0], [1.6], ["parallel"])
-        keys = ("freeze", "n_frozen", "weight_mass", "lock_kp", "a", "axis")
-        model = "insect_goal"
-    elif args.goal_refine:
-        grid = itertools.product([0.75, 1.0, 1.5], [2], [4.0, 8.0], [1.6])
-        keys = ("weight_mass", "n_frozen", "lock_kp", "a")
-        model = "insect_goal"
-    elif args.goal_splay:
-        grid = itertools.product([-0.18, 0.0, 0.18], [0.25, 0.5, 1.0], [2, 4], [4.0], [1.6])
-        keys = ("splay", "weight_mass", "n_frozen", "lock_kp", "a")
-        model = "insect_goal"
-    elif not goal_search:
-        grid = itertools.product([0.005, 0.011, 0.025], [0.001, 0.0025, 0.006], [0.067, 0.15],
-                                 [0.18, 0.35], ["radial", "tangential"])
-        keys = ("damping", "armature", "leg_mass", "splay", "axis")
-        cases = [("fig14", "fig14", 1.47, 353), ("nofb", "insect_nofb", 1.47, 353), ("nofb16", "insect_nofb", 1.6, 353)]
-        model = "insect"
-    elif args.goal_long:
-        grid = itertools.product([0.25, 0.5, 1.0], [2, 4, 6], [1.0, 4.0], [1.6])
-        keys = ("weight_mass", "n_frozen", "lock_kp", "a")
-        model = "insect_goal"
-    else:
-        grid = itertools.product([0.1, 0.25, 0.5], [1.0, 4.0], [1.47, 1.6])
-        keys = ("weight_mass", "lock_kp", "a")
-        model = "insect_goal"
-    for values in grid:
-        choice = dict(zip(keys, values))
+    for values in itertools.product(*search.grid):
+        choice = dict(zip(search.keys, values))
         t = time.time()
         row = dict(choice)
-        if goal_search:
+        if not search.cases:          # a goal search: Fig. 16 at the grid's a
             a = choice.pop("a")
-            body = variant(model, **choice)
-            row |= summary(run_case(body, "fig16", a, 706 if args.goal else 1765, args.ics, args.seed), "goal")
-            if args.goal_splay:           # the same legs on the plain insect
+            body = variant("insect_goal", **choice)
+            row |= summary(run_case(body, "fig16", a, 706 if name == "goal" else 1765, args.ics, args.seed), "goal")
+            if name == "goal-splay":           # the same legs on the plain insect
                 legs = variant("insect", splay=choice["splay"])
-                for tag, preset, a_case in (("fig14", "fig14", 1.47), ("nofb", "insect_nofb", 1.47),
-                                            ("nofb16", "insect_nofb", 1.6)):
-                    row |= summary(run_case(legs, preset, a_case, 353, args.ics), tag)
+                for tag, preset, a_case, steps in CASES:
+                    row |= summary(run_case(legs, preset, a_case, steps, args.ics), tag)
         else:
-            body = variant(model, **choice)
-            for tag, preset, a, steps in cases:
+            body = variant("insect", **choice)
+            for tag, preset, a, steps in search.cases:
                 row |= summary(run_case(body, preset, a, steps, args.ics), tag)
         row["seconds"] = time.time() - t
         rows.append(row)
