@@ -24,6 +24,7 @@ a call stopped at its limit still returns what finished. Items:
              against the one-process run (issue 8's multi-process path on a GPU): equal tables?
   tuning     the muscle joint at 26,010 in child processes, one per setting of TUNING (XLA flags,
              MJX's sparse Jacobian): rate, and the largest |x, y| difference from the default run
+             after one chaos step
 
 --small shrinks every size so the script can be checked on a CPU. Session 4's H100 numbers came
 from an earlier order of the same items, session 5's (analysis/bench_gpu_h100_s5.*, the full grid in
@@ -195,7 +196,9 @@ def main():
 
 def tune_child(sparse, batch, n_steps, ref_path, label):
     """One TUNING setting in this (child) process: print 'ROW {json}' with the Fig. 7 rollout's
-    rate at `batch` and max |x, y| against the default run's trace (saved at ref_path)."""
+    rate at `batch` over n_steps, and max |x, y| after one chaos step against the default run's
+    (saved at ref_path). One step: over many, chaos grows any rounding difference to the size of
+    the motion (0.3 m by 40 steps on the H100), so only bitwise equality would mean anything."""
     import mujoco
     import numpy as np
 
@@ -210,11 +213,11 @@ def tune_child(sparse, batch, n_steps, ref_path, label):
         body.mj_model.opt.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
     row = bench_rollout([batch], n_steps)[0]
     e = PRESETS["fig7"]
-    xy = make_rollout(body, Setup(body.name, e.rule, e.sensor, n_steps))(
+    xy = make_rollout(body, Setup(body.name, e.rule, e.sensor, 1))(
         stack([make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(batch)])).xy
     if not os.path.exists(ref_path):
         np.save(ref_path, xy)
-    row["max_dxy_vs_default"] = float(np.nanmax(np.abs(xy - np.load(ref_path))))
+    row["max_dxy_one_step_vs_default"] = float(np.nanmax(np.abs(xy - np.load(ref_path))))
     row["workload"] += f" [{label}]"
     print("ROW", json.dumps(row, default=float), flush=True)
 
