@@ -28,7 +28,8 @@ a call stopped at its limit still returns what finished. Items:
 
 --small shrinks every size so the script can be checked on a CPU. Session 4's H100 numbers came
 from an earlier order of the same items, session 5's (analysis/bench_gpu_h100_s5.*, the full grid in
-analysis/grid_h100) from `--limit 540` before `bigbatch` existed (README "Speed").
+analysis/grid_h100) from `--limit 540` before `bigbatch` existed (README "Speed"), session 6's
+(analysis/bench_gpu_h100_s6.*) from `--only elements,cost,tuning --limit 230` at commit 1275c1c.
 """
 
 import argparse
