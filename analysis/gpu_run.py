@@ -22,8 +22,8 @@ a call stopped at its limit still returns what finished. Items:
   cost       XLA's cost analysis of one physics step (bench.step_cost)
   multiproc  a small grid by two jax.distributed processes sharing this GPU into one directory,
              against the one-process run (issue 8's multi-process path on a GPU): equal tables?
-  tuning     the muscle joint at 26,010 in child processes, one per setting of TUNING (XLA flags,
-             MJX's sparse Jacobian): rate, and the largest |x, y| difference from the default run
+  tuning     the muscle joint at 26,010 and the insect at 1024 in child processes, one per setting
+             of TUNING (XLA flags, MJX's sparse Jacobian): rate, and the largest |x, y| difference from the default run
              after one chaos step
 
 --small shrinks every size so the script can be checked on a CPU. Session 4's H100 numbers came
@@ -51,15 +51,19 @@ from cmsweep.bench import bench_cpu_batch, bench_lyap, bench_rollout, format_tab
 ITEMS = ("grid", "lyap", "cpu", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost",
          "tuning", "multiproc")
 
-# (label, XLA_FLAGS, sparse Jacobian). MJX's 'auto' Jacobian is dense below nv = 60 (the muscle
-# joint has nv = 1), so "default" is the dense one. Command buffers (CUDA graphs) replay a
+# (label, XLA_FLAGS, sparse Jacobian, preset). MJX's 'auto' Jacobian is dense below nv = 60 (the
+# muscle joint has nv = 1), so "default" is the dense one. Command buffers (CUDA graphs) replay a
 # sequence of kernels with one launch: the lever if MJX's many small kernels per step are
-# launch-bound; WHILE/CONDITIONAL let the graph take in the scan's loop itself.
-TUNING = (("default", "", False),
-          ("jacobian sparse", "", True),
-          ("command buffers off", "--xla_gpu_enable_command_buffer=", False),
-          ("command buffers with loops",
-           "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL", False))
+# launch-bound; WHILE/CONDITIONAL let the graph take in loops, which otherwise send their
+# predicate to the host every iteration -- the insect's contact solver (Newton and line-search
+# loops in every physics step) is where that should show.
+LOOPS = "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL"
+TUNING = (("default", "", False, "fig7"),
+          ("jacobian sparse", "", True, "fig7"),
+          ("command buffers off", "--xla_gpu_enable_command_buffer=", False, "fig7"),
+          ("command buffers with loops", LOOPS, False, "fig7"),
+          ("default", "", False, "fig14"),
+          ("command buffers with loops", LOOPS, False, "fig14"))
 
 
 def main():
@@ -132,15 +136,17 @@ def main():
         return r
 
     def tuning():
-        r, ref = [], f"/tmp/gpu_run_tune_{os.getpid()}.npy"
-        for label, flags, sparse in TUNING:
+        r = []
+        for label, flags, sparse, preset in TUNING:
+            batch = big if preset == "fig7" else (4 if small else 1024)      # the insect: contacts, slower
+            ref = f"/tmp/gpu_run_tune_{os.getpid()}_{preset}.npy"
             code = ("import sys; sys.path.insert(0, 'analysis'); import gpu_run; "
-                    f"gpu_run.tune_child({sparse}, {big}, {steps}, {ref!r}, {label!r})")
+                    f"gpu_run.tune_child({sparse}, {batch}, {steps}, {ref!r}, {label!r}, {preset!r})")
             res = subprocess.run([sys.executable, "-c", code], env=os.environ | {"XLA_FLAGS": flags},
                                  capture_output=True, text=True, timeout=max(left() - 5, 1))
             found = [ln[4:] for ln in res.stdout.splitlines() if ln.startswith("ROW ")]
             if not found:
-                notes["tuning " + label] = f"failed (rc {res.returncode}): {res.stderr[-300:]}"
+                notes[f"tuning {preset} {label}"] = f"failed (rc {res.returncode}): {res.stderr[-300:]}"
                 continue
             r.append(json.loads(found[0]))
             print("TUNING", found[0], flush=True)
@@ -195,8 +201,8 @@ def main():
     print("DONE", f"{time.time() - T0:.0f} s", json.dumps(notes, default=float), flush=True)
 
 
-def tune_child(sparse, batch, n_steps, ref_path, label):
-    """One TUNING setting in this (child) process: print 'ROW {json}' with the Fig. 7 rollout's
+def tune_child(sparse, batch, n_steps, ref_path, label, preset="fig7"):
+    """One TUNING setting in this (child) process: print 'ROW {json}' with the preset's rollout's
     rate at `batch` over n_steps, and max |x, y| after one chaos step against the default run's
     (saved at ref_path). One step: over many, chaos grows any rounding difference to the size of
     the motion (0.3 m by 40 steps on the H100), so only bitwise equality would mean anything."""
@@ -209,11 +215,11 @@ def tune_child(sparse, batch, n_steps, ref_path, label):
     from cmsweep.presets import PRESETS
     from cmsweep.rollout import make_rollout
 
-    body = load_body("muscle_joint")
+    e = PRESETS[preset]
+    body = load_body(e.model)
     if sparse:       # before anything compiles: the cached Body is this process's own
         body.mj_model.opt.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
-    row = bench_rollout([batch], n_steps)[0]
-    e = PRESETS["fig7"]
+    row = bench_rollout([batch], n_steps, preset=preset)[0]
     xy = make_rollout(body, Setup(body.name, e.rule, e.sensor, 1))(
         stack([make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(batch)])).xy
     if not os.path.exists(ref_path):
