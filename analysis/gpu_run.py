@@ -211,7 +211,7 @@ def tune_child(sparse, batch, n_steps, ref_path, label, preset="fig7"):
 
     from cmsweep.bench import bench_rollout
     from cmsweep.bodies import load_body
-    from cmsweep.params import Setup, make_params, stack
+    from cmsweep.params import Setup, stack
     from cmsweep.presets import PRESETS
     from cmsweep.rollout import make_rollout
 
@@ -221,7 +221,7 @@ def tune_child(sparse, batch, n_steps, ref_path, label, preset="fig7"):
         body.mj_model.opt.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
     row = bench_rollout([batch], n_steps, preset=preset)[0]
     xy = make_rollout(body, Setup(body.name, e.rule, e.sensor, 1))(
-        stack([make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(batch)])).xy
+        stack([e.params(s, body.n_elements) for s in range(batch)])).xy
     if not os.path.exists(ref_path):
         np.save(ref_path, xy)
     row["max_dxy_one_step_vs_default"] = float(np.nanmax(np.abs(xy - np.load(ref_path))))

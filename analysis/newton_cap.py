@@ -8,7 +8,7 @@ import numpy as np
 
 from cmsweep.bodies import load_body
 from cmsweep.exact import run_exact
-from cmsweep.params import Setup, make_params, stack
+from cmsweep.params import Setup, stack
 from cmsweep.presets import PRESETS
 from cmsweep.rollout import make_rollout
 
@@ -16,7 +16,7 @@ B, STEPS = 8, 20
 e = PRESETS["fig14"]
 ref_body = load_body(e.model)
 setup = Setup(ref_body.name, e.rule, e.sensor, STEPS)
-plist = [make_params(e.a, e.eps1, e.eps2, e.gains, s, ref_body.n_elements) for s in range(B)]
+plist = [e.params(s, ref_body.n_elements) for s in range(B)]
 c_xy = np.stack([run_exact(ref_body, setup, p).xy for p in plist])
 cap = int(sys.argv[1])
 body = load_body(e.model)              # the same cached Body: C above ran at MuJoCo's 100

@@ -10,7 +10,7 @@ import numpy as np
 
 from .bodies import load_body
 from .exact import run_exact
-from .params import Setup, make_params, stack, unstack
+from .params import Setup, stack, unstack
 from .presets import PRESETS
 from .clusters import count_clusters
 from .measures import analyse
@@ -29,7 +29,7 @@ def traces(name, seeds, backend, n_steps=310, tangent=False):
     e = PRESETS[name]
     setup = Setup(e.model, e.rule, e.sensor, n_steps)
     body = load_body(e.model)
-    plist = [make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in seeds]
+    plist = [e.params(s, body.n_elements) for s in seeds]
     if backend == "cpu":
         return [run_exact(body, setup, p) for p in plist]
     batch = make_rollout(body, setup, tangent)(stack(plist))

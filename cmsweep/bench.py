@@ -39,7 +39,7 @@ def _peak_mem():
 
 def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fig7", model=None):
     from .bodies import load_body
-    from .params import Setup, make_params, stack
+    from .params import Setup, stack
     from .presets import PRESETS
     from .rollout import make_rollout
 
@@ -48,7 +48,7 @@ def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fi
     setup = Setup(body.name, e.rule, e.sensor, n_steps)
     rows = []
     for B in batch_sizes:
-        batch = stack([make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(B)])
+        batch = stack([e.params(s, body.n_elements) for s in range(B)])
         run = make_rollout(body, setup, tangent)
         run(batch)                       # compiles (ahead of time, counted in run.compile_s)
         times = []
@@ -94,13 +94,13 @@ def _workload(preset, tangent=False, n_elements=None):
 def bench_exact(n_instances=4, n_steps=310, preset="fig7"):
     from .bodies import load_body
     from .exact import run_exact
-    from .params import Setup, make_params
+    from .params import Setup
     from .presets import PRESETS
 
     e = PRESETS[preset]
     body = load_body(e.model)
     setup = Setup(e.model, e.rule, e.sensor, n_steps)
-    plist = [make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(n_instances)]
+    plist = [e.params(s, body.n_elements) for s in range(n_instances)]
     wall = _timed(lambda: [run_exact(body, setup, p) for p in plist])
     return [{"workload": _workload(preset), "backend": "exact (1 core)", "device": "cpu", "batch": 1,
              "wall_s": wall / n_instances, "compile_s": 0.0,
@@ -113,13 +113,13 @@ def bench_cpu_batch(batch, n_steps=310, preset="fig7", model=None):
 
     from .bodies import load_body
     from .cpu_batch import run_batch
-    from .params import Setup, make_params
+    from .params import Setup
     from .presets import PRESETS
 
     e = PRESETS[preset]
     body = load_body(model or e.model)
     setup = Setup(body.name, e.rule, e.sensor, n_steps)
-    plist = [make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(batch)]
+    plist = [e.params(s, body.n_elements) for s in range(batch)]
     wall = _timed(lambda: run_batch(body, setup, plist))
     return [{"workload": _workload(preset, n_elements=body.n_elements if model else None), "backend": f"cpu-batch ({os.cpu_count()} cores)", "device": "cpu",
              "batch": batch, "wall_s": wall, "compile_s": 0.0, "rate": batch * n_steps * body.substeps / wall,

@@ -29,10 +29,15 @@ class Goal:
     locks: np.ndarray         # (N,) lock actuator ids, in element order
     leg_azimuth: np.ndarray   # (N,) direction of each element's leg in the torso frame (rad)
     n_frozen: int
-    freeze: str = "perpendicular"   # which legs: "perpendicular" (the paper), "goal_side", "away_side"
+    freeze: str = "perpendicular"   # which legs: a key of FREEZE_KEY
 
 
-FREEZE_RULES = ("perpendicular", "goal_side", "away_side")
+# Which legs freeze: the n_frozen smallest keys, from toward = cos(leg azimuth - goal direction)
+# (1 = the leg points at the goal). "perpendicular" is the paper's rule.
+FREEZE_KEY = {"perpendicular": lambda toward, xp: xp.abs(toward),
+              "goal_side": lambda toward, xp: -toward,
+              "away_side": lambda toward, xp: toward}
+FREEZE_RULES = tuple(FREEZE_KEY)
 
 
 def yaw(quat, xp):
@@ -54,9 +59,9 @@ def commands(goal, qpos, xy, xp):
     to_goal = xp.arctan2(goal.xy[1] - xy[..., 1], goal.xy[0] - xy[..., 0]) - heading
     hinge = qpos[..., goal.hinge_qpos]
     target = hinge + _wrap(to_goal + math.pi - hinge, xp)
-    toward = xp.cos(xp.asarray(goal.leg_azimuth) - to_goal[..., None])    # 1 = the leg points at the goal
-    key = {"perpendicular": xp.abs(toward), "goal_side": -toward, "away_side": toward}[goal.freeze]
-    rank = xp.argsort(xp.argsort(key, axis=-1), axis=-1)              # frozen: the n smallest keys
+    toward = xp.cos(xp.asarray(goal.leg_azimuth) - to_goal[..., None])
+    key = FREEZE_KEY[goal.freeze](toward, xp)
+    rank = xp.argsort(xp.argsort(key, axis=-1), axis=-1)
     lock = (rank < goal.n_frozen).astype(qpos.dtype)
     return target, lock
 

@@ -7,6 +7,7 @@ A preset is plain data; the CLI and the sweep specs start from one and override 
 import dataclasses
 
 from .interface import Gains
+from .params import make_params
 
 # Section 3.1.1: (g_uout, o_uout) = (0.5, 0.5) in all muscle-joint experiments; (g_sin, o_sin) is
 # (-2.5, 3.0) for the tension sensor and (1.0, 0.0) for the length sensor.
@@ -24,6 +25,10 @@ class Experiment:
     eps2: float
     gains: Gains
     caption: str
+
+    def params(self, seed, n_elements):
+        """The Params of initial condition `seed` for a body of n_elements elements."""
+        return make_params(self.a, self.eps1, self.eps2, self.gains, seed, n_elements)
 
 
 def _muscle(rule, sensor, a, eps, g_u, o_u, g_s, o_s, caption):

@@ -24,7 +24,7 @@ from ._mjx import mjx
 from .bodies import load_body
 from .exact import run_exact
 from .interface import motor_command
-from .params import Setup, make_params, stack, unstack
+from .params import Setup, stack, unstack
 from .presets import PRESETS
 from .rhythm import rhythm_peak
 from .rollout import make_rollout, physics_chaos_step
@@ -136,7 +136,7 @@ def verify(presets=("fig3", "fig4", "fig5", "fig6"), seeds=(0, 1), n_steps=310):
         setup = Setup(e.model, e.rule, e.sensor, n_steps)
         body = load_body(e.model)
         contacts = bool(np.any((body.mj_model.geom_contype | body.mj_model.geom_conaffinity) != 0))
-        plist = [make_params(e.a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in seeds]
+        plist = [e.params(s, body.n_elements) for s in seeds]
         batch = make_rollout(body, setup)(stack(plist))
         for k, (seed, p) in enumerate(zip(seeds, plist)):
             cpu = run_exact(body, setup, p)

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from cmsweep.bodies import load_body
-from cmsweep.params import Setup, make_params
+from cmsweep.params import Setup
 from cmsweep.presets import PRESETS
 
 # Short runs keep the suite fast on 2 cores; compiled rollouts are cached per (body, setup)
@@ -23,7 +23,7 @@ def fig4_setup():
 
 def preset_params(name, seed, body):
     e = PRESETS[name]
-    return make_params(e.a, e.eps1, e.eps2, e.gains, seed, body.n_elements)
+    return e.params(seed, body.n_elements)
 
 
 @pytest.fixture
