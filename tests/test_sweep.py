@@ -108,6 +108,7 @@ def test_spec_and_flags(tmp_path):
     assert df["lyap_true"].isna().all()
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered in cast:RuntimeWarning")   # 1e39 -> float32 inf, on purpose
 def test_diverging_instance_is_a_flagged_row(tmp_path, capsys):
     """A gain of 1e39 overflows float32 (s = inf * 0 = NaN): that instance diverges on the MJX
     engine; its row says so, with NaN measures, and the other cell of the chunk is unaffected."""
