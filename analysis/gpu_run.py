@@ -22,6 +22,9 @@ a call stopped at its limit still returns what finished. Items:
   cost       XLA's cost analysis of one physics step (bench.step_cost)
   multiproc  a small grid by two jax.distributed processes sharing this GPU into one directory,
              against the one-process run (issue 8's multi-process path on a GPU): equal tables?
+  multigpu   issue 8: `cmsweep bench` (rollouts at 4096, 26,010 and 26,010 per GPU; the insect) and
+             the full Fig. 7 grid on all local GPUs, then the same on one of them
+             (CUDA_VISIBLE_DEVICES=0), each in its own process: speed-ups, and are the tables equal?
   tuning     the muscle joint at 26,010 and the insect at 1024 in child processes, one per setting
              of TUNING (XLA flags, MJX's sparse Jacobian): rate, and the largest |x, y| difference from the default run
              after one chaos step
@@ -35,6 +38,7 @@ analysis/grid_h100) from `--limit 540` before `bigbatch` existed (README "Speed"
 import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -49,7 +53,7 @@ from cmsweep import bench  # noqa: E402
 from cmsweep.bench import bench_cpu_batch, bench_lyap, bench_rollout, format_table  # noqa: E402
 
 ITEMS = ("grid", "lyap", "cpu", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost",
-         "tuning", "multiproc")
+         "tuning", "multiproc", "multigpu")
 
 # (label, XLA_FLAGS, sparse Jacobian, preset). MJX's 'auto' Jacobian is dense below nv = 60 (the
 # muscle joint has nv = 1), so "default" is the dense one. Command buffers (CUDA graphs) replay a
@@ -97,7 +101,7 @@ def main():
             rows.extend(fn() or [])
         except Exception as e:                 # record and go on: one failure must not cost the call
             traceback.print_exc()
-            notes[tag] = f"failed: {type(e).__name__}: {str(e)[:300]}"
+            notes[tag + "_failed"] = f"failed: {type(e).__name__}: {str(e)[:300]}"
         notes[tag + "_s"] = time.time() - t
         print(f"--- {tag} at {time.time() - T0:.0f} s\n{format_table(rows)}", flush=True)
         with open(f"{out}/rows.json", "w") as f:
@@ -184,6 +188,34 @@ def main():
                               "one_process_s": one_s, "tables_equal": equal, "instances": n}
         print("MULTIPROC", notes["multiproc"], flush=True)
 
+    def multigpu():
+        n_dev = len(jax.local_devices())
+        flags = re.sub(r"--xla_force_host_platform_device_count=\d+", "", os.environ.get("XLA_FLAGS", ""))
+        envs = {"all": os.environ, "one": os.environ | {"CUDA_VISIBLE_DEVICES": "0", "XLA_FLAGS": flags}}
+        bench_args = (["--quick", "--steps", "12", "--sizes", f"8,{8 * n_dev}", "--skip", "exact,cpu-batch,lyap,elements,insect"]
+                      if small else ["--steps", "40", "--sizes", f"4096,26010,{26010 * n_dev}", "--skip", "exact,cpu-batch,lyap,elements"])
+        grid_args = ["--a", "1.5,1.6", "--eps", "0.1", "--ics", "4", "--steps", "60"] if small else []
+        base = f"/tmp/gpu_run_multigpu_{os.getpid()}"
+        os.makedirs(base)
+        res = notes["multigpu"] = {"devices": n_dev}      # filled in as it goes: a failure keeps what ran
+        for tag, env in envs.items():
+            for what, cmd in (("bench", ["bench", *bench_args, "--out", f"{out}/multigpu_bench_{tag}"]),
+                              ("grid", ["grid", "--spec", "sweeps/fig7_full.toml", *grid_args, "--backend", "mjx",
+                                        "--quiet", "--out", f"{base}/{tag}"])):
+                t = time.time()
+                r = subprocess.run([sys.executable, "-m", "cmsweep", *cmd], env=env, capture_output=True, text=True,
+                                   timeout=max(left() - 10, 1))
+                res[f"{what}_{tag}"] = {"rc": r.returncode, "s": time.time() - t}
+                print(f"MULTIGPU {what} {tag} rc {r.returncode} {time.time() - t:.0f} s\n{r.stdout[-3000:]}{r.stderr[-1500:]}",
+                      flush=True)
+            with open(f"{base}/{tag}/run.json") as f:
+                res[f"grid_{tag}"]["summary"] = json.load(f)["summary"]
+        res["grid_compare"] = compare_grids(f"{base}/all", f"{base}/one")
+        rates = {tag: {r["batch"]: r["rate"] for r in json.load(open(f"{out}/multigpu_bench_{tag}.json"))
+                       if r["workload"] == "rollout"} for tag in envs}
+        res["rollout_speedup"] = {b: rates["all"][b] / rates["one"][b] for b in rates["all"] if b in rates["one"]}
+        print("MULTIGPU", json.dumps(res, default=float), flush=True)
+
     item("grid", 120, grid)
     item("lyap", 30, lambda: bench_lyap([64] if small else [8192, 32768, 65536]))
     item("cpu", 40, lambda: bench_cpu_batch(16 if small else 4096, steps))
@@ -198,7 +230,26 @@ def main():
     item("cost", 30, lambda: notes.update(step_cost=bench.step_cost(64 if small else 4096)))
     item("tuning", 90, tuning)
     item("multiproc", 60, multiproc)
+    item("multigpu", 300, multigpu)
     print("DONE", f"{time.time() - T0:.0f} s", json.dumps(notes, default=float), flush=True)
+
+
+def compare_grids(dir_a, dir_b):
+    """How far two runs of one sweep agree: tables equal, and where not, in how many instances and
+    by how much (chaos makes any float32 rounding difference the size of the motion)."""
+    import numpy as np
+    import pandas as pd
+
+    a, b = (pd.read_parquet(f"{d}/instances.parquet") for d in (dir_a, dir_b))
+    ca, cb = (pd.read_parquet(f"{d}/cells.parquet") for d in (dir_a, dir_b))
+    floats = [c for c in a.columns if a[c].dtype.kind == "f"]
+    same = np.all([(a[c] == b[c]) | (a[c].isna() & b[c].isna()) for c in floats], axis=0)
+    return {"instances": len(a), "instances_equal": bool(a.equals(b)), "cells_equal": bool(ca.equals(cb)),
+            "instances_all_floats_equal": int(same.sum()),
+            "order_class_agree": float((a["order_class"] == b["order_class"]).mean()),
+            "ordered_agree": float((a["ordered"] == b["ordered"]).mean()),
+            "max_abs_diff_lyap_max": float(np.nanmax(np.abs(a["lyap_max"] - b["lyap_max"]))),
+            "diverged": [int(a["diverged"].sum()), int(b["diverged"].sum())]}
 
 
 def tune_child(sparse, batch, n_steps, ref_path, label, preset="fig7"):

@@ -22,10 +22,14 @@ import time
 import numpy as np
 
 
-def _device():
+def _device(all_local=False):
+    """What a row ran on, 'gpu:NVIDIA H100 80GB HBM3'; with all_local (the rollouts, whose batch is
+    split over every local device) '4x gpu:...' where there are several."""
     import jax
-    d = jax.devices()[0]
-    return f"{d.platform}:{getattr(d, 'device_kind', '')}"
+    devices = jax.local_devices()
+    d = devices[0]
+    name = f"{d.platform}:{getattr(d, 'device_kind', '')}"
+    return f"{len(devices)}x {name}" if all_local and len(devices) > 1 else name
 
 
 def _peak_mem():
@@ -58,7 +62,7 @@ def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fi
             times.append(time.perf_counter() - t)
         wall = min(times)
         steps = B * n_steps * body.substeps
-        rows.append({"workload": _workload(preset, tangent, body.n_elements if model else None), "backend": "mjx", "device": _device(),
+        rows.append({"workload": _workload(preset, tangent, body.n_elements if model else None), "backend": "mjx", "device": _device(all_local=True),
                      "batch": B, "wall_s": wall, "compile_s": run.compile_s,
                      "rate": steps / wall, "unit": "instance-steps/s", "peak_mem_mib": _peak_mem(),
                      "call_mem_mib": run.memory_bytes / 2**20})
@@ -167,13 +171,13 @@ def format_table(rows):
     def base_of(r):
         family = r["workload"].split("+")[0]
         return next((b["rate"] for b in rows if b["backend"].startswith("cpu-batch") and b["workload"] == family), None)
-    head = f"{'workload':<14} {'backend':<20} {'device':<22} {'batch':>6} {'rate':>12} {'unit':<17} " \
+    head = f"{'workload':<14} {'backend':<20} {'device':<26} {'batch':>6} {'rate':>12} {'unit':<17} " \
            f"{'wall s':>8} {'compile s':>9} {'call MiB':>9} {'peak MiB':>9} {'x cpu-batch':>11}"
     lines = [head]
     for r in rows:
         base = base_of(r)
         ratio = r["rate"] / base if base and r["unit"] == "instance-steps/s" else float("nan")
-        lines.append(f"{r['workload']:<14} {r['backend']:<20} {r['device'][:22]:<22} {r['batch']:>6} "
+        lines.append(f"{r['workload']:<14} {r['backend']:<20} {r['device'][:26]:<26} {r['batch']:>6} "
                      f"{r['rate']:>12.4g} {r['unit']:<17} {r['wall_s']:>8.3f} {r['compile_s']:>9.1f} "
                      f"{r.get('call_mem_mib', float('nan')):>9.0f} {r['peak_mem_mib']:>9.0f} {ratio:>8.2f}")
     return "\n".join(lines)

@@ -95,7 +95,7 @@ def _add_grid(sub):
                    help="skip the tangent-space exponent (faster)")
     p.add_argument("--backend", choices=("auto", "mjx", "cpu"), default="auto",
                    help="mjx: batched JAX engine; cpu: CPU MuJoCo on all cores (mujoco.rollout), float64; auto: mjx on a GPU")
-    p.add_argument("--chunk", type=int, help="instances per compiled call (default by device)")
+    p.add_argument("--chunk", type=int, help="instances per compiled call (default: 32768 per GPU, 256 on a CPU)")
     p.add_argument("--out", help="output directory (default results/NAME)")
     p.add_argument("--overwrite", action="store_true", help="replace a different sweep in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

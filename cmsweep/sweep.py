@@ -48,10 +48,21 @@ def resolve_backend(backend):
     return "mjx" if jax.default_backend() != "cpu" else "cpu"
 
 
-def default_chunk(backend):
-    # GPU: large batches amortise kernel launches; CPU: enough instances per mujoco.rollout call
-    # to keep every core busy, few enough that a chunk finishes (and is saved) every few seconds
-    return 4096 if backend == "mjx" and resolve_backend("auto") == "mjx" else 256
+# Instances per chunk by default. GPU: 32,768 per local device, so that the full Fig. 7 grid
+# (26,010) is one call per GPU: on an H100 MJX's rate still grew 3.3x from a batch of 4096 to
+# 26,010 (README "Speed"), and a call of 26,010 with the tangent needs only 225 MiB. (The insect,
+# whose contacts make it ~90x dearer per step, then takes ~15 min per chunk on one H100: pass
+# --chunk for finer resume points.) CPU: enough instances per mujoco.rollout call to keep every
+# core busy, few enough that a chunk finishes (and is saved) every few seconds.
+GPU_CHUNK_PER_DEVICE, CPU_CHUNK = 32768, 256
+
+
+def default_chunk(backend, platform=None, n_devices=None):
+    """platform and n_devices default to this process's JAX backend and local devices."""
+    platform = platform or jax.default_backend()
+    if backend == "mjx" and platform != "cpu":
+        return GPU_CHUNK_PER_DEVICE * (n_devices or jax.local_device_count())
+    return CPU_CHUNK
 
 
 class Progress:

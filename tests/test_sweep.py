@@ -199,3 +199,13 @@ def test_rank_correlation_needs_three_cells():
     assert rank_correlation(cells) == pytest.approx(1.0)
     assert rank_correlation(cells.assign(class_score=[2.0, 1.0, 0.0, 1.5])) == pytest.approx(-1.0)
     assert np.isnan(rank_correlation(cells.iloc[:2]))
+
+
+def test_default_chunk_fills_every_gpu_and_stays_small_on_a_cpu():
+    """A GPU chunk grows with the local devices (the batch is split over them); the CPU paths,
+    and MJX on a CPU, keep chunks that finish in seconds."""
+    from cmsweep.sweep import CPU_CHUNK, GPU_CHUNK_PER_DEVICE, default_chunk
+    assert default_chunk("mjx", "gpu", 4) == 4 * GPU_CHUNK_PER_DEVICE >= 4 * 26010
+    assert default_chunk("mjx", "gpu", 1) == GPU_CHUNK_PER_DEVICE
+    assert default_chunk("mjx", "cpu", 4) == default_chunk("cpu", "gpu", 8) == CPU_CHUNK
+    assert default_chunk("cpu") == CPU_CHUNK          # this machine's backend and devices
