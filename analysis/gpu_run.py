@@ -22,12 +22,12 @@ a call stopped at its limit still returns what finished. Items:
   cost       XLA's cost analysis of one physics step (bench.step_cost)
   multiproc  a small grid by two jax.distributed processes sharing this GPU into one directory,
              against the one-process run (issue 8's multi-process path on a GPU): equal tables?
+  tuning     the muscle joint at 26,010 and the insect at 32 in child processes, one per setting
+             of TUNING (XLA flags, MJX's sparse Jacobian): rate, and the largest |x, y| difference from the default run
+             after one chaos step
   multigpu   issue 8: `cmsweep bench` (rollouts at 4096, 26,010 and 26,010 per GPU; the insect) and
              the full Fig. 7 grid on all local GPUs, then the same on one of them
              (CUDA_VISIBLE_DEVICES=0), each in its own process: speed-ups, and are the tables equal?
-  tuning     the muscle joint at 26,010 and the insect at 1024 in child processes, one per setting
-             of TUNING (XLA flags, MJX's sparse Jacobian): rate, and the largest |x, y| difference from the default run
-             after one chaos step
 
 --small shrinks every size so the script can be checked on a CPU. Session 4's H100 numbers came
 from an earlier order of the same items, session 5's (analysis/bench_gpu_h100_s5.*, the full grid in
@@ -75,6 +75,7 @@ def main():
     p.add_argument("--limit", type=float, default=550.0, help="seconds for the whole script")
     p.add_argument("--only", help=f"comma list of items (default all): {', '.join(ITEMS)}")
     p.add_argument("--small", action="store_true", help="tiny sizes, to check the script on a CPU")
+    p.add_argument("--tuning-preset", choices=("fig7", "fig14"), help="run only this preset's TUNING settings")
     args = p.parse_args()
     out = os.environ.get("OUT")
     if not out:
@@ -142,7 +143,11 @@ def main():
     def tuning():
         r = []
         for label, flags, sparse, preset in TUNING:
-            batch = big if preset == "fig7" else (4 if small else 1024)      # the insect: contacts, slower
+            if args.tuning_preset not in (None, preset):
+                continue
+            # the insect at the reproduction report's 32 ICs, where the cost of a step is its latency
+            # (the contact solver's loops), which is what loop command buffers could cut
+            batch = big if preset == "fig7" else (4 if small else 32)
             ref = f"/tmp/gpu_run_tune_{os.getpid()}_{preset}.npy"
             code = ("import sys; sys.path.insert(0, 'analysis'); import gpu_run; "
                     f"gpu_run.tune_child({sparse}, {batch}, {steps}, {ref!r}, {label!r}, {preset!r})")
@@ -228,8 +233,8 @@ def main():
     item("reproduce", 150, reproduce)
     item("elements", 120, elements)
     item("cost", 30, lambda: notes.update(step_cost=bench.step_cost(64 if small else 4096)))
-    item("tuning", 90, tuning)
     item("multiproc", 60, multiproc)
+    item("tuning", 90, tuning)
     item("multigpu", 300, multigpu)
     print("DONE", f"{time.time() - T0:.0f} s", json.dumps(notes, default=float), flush=True)
 
