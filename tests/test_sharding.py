@@ -38,6 +38,7 @@ def test_four_devices_equal_one(body, fig4_setup):
     child = json.loads(r.stdout.strip().splitlines()[-1])
     assert child["devices"] == 4            # 6 instances: padded to 8, two per device
     one = make_rollout(body, fig4_setup)(stack([preset_params("fig4", s, body) for s in range(6)]))
-    # same lanes, other kernels: float32 rounding amplified by the chaos over 12 steps
+    # same lanes, other shapes: XLA's CPU code rounds differently per batch shape (one device alone:
+    # 3.4e-5 m between the same instances in a batch of 4 and of 8), and the chaos grows it over 12 steps
     np.testing.assert_allclose(np.array(child["xy"]), one.xy, atol=2e-4)
     np.testing.assert_allclose(np.array(child["u_out"])[:, :3], one.u_out[:, :3], atol=1e-5)
