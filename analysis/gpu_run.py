@@ -196,7 +196,8 @@ def main():
     def multigpu():
         n_dev = len(jax.local_devices())
         flags = re.sub(r"--xla_force_host_platform_device_count=\d+", "", os.environ.get("XLA_FLAGS", ""))
-        envs = {"all": os.environ, "one": os.environ | {"CUDA_VISIBLE_DEVICES": "0", "XLA_FLAGS": flags}}
+        first = os.environ.get("CUDA_VISIBLE_DEVICES", "0").split(",")[0]       # the first GPU this process sees
+        envs = {"all": os.environ, "one": os.environ | {"CUDA_VISIBLE_DEVICES": first, "XLA_FLAGS": flags}}
         bench_args = (["--quick", "--steps", "12", "--sizes", f"8,{8 * n_dev}", "--skip", "exact,cpu-batch,lyap,elements,insect"]
                       if small else ["--steps", "40", "--sizes", f"4096,26010,{26010 * n_dev}", "--skip", "exact,cpu-batch,lyap,elements"])
         grid_args = ["--a", "1.5,1.6", "--eps", "0.1", "--ics", "4", "--steps", "60"] if small else []
