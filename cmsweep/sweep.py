@@ -51,8 +51,8 @@ def resolve_backend(backend):
 # Instances per chunk by default. GPU: 32,768 per local device, so that the full Fig. 7 grid
 # (26,010) is one call per GPU: on an H100 MJX's rate still grew 3.3x from a batch of 4096 to
 # 26,010 (README "Speed"), and a call of 26,010 with the tangent needs only 225 MiB. (The insect,
-# whose contacts make it ~90x dearer per step, then takes ~15 min per chunk on one H100: pass
-# --chunk for finer resume points.) CPU: enough instances per mujoco.rollout call to keep every
+# ~30x dearer per step than the muscle joint at B 4096 on the H100 because of its contacts, then
+# takes many minutes per chunk: pass --chunk for finer resume points.) CPU: enough instances per mujoco.rollout call to keep every
 # core busy, few enough that a chunk finishes (and is saved) every few seconds.
 GPU_CHUNK_PER_DEVICE, CPU_CHUNK = 32768, 256
 
