@@ -26,8 +26,8 @@ a call stopped at its limit still returns what finished. Items:
              of TUNING (XLA flags, MJX's sparse Jacobian): rate, and the largest |x, y| difference from the default run
              after one chaos step
   multigpu   issue 8: `cmsweep bench` (rollouts at 4096, 26,010 and 26,010 per GPU; the insect) and
-             the full Fig. 7 grid on all local GPUs, then the same on one of them
-             (CUDA_VISIBLE_DEVICES=0), each in its own process: speed-ups, and are the tables equal?
+             the full Fig. 7 grid on all local GPUs, then the same on the first of them
+             (CUDA_VISIBLE_DEVICES), each in its own process: speed-ups, and are the tables equal?
 
 --small shrinks every size so the script can be checked on a CPU. Session 4's H100 numbers came
 from an earlier order of the same items, session 5's (analysis/bench_gpu_h100_s5.*, the full grid in
@@ -163,8 +163,6 @@ def main():
 
     def multiproc():
         import socket
-
-        import pandas as pd
         with socket.socket() as sock:
             sock.bind(("localhost", 0))
             port = sock.getsockname()[1]
@@ -183,14 +181,9 @@ def main():
         t = time.time()
         one = subprocess.run(cmd + ["--out", f"{base}/one"], capture_output=True, text=True)
         one_s = time.time() - t
-        equal, n = {}, 0
-        if codes == [0, 0] and one.returncode == 0:
-            for name in ("instances.parquet", "cells.parquet"):
-                a, b = pd.read_parquet(f"{base}/two/{name}"), pd.read_parquet(f"{base}/one/{name}")
-                equal[name] = bool(a.equals(b))
-                n = n or len(a)
-        notes["multiproc"] = {"return_codes": codes + [one.returncode], "two_processes_s": two_s,
-                              "one_process_s": one_s, "tables_equal": equal, "instances": n}
+        ok = codes == [0, 0] and one.returncode == 0
+        notes["multiproc"] = {"return_codes": codes + [one.returncode], "two_processes_s": two_s, "one_process_s": one_s,
+                              "compare": compare_grids(f"{base}/two", f"{base}/one") if ok else None}
         print("MULTIPROC", notes["multiproc"], flush=True)
 
     def multigpu():
