@@ -20,8 +20,11 @@ a call stopped at its limit still returns what finished. Items:
              claims not saved there yet), in a child process with the time left; tarred to DIR
   elements   24 and 48 fibres, cpu_batch and MJX at 26,010
   cost       XLA's cost analysis of one physics step (bench.step_cost)
-  multiproc  a small grid by two jax.distributed processes sharing this GPU into one directory,
-             against the one-process run (issue 8's multi-process path on a GPU): equal tables?
+  multiproc  a small grid by two jax.distributed processes, each on a GPU of its own
+             (CUDA_VISIBLE_DEVICES), into one directory, against the one-process run (issue 8's
+             multi-process path on GPUs): equal tables? Needs two GPUs: JAX maps processes to
+             GPUs one-to-one, and two processes sharing one H200 (session 8) had written nothing
+             after 266 s (analysis/determinism/multiproc_one_gpu_h200.txt)
   tuning     the muscle joint at 26,010 and the insect at 32 in child processes, one per setting
              of TUNING (XLA flags, MJX's sparse Jacobian): rate, and the largest |x, y| difference from the default run
              after one chaos step
@@ -171,12 +174,21 @@ def main():
         base = f"/tmp/gpu_run_multiproc_{os.getpid()}"
         os.makedirs(base)
         cmd = [sys.executable, "-m", "cmsweep", "grid", *grid_args]
+        n_gpu = sum(d.platform == "gpu" for d in jax.local_devices())
+        if n_gpu == 1:
+            raise RuntimeError("needs two GPUs: jax.distributed processes cannot share one")
+        visible = os.environ.get("CUDA_VISIBLE_DEVICES", ",".join(map(str, range(n_gpu)))).split(",")
+        envs = [os.environ | ({"CUDA_VISIBLE_DEVICES": visible[i]} if n_gpu else {}) for i in (0, 1)]
         t = time.time()
         logs = [open(f"{out}/multiproc_{i}.log", "w") for i in (0, 1)]
         procs = [subprocess.Popen(cmd + ["--out", f"{base}/two", "--coordinator", f"localhost:{port}",
                                          "--num-processes", "2", "--process-id", str(i)], stdout=logs[i],
-                                  stderr=subprocess.STDOUT) for i in (1, 0)]
-        codes = [p.wait(timeout=max(left() - 60, 1)) for p in procs]
+                                  stderr=subprocess.STDOUT, env=envs[i]) for i in (1, 0)]
+        try:
+            codes = [p.wait(timeout=max(left() - 60, 1)) for p in procs]
+        finally:
+            for p in procs:                    # a hung pair must not hold the GPU for the next items
+                p.kill()
         two_s = time.time() - t
         t = time.time()
         one = subprocess.run(cmd + ["--out", f"{base}/one"], capture_output=True, text=True)
