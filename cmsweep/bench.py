@@ -21,6 +21,8 @@ import time
 
 import numpy as np
 
+from . import determinism
+
 
 def _device(all_local=False):
     """What a row ran on, 'gpu:NVIDIA H100 80GB HBM3'; with all_local (the rollouts, whose batch is
@@ -230,6 +232,8 @@ def run_bench(quick, out=None, steps=None, sizes=None, skip=()):
     cost = step_cost(4096 if gpu else 64)
     table += (f"\nXLA cost of one batched physics step (batch {cost['batch']}): "
               f"{cost['flops_per_step']:.4g} FLOP and {cost['bytes_per_step']:.4g} bytes per instance-step")
+    if determinism.active():
+        table += "\nXLA deterministic GPU ops: on (--deterministic)"
     if out:
         import pandas as pd
         pd.DataFrame(rows).to_csv(f"{out}.csv", index=False)

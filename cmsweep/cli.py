@@ -13,6 +13,10 @@ from .params import InputError, Setup, check, gains_with
 from .presets import PRESETS, default_gains
 
 
+DETERMINISTIC_HELP = ("XLA's deterministic GPU ops: a rerun gives the same bits (default: GPU reruns differ by "
+                      "float32 rounding, which chaos grows); 4.2x slower at the grid's batch on an H100")
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2 (argparse would print the whole usage)
         raise InputError(message)
@@ -76,6 +80,7 @@ def _add_coupled_map(sub, kind, eq):
 
 def _add_grid(sub):
     p = sub.add_parser("grid", help="a sweep over (a, eps, ...) x ICs: parquet rows and the Fig. 7 maps")
+    p.add_argument("--deterministic", action="store_true", help=DETERMINISTIC_HELP)
     p.add_argument("--spec", help="sweep spec TOML (sweeps/NAME.toml); flags override it")
     p.add_argument("--preset", choices=sorted(PRESETS), help="paper experiment to start from (default fig7)")
     p.add_argument("--a", help="lo:hi (step 0.05), lo:hi:step, value or comma list")
@@ -109,6 +114,7 @@ def _add_grid(sub):
 
 def _add_bench(sub):
     p = sub.add_parser("bench", help="throughput table on the default device")
+    p.add_argument("--deterministic", action="store_true", help=DETERMINISTIC_HELP)
     p.add_argument("--quick", action="store_true")
     p.add_argument("--out", help="also write OUT.csv and OUT.json")
     p.add_argument("--steps", type=int, help="chaos steps per rollout (default 310; the insect 353)")
@@ -119,6 +125,7 @@ def _add_bench(sub):
 
 def _add_reproduce(sub):
     p = sub.add_parser("reproduce", help="the paper's claims as measured fractions: DIR/report.md")
+    p.add_argument("--deterministic", action="store_true", help=DETERMINISTIC_HELP)
     p.add_argument("--quick", action="store_true", help="8 ICs per claim instead of 32")
     p.add_argument("--claims", help="comma list of claim keys (default: all)")
     p.add_argument("--backend", choices=("mjx", "cpu"), default="cpu")
@@ -339,6 +346,9 @@ def _cmd_verify(args):
 def main(argv=None):
     try:
         args = parser().parse_args(argv)
+        if getattr(args, "deterministic", False):
+            from .determinism import request
+            request()
         if args.command == "run":
             _validate_early(args)
             return _cmd_run(args)

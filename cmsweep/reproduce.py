@@ -14,6 +14,7 @@ import pathlib
 
 import numpy as np
 
+from . import determinism
 from .bodies import load_body
 from . import locomotion
 from .clusters import count_clusters
@@ -227,7 +228,8 @@ def _device(backend):
         return "CPU (MuJoCo C, float64)"
     import jax
     d = jax.devices()[0]
-    return f"{d.platform.upper()} {getattr(d, 'device_kind', '')} (MJX, float32)".strip()
+    ops = ", deterministic ops" if determinism.active() else ""
+    return f"{d.platform.upper()} {getattr(d, 'device_kind', '')} (MJX, float32{ops})".strip()
 
 
 def run_reproduce(out, quick=False, backend="cpu", claims=None, overwrite=False):

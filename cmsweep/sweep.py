@@ -27,6 +27,7 @@ import jax
 import numpy as np
 import pandas as pd
 
+from . import determinism
 from .bodies import load_body
 from .grid import GRID_KEYS, Sweep
 from .measures import analyse
@@ -152,6 +153,8 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
     if chunk < 1:
         raise InputError("--chunk must be at least 1")
     config = sweep.config() | {"backend": backend, "chunk": chunk}
+    if backend == "mjx" and determinism.active():   # a resume without --deterministic would mix the two
+        config["deterministic_ops"] = True
     _prepare_dir(out, config, overwrite)
 
     rows, params = sweep.instances(body.n_elements)
