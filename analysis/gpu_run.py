@@ -30,7 +30,9 @@ a call stopped at its limit still returns what finished. Items:
              after one chaos step
   multigpu   issue 8: `cmsweep bench` (rollouts at 4096, 26,010 and 26,010 per GPU; the insect) and
              the full Fig. 7 grid on all local GPUs, then the same on the first of them
-             (CUDA_VISIBLE_DEVICES), each in its own process: speed-ups, and are the tables equal?
+             (CUDA_VISIBLE_DEVICES), each in its own process: speed-ups, and how far the tables
+             agree (not bitwise: with XLA's default GPU ops two processes on one GPU already
+             differ, analysis/gpu_determinism.py)
 
 --small shrinks every size so the script can be checked on a CPU. Session 4's H100 numbers came
 from an earlier order of the same items, session 5's (analysis/bench_gpu_h100_s5.*, the full grid in
