@@ -9,7 +9,8 @@ Prompted by session 8: the Fig. 16 claim (`reproduce --backend mjx --claims fig1
 on the same H200 at the same commit and gave 29/32 and then 31/32 ICs at the goal. Prints, per
 body and setting: seconds per run and, between the two runs of one process and between the two
 processes, how many ICs differ at all, the largest |x, y| difference, and the first chaos step at
-which any IC differs.
+which any IC differs. Session 8's run on one H100 (`--steps 40`):
+analysis/determinism/gpu_determinism_h100.txt, README "Determinism on the GPU".
 """
 
 import argparse
@@ -23,7 +24,8 @@ import time
 
 import numpy as np
 
-FLAG = "--xla_gpu_deterministic_ops=true"
+from cmsweep.determinism import FLAG    # sets nothing by itself: the children get it through XLA_FLAGS
+
 KEYS = ("fig4", "fig16")            # muscle joint (no contacts), goal-directed insect (contacts)
 
 
