@@ -1,8 +1,9 @@
 """Bit-for-bit reruns of the MJX path on a GPU, on request (`--deterministic`).
 
-By default XLA's GPU kernels are not run-to-run deterministic: scatter-adds (the insect's contact
-forces) use atomics, and each process autotunes its own kernels. Chaos grows the float32
-rounding differences to the size of the motion. Measured on one H100 (session 8,
+By default XLA's GPU kernels are not run-to-run deterministic; the likely sources (not isolated
+here) are scatter-adds run with atomics in no fixed order (MJX sums the insect's contact forces so)
+and kernels that each process autotunes on its own. Chaos grows the float32 rounding differences
+to the size of the motion. Measured on one H100 (session 8,
 analysis/gpu_determinism.py, 32 ICs x 40 chaos steps): the insect of Fig. 16 differed between two
 runs in one process in all 32 ICs (up to 0.03 m); the muscle joint of Fig. 4 was equal within a
 process but differed between two processes in all 32 (up to 0.26 m). With XLA's deterministic
@@ -29,7 +30,11 @@ def request():
     its first backend, so this must come before anything touches a device."""
     if active():
         return
-    from jax._src import xla_bridge
-    if xla_bridge.backends_are_initialized():
+    try:                                   # JAX has no public way to ask; without this one, trust the caller
+        from jax._src.xla_bridge import backends_are_initialized
+        started = backends_are_initialized()
+    except ImportError:
+        started = False
+    if started:
         raise InputError("--deterministic must be set before JAX starts a device: run the command in a process of its own")
     os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {FLAG}".strip()
