@@ -1,4 +1,5 @@
-"""Command line: `python -m cmsweep run | verify`.
+"""Command line: `python -m cmsweep COMMAND`. One `_add_COMMAND` per subcommand builds its
+arguments, one `_cmd_COMMAND` checks them and runs it, and `main` dispatches through COMMANDS.
 
 Errors in the input are reported as one line on stderr with exit code 2, before anything runs
 or is written.
@@ -289,10 +290,18 @@ def _cmd_coupled_map(args):
     return 0
 
 
+def _validate_early(args):
+    if args.rule is not None and args.rule not in ("A", "B", "C"):
+        raise InputError(f"unknown rule {args.rule!r}; expected one of A, B, C")
+    if args.model is not None and args.model not in available_models():
+        raise InputError(f"unknown model {args.model!r}; available: {', '.join(available_models())}")
+
+
 def _cmd_run(args):
     from .output import check_writable, trace_frame, write_parquet
     from .single import describe, run_single
 
+    _validate_early(args)
     base = PRESETS[args.preset] if args.preset else PRESETS["fig4"]
     model = args.model or base.model
     if model not in available_models():
@@ -343,55 +352,55 @@ def _cmd_verify(args):
     return 0 if ok else 1
 
 
+def _cmd_behaviour(args):
+    if args.seeds < 1:
+        raise InputError("--seeds must be at least 1")
+    from .behaviour import measures_table, table
+    print(table(range(args.seeds), args.backend))
+    if args.measures:
+        print()
+        print(measures_table(range(args.seeds)))
+    return 0
+
+
+def _cmd_reproduce(args):
+    from .reproduce import CLAIMS, run_reproduce, verdict
+    claims = None
+    if args.claims:
+        claims = [c.strip() for c in args.claims.split(",") if c.strip()]
+        unknown = sorted(set(claims) - {c.key for c in CLAIMS})
+        if unknown:
+            raise InputError(f"unknown claim(s) {', '.join(unknown)}; expected {', '.join(c.key for c in CLAIMS)}")
+    for claim, share, measured, _ in run_reproduce(args.out, args.quick, args.backend, claims, args.overwrite):
+        print(f"{claim.key:<10} {verdict(share):<15} {measured}")
+    print(f"wrote {args.out}/report.md")
+    return 0
+
+
+def _cmd_bench(args):
+    from .bench import run_bench
+    try:
+        sizes = [int(v) for v in args.sizes.split(",")] if args.sizes else None
+    except ValueError:
+        raise InputError(f"--sizes {args.sizes!r}: expected a comma list of integers") from None
+    if args.steps is not None and args.steps < 1 or sizes and min(sizes) < 1:
+        raise InputError("--steps and --sizes must be positive")
+    print(run_bench(args.quick, args.out, args.steps, sizes, [w for w in args.skip.split(",") if w]))
+    return 0
+
+
+COMMANDS = {"run": _cmd_run, "verify": _cmd_verify, "behaviour": _cmd_behaviour, "grid": _cmd_grid,
+            "reproduce": _cmd_reproduce, "render": _cmd_render, "bench": _cmd_bench, "lyap": _cmd_lyap,
+            "gcm": _cmd_coupled_map, "cml": _cmd_coupled_map}
+
+
 def main(argv=None):
     try:
         args = parser().parse_args(argv)
-        if getattr(args, "deterministic", False):
+        if getattr(args, "deterministic", False):   # before any command starts a device
             from .determinism import request
             request()
-        if args.command == "run":
-            _validate_early(args)
-            return _cmd_run(args)
-        if args.command == "behaviour":
-            if args.seeds < 1:
-                raise InputError("--seeds must be at least 1")
-            from .behaviour import measures_table, table
-            print(table(range(args.seeds), args.backend))
-            if args.measures:
-                print()
-                print(measures_table(range(args.seeds)))
-            return 0
-        if args.command == "grid":
-            return _cmd_grid(args)
-        if args.command == "reproduce":
-            from .reproduce import CLAIMS, run_reproduce, verdict
-            claims = None
-            if args.claims:
-                claims = [c.strip() for c in args.claims.split(",") if c.strip()]
-                unknown = sorted(set(claims) - {c.key for c in CLAIMS})
-                if unknown:
-                    raise InputError(f"unknown claim(s) {', '.join(unknown)}; expected {', '.join(c.key for c in CLAIMS)}")
-            for claim, share, measured, _ in run_reproduce(args.out, args.quick, args.backend, claims, args.overwrite):
-                print(f"{claim.key:<10} {verdict(share):<15} {measured}")
-            print(f"wrote {args.out}/report.md")
-            return 0
-        if args.command == "render":
-            return _cmd_render(args)
-        if args.command == "bench":
-            from .bench import run_bench
-            try:
-                sizes = [int(v) for v in args.sizes.split(",")] if args.sizes else None
-            except ValueError:
-                raise InputError(f"--sizes {args.sizes!r}: expected a comma list of integers") from None
-            if args.steps is not None and args.steps < 1 or sizes and min(sizes) < 1:
-                raise InputError("--steps and --sizes must be positive")
-            print(run_bench(args.quick, args.out, args.steps, sizes, [w for w in args.skip.split(",") if w]))
-            return 0
-        if args.command == "lyap":
-            return _cmd_lyap(args)
-        if args.command in ("gcm", "cml"):
-            return _cmd_coupled_map(args)
-        return _cmd_verify(args)
+        return COMMANDS[args.command](args)
     except (InputError, BodyError) as e:
         print(f"cmsweep: error: {e}", file=sys.stderr)
         return 2
@@ -401,10 +410,3 @@ def main(argv=None):
     except OSError as e:   # e.g. an output directory that cannot be created
         print(f"cmsweep: error: {e.strerror or e}: {e.filename or ''}".rstrip(": "), file=sys.stderr)
         return 2
-
-
-def _validate_early(args):
-    if args.rule is not None and args.rule not in ("A", "B", "C"):
-        raise InputError(f"unknown rule {args.rule!r}; expected one of A, B, C")
-    if args.model is not None and args.model not in available_models():
-        raise InputError(f"unknown model {args.model!r}; available: {', '.join(available_models())}")
