@@ -26,21 +26,32 @@ def check_writable(path):
     return path
 
 
-def write_parquet(df, path, metadata):
-    """Write df to path atomically, with metadata (a JSON-able dict) under the key 'cmsweep'."""
+def write_atomic(path, write):
+    """Call write(tmp) on a temp file of its own beside path, then rename it to path: a reader
+    sees the whole file or none, and processes writing the same path at once (the processes of
+    one distributed sweep all write run.json) cannot move each other's temp file away."""
     path = pathlib.Path(path)
-    table = pa.Table.from_pandas(df, preserve_index=False)
-    meta = dict(table.schema.metadata or {})
-    meta[b"cmsweep"] = json.dumps(metadata, sort_keys=True).encode()
-    table = table.replace_schema_metadata(meta)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
-        pq.write_table(table, tmp)
+        write(tmp)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def write_json(path, obj, **dump_args):
+    write_atomic(path, lambda tmp: pathlib.Path(tmp).write_text(json.dumps(obj, **dump_args)))
+
+
+def write_parquet(df, path, metadata):
+    """Write df to path atomically, with metadata (a JSON-able dict) under the key 'cmsweep'."""
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    meta = dict(table.schema.metadata or {})
+    meta[b"cmsweep"] = json.dumps(metadata, sort_keys=True).encode()
+    table = table.replace_schema_metadata(meta)
+    write_atomic(path, lambda tmp: pq.write_table(table, tmp))
 
 
 def read_metadata(path):

@@ -21,6 +21,7 @@ from .clusters import count_clusters
 from .exact import run_exact
 from .motion import angle_between, direction, direction_switches, motion_type, straightness
 from .order import classify
+from .output import write_json
 from .params import Setup, make_params, stack, unstack
 from .presets import PRESETS
 
@@ -257,9 +258,7 @@ def run_reproduce(out, quick=False, backend="cpu", claims=None, overwrite=False)
             trajectory_and_clusters(runs[0].xy, runs[0].u_out, title, fig)
         saved = {"backend": backend, "device": _device(backend), "n_ics": n_ics, "share": float(share),
                  "measured": measured, "figure": str(fig.relative_to(out))}
-        tmp = out / "claims" / f"{claim.key}.json.tmp"
-        tmp.write_text(json.dumps(saved, indent=1))
-        tmp.replace(out / "claims" / f"{claim.key}.json")      # atomic: a claim is saved whole or not at all
+        write_json(out / "claims" / f"{claim.key}.json", saved, indent=1)   # a claim is saved whole or not at all
     done = [(c, _stored(out, c, backend, n_ics)) for c in CLAIMS]
     rows = [(c, s["share"], s["measured"], s["figure"]) for c, s in done if s]
     lines = ["# Reproduction of the paper's claims", "",

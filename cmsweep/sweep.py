@@ -17,7 +17,6 @@ one-process run's: the chunks and their contents do not depend on who computed t
 """
 
 import json
-import os
 import pathlib
 import shutil
 import sys
@@ -31,7 +30,7 @@ from . import determinism
 from .bodies import load_body
 from .grid import GRID_KEYS, Sweep
 from .measures import analyse
-from .output import write_parquet
+from .output import write_json, write_parquet
 from .params import InputError, stack
 from .rollout import make_rollout
 
@@ -104,9 +103,7 @@ def _prepare_dir(out, config, overwrite):
 
 
 def _write_json(path, obj):
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True, default=float))
-    os.replace(tmp, path)
+    write_json(path, obj, indent=2, sort_keys=True, default=float)
 
 
 def _simulate_chunk(sweep, body, backend, params, chunk):

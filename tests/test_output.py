@@ -1,0 +1,34 @@
+"""Atomic writes: a reader sees a whole file or none, and two writers of one path (the processes
+of a distributed sweep all write run.json) do not break each other."""
+
+import json
+
+import pytest
+
+from cmsweep.output import write_atomic, write_json
+
+
+def test_two_writers_of_one_path_interleaved_both_succeed(tmp_path):
+    path = tmp_path / "run.json"
+
+    def outer(tmp):
+        with open(tmp, "w") as f:
+            f.write('{"writer": "outer"}')
+        write_json(path, {"writer": "inner"})          # another writer finishes in between
+    write_atomic(path, outer)
+    assert json.loads(path.read_text()) == {"writer": "outer"}      # the last rename wins
+    assert [p.name for p in tmp_path.iterdir()] == ["run.json"]     # no temp file left behind
+
+
+def test_a_failed_write_leaves_the_old_file_and_no_temp(tmp_path):
+    path = tmp_path / "run.json"
+    write_json(path, {"v": 1})
+
+    def broken(tmp):
+        with open(tmp, "w") as f:
+            f.write('{"v": ')
+        raise OSError("disk full")
+    with pytest.raises(OSError):
+        write_atomic(path, broken)
+    assert json.loads(path.read_text()) == {"v": 1}
+    assert [p.name for p in tmp_path.iterdir()] == ["run.json"]
