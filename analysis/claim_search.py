@@ -10,11 +10,11 @@ import time
 import pandas as pd
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
-from cmsweep.bodies import load_body  # noqa: E402
-from cmsweep.exact import run_exact  # noqa: E402
-from cmsweep.params import Setup, make_params  # noqa: E402
-from cmsweep.presets import PRESETS  # noqa: E402
-from cmsweep.reproduce import evaluate  # noqa: E402
+from cmsweep.model.body import load_body  # noqa: E402
+from cmsweep.engine.reference import run_exact  # noqa: E402
+from cmsweep.model.params import Setup, make_params  # noqa: E402
+from cmsweep.experiments.presets import PRESETS  # noqa: E402
+from cmsweep.reports.reproduce import evaluate  # noqa: E402
 
 
 def run_claim(claim, body, ics):

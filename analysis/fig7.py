@@ -10,9 +10,9 @@ import sys
 
 import pandas as pd
 
-from cmsweep.grid import resolve
-from cmsweep.plots import fig7_maps
-from cmsweep.sweep import rank_correlation
+from cmsweep.experiments.spec import resolve
+from cmsweep.reports.plots import fig7_maps
+from cmsweep.pipeline.sweep import rank_correlation
 
 
 def main(argv=None):

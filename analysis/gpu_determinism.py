@@ -24,14 +24,14 @@ import time
 
 import numpy as np
 
-from cmsweep.determinism import FLAG    # sets nothing by itself: the children get it through XLA_FLAGS
+from cmsweep.engine.determinism import FLAG    # sets nothing by itself: the children get it through XLA_FLAGS
 
 KEYS = ("fig4", "fig16")            # muscle joint (no contacts), goal-directed insect (contacts)
 
 
 def simulate_twice(steps, n_ics, out):
     """Both claims twice in this process; the xy traces to out (npz), seconds per run returned."""
-    from cmsweep.reproduce import CLAIMS, simulate
+    from cmsweep.reports.reproduce import CLAIMS, simulate
     claims = {c.key: c for c in CLAIMS}
     arrays, seconds = {}, {}
     for key in KEYS:

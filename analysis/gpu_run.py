@@ -55,7 +55,7 @@ os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")   # leave memory
 import jax  # noqa: E402
 
 from cmsweep import bench  # noqa: E402
-from cmsweep.bench import bench_cpu_batch, bench_lyap, bench_rollout, format_table  # noqa: E402
+from cmsweep.reports.bench import bench_cpu_batch, bench_lyap, bench_rollout, format_table  # noqa: E402
 
 ITEMS = ("grid", "lyap", "cpu", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost",
          "tuning", "multiproc", "multigpu")
@@ -114,8 +114,8 @@ def main():
             json.dump({"rows": rows, "notes": notes}, f, indent=1, default=float)
 
     def grid():
-        from cmsweep.grid import load_spec, resolve
-        from cmsweep.sweep import run_sweep
+        from cmsweep.experiments.spec import load_spec, resolve
+        from cmsweep.pipeline.sweep import run_sweep
         flags = {"a": "1.5,1.6", "eps": "0.1", "ics": 4, "steps": 60} if small else {}
         t = time.time()
         _, cells, summary = run_sweep(resolve(load_spec("sweeps/fig7_full.toml"), flags), "/tmp/gpu_run_grid",
@@ -273,11 +273,11 @@ def tune_child(sparse, batch, n_steps, ref_path, label, preset="fig7"):
     import mujoco
     import numpy as np
 
-    from cmsweep.bench import bench_rollout
-    from cmsweep.bodies import load_body
-    from cmsweep.params import Setup, stack
-    from cmsweep.presets import PRESETS
-    from cmsweep.rollout import make_rollout
+    from cmsweep.reports.bench import bench_rollout
+    from cmsweep.model.body import load_body
+    from cmsweep.model.params import Setup, stack
+    from cmsweep.experiments.presets import PRESETS
+    from cmsweep.engine.mjx import make_rollout
 
     e = PRESETS[preset]
     body = load_body(e.model)
@@ -298,10 +298,10 @@ def step_breakdown(batch, n=20):
     import jax.numpy as jnp
     import numpy as np
 
-    from cmsweep import physics
-    from cmsweep._mjx import mjx
-    from cmsweep.bodies import load_body
-    from cmsweep.rollout import initial_data
+    from cmsweep.engine import mjx_physics as physics
+    from cmsweep.engine._mjx import mjx
+    from cmsweep.model.body import load_body
+    from cmsweep.engine.mjx import initial_data
 
     body = load_body("muscle_joint")
     mx = mjx.put_model(body.mj_model)

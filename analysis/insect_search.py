@@ -4,9 +4,9 @@ Each candidate edits mjcf/insect.xml (or insect_goal.xml) through MjSpec: hip da
 armature, leg mass and length, splay angle, the swing axis (radial, tangential, parallel,
 oblique), the goal
 weight, the leg locks and which legs freeze. Every candidate runs the paper's cases over many initial conditions at
-once (cmsweep.cpu_batch on all cores; the first goal search, insect_search_goal.csv, ran on the
+once (cmsweep.engine.mujoco_batch on all cores; the first goal search, insect_search_goal.csv, ran on the
 exact path before cpu_batch ran the goal controller) and is scored by the
-shares the reproduction report uses (cmsweep.locomotion). Results go to a CSV, one row per
+shares the reproduction report uses (cmsweep.measures.locomotion). Results go to a CSV, one row per
 candidate, so the search can be read and re-ranked later.
 
     python analysis/insect_search.py --out analysis/insect_search.csv [--ics 32]
@@ -38,10 +38,10 @@ import pandas as pd
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 from cmsweep import cpu_batch  # noqa: E402
-from cmsweep.bodies import load_body  # noqa: E402
-from cmsweep.measures import analyse  # noqa: E402
-from cmsweep.params import Setup, make_params  # noqa: E402
-from cmsweep.presets import PRESETS  # noqa: E402
+from cmsweep.model.body import load_body  # noqa: E402
+from cmsweep.measures.table import analyse  # noqa: E402
+from cmsweep.model.params import Setup, make_params  # noqa: E402
+from cmsweep.experiments.presets import PRESETS  # noqa: E402
 
 TMP = pathlib.Path(tempfile.mkdtemp(prefix="insect_search_"))
 

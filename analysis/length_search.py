@@ -15,8 +15,8 @@ import dataclasses
 
 from claim_search import main
 
-from cmsweep.presets import PRESETS
-from cmsweep.reproduce import CLAIMS
+from cmsweep.experiments.presets import PRESETS
+from cmsweep.reports.reproduce import CLAIMS
 
 
 def narrower(body, f):

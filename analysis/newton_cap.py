@@ -6,11 +6,11 @@ import time
 
 import numpy as np
 
-from cmsweep.bodies import load_body
-from cmsweep.exact import run_exact
-from cmsweep.params import Setup, stack
-from cmsweep.presets import PRESETS
-from cmsweep.rollout import make_rollout
+from cmsweep.model.body import load_body
+from cmsweep.engine.reference import run_exact
+from cmsweep.model.params import Setup, stack
+from cmsweep.experiments.presets import PRESETS
+from cmsweep.engine.mjx import make_rollout
 
 B, STEPS = 8, 20
 e = PRESETS["fig14"]

@@ -14,7 +14,7 @@ import dataclasses
 
 from claim_search import main
 
-from cmsweep.reproduce import CLAIMS
+from cmsweep.reports.reproduce import CLAIMS
 
 
 def stronger(body, f):

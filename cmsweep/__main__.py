@@ -7,6 +7,6 @@ if len(sys.argv) > 1 and sys.argv[1] == "render":
     os.environ.setdefault("MUJOCO_GL", "osmesa")
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
-from .cli import main  # noqa: E402
+from cmsweep.cli import main  # noqa: E402
 
 sys.exit(main())

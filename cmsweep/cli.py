@@ -9,9 +9,9 @@ import argparse
 import pathlib
 import sys
 
-from .bodies import BodyError, available_models, load_body
-from .params import InputError, Setup, check, gains_with
-from .presets import PRESETS, default_gains
+from cmsweep.model.body import BodyError, available_models, load_body
+from cmsweep.model.params import InputError, Setup, check, gains_with
+from cmsweep.experiments.presets import PRESETS, default_gains
 
 
 DETERMINISTIC_HELP = ("XLA's deterministic GPU ops: a rerun gives the same bits (default: GPU reruns differ by "
@@ -120,7 +120,7 @@ def _add_bench(sub):
     p.add_argument("--out", help="also write OUT.csv and OUT.json")
     p.add_argument("--steps", type=int, help="chaos steps per rollout (default 310; the insect 353)")
     p.add_argument("--sizes", help="comma list of rollout batch sizes (default by device)")
-    from .bench import WORKLOADS
+    from cmsweep.reports.bench import WORKLOADS
     p.add_argument("--skip", default="", help="comma list of workloads to leave out: " + ", ".join(WORKLOADS))
 
 
@@ -185,7 +185,7 @@ def _read_series(path, column):
 
 
 def _cmd_grid(args):
-    from .grid import SPEC_KEYS, load_spec, resolve
+    from cmsweep.experiments.spec import SPEC_KEYS, load_spec, resolve
 
     spec = load_spec(args.spec) if args.spec else {}
     flags = {k: getattr(args, k, None) for k in SPEC_KEYS if hasattr(args, k)}
@@ -201,7 +201,7 @@ def _cmd_grid(args):
     if not out.exists() and not parent.exists() and parent != pathlib.Path("results"):
         raise InputError(f"cannot create {out}: {parent} does not exist")
     _init_distributed(args)
-    from .sweep import run_sweep
+    from cmsweep.pipeline.sweep import run_sweep
     _, cells, summary = run_sweep(sweep, out, args.backend, args.chunk, args.overwrite, args.quiet)
     if cells is None:
         print(f"process {summary['process']}: computed its {summary['instances']} instances in "
@@ -233,13 +233,13 @@ def _init_distributed(args):
 
 
 def _cmd_render(args):
-    from .grid import load_spec, resolve
-    from .params import Params, initial_u
+    from cmsweep.experiments.spec import load_spec, resolve
+    from cmsweep.model.params import Params, initial_u
 
     if not args.out.endswith(".gif"):
         raise InputError("--out must end in .gif")
     out = pathlib.Path(args.out)
-    from .output import check_writable
+    from cmsweep.pipeline.output import check_writable
     check_writable(out)
     if args.ic < 0 or args.every < 1:
         raise InputError("--ic must be >= 0 and --every >= 1")
@@ -247,17 +247,17 @@ def _cmd_render(args):
     sweep = resolve(load_spec(args.spec), flags)
     body = load_body(sweep.setup.model, sweep.setup.tc)
     cell = sweep.cells()[0]
-    from .interface import Gains
+    from cmsweep.model.interface import Gains
     gains = Gains(**{k: cell[k] for k in ("g_u", "o_u", "g_uout", "o_uout", "g_sin", "o_sin", "g_s", "o_s")})
     params = Params(cell["a"], cell["eps1"], cell["eps2"], gains, initial_u(sweep.seed + args.ic, body.n_elements))
-    from .render import render_run
+    from cmsweep.reports.render import render_run
     cls, n = render_run(body, sweep.setup, params, out, every=args.every)
     print(f"wrote {out} ({n} frames, class {cls})")
     return 0
 
 
 def _cmd_lyap(args):
-    from .lyapunov import SeriesError, lyap_spec_batch, lyap_spec_np
+    from cmsweep.measures.lyapunov import SeriesError, lyap_spec_batch, lyap_spec_np
 
     x = _read_series(args.file, args.column)
     try:
@@ -275,7 +275,7 @@ def _cmd_lyap(args):
 
 
 def _cmd_coupled_map(args):
-    from .clusters import count_clusters, iterate, phase
+    from cmsweep.measures.clusters import count_clusters, iterate, phase
 
     if not 0.0 < args.a <= 2.0:
         raise InputError(f"a = {args.a} is outside (0, 2]")
@@ -298,8 +298,8 @@ def _validate_early(args):
 
 
 def _cmd_run(args):
-    from .output import check_writable, trace_frame, write_parquet
-    from .single import describe, run_single
+    from cmsweep.pipeline.output import check_writable, trace_frame, write_parquet
+    from cmsweep.engine.single import describe, run_single
 
     _validate_early(args)
     base = PRESETS[args.preset] if args.preset else PRESETS["fig4"]
@@ -327,7 +327,7 @@ def _cmd_run(args):
     write_parquet(trace_frame(trace, body.tc), out, meta)
     msg = f"wrote {out} ({setup.n_steps} steps, backend {args.backend}{', DIVERGED' if trace.diverged else ''})"
     if not args.no_plot:
-        from .plots import trajectory_and_clusters
+        from cmsweep.reports.plots import trajectory_and_clusters
         title = (f"{model}, Type-{rule}, {sensor}, a={a}, eps1={eps1}, eps2={eps2}, seed={args.seed}, "
                  f"{args.backend}")
         trajectory_and_clusters(trace.xy, trace.u_out, title, png)
@@ -337,7 +337,7 @@ def _cmd_run(args):
 
 
 def _cmd_verify(args):
-    from .verify import all_ok, format_table, verify
+    from cmsweep.reports.verify import all_ok, format_table, verify
 
     cases = [c.strip() for c in args.cases.split(",") if c.strip()]
     unknown = [c for c in cases if c not in PRESETS]
@@ -355,7 +355,7 @@ def _cmd_verify(args):
 def _cmd_behaviour(args):
     if args.seeds < 1:
         raise InputError("--seeds must be at least 1")
-    from .behaviour import measures_table, table
+    from cmsweep.reports.behaviour import measures_table, table
     print(table(range(args.seeds), args.backend))
     if args.measures:
         print()
@@ -364,7 +364,7 @@ def _cmd_behaviour(args):
 
 
 def _cmd_reproduce(args):
-    from .reproduce import CLAIMS, run_reproduce, verdict
+    from cmsweep.reports.reproduce import CLAIMS, run_reproduce, verdict
     claims = None
     if args.claims:
         claims = [c.strip() for c in args.claims.split(",") if c.strip()]
@@ -378,7 +378,7 @@ def _cmd_reproduce(args):
 
 
 def _cmd_bench(args):
-    from .bench import run_bench
+    from cmsweep.reports.bench import run_bench
     try:
         sizes = [int(v) for v in args.sizes.split(",")] if args.sizes else None
     except ValueError:
@@ -398,7 +398,7 @@ def main(argv=None):
     try:
         args = parser().parse_args(argv)
         if getattr(args, "deterministic", False):   # before any command starts a device
-            from .determinism import request
+            from cmsweep.engine.determinism import request
             request()
         return COMMANDS[args.command](args)
     except (InputError, BodyError) as e:

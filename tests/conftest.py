@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from cmsweep.bodies import load_body
-from cmsweep.params import Setup
-from cmsweep.presets import PRESETS
+from cmsweep.model.body import load_body
+from cmsweep.model.params import Setup
+from cmsweep.experiments.presets import PRESETS
 
 # Short runs keep the suite fast on 2 cores; compiled rollouts are cached per (body, setup)
 # inside cmsweep, so tests that use the same setup share one compilation.

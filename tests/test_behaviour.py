@@ -1,14 +1,14 @@
 """Section 3.1.2 of the paper, measured on the exact path (CPU MuJoCo, 310 chaos steps):
 no feedback -> chaotic, unclustered; tension Type-A -> rhythmic later, clustered;
-length Type-B -> rhythmic from the start. Rhythmic = rhythmicity > 0.8 (cmsweep.rhythm)."""
+length Type-B -> rhythmic from the start. Rhythmic = rhythmicity > 0.8 (cmsweep.measures.rhythm)."""
 
 import numpy as np
 
-from cmsweep.exact import run_exact
-from cmsweep.params import Setup
-from cmsweep.presets import PRESETS
-from cmsweep.clusters import count_clusters
-from cmsweep.rhythm import RHYTHMIC, rhythmicity
+from cmsweep.engine.reference import run_exact
+from cmsweep.model.params import Setup
+from cmsweep.experiments.presets import PRESETS
+from cmsweep.measures.clusters import count_clusters
+from cmsweep.measures.rhythm import RHYTHMIC, rhythmicity
 from conftest import preset_params
 
 

@@ -2,11 +2,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from cmsweep import chaos_np, exact
-from cmsweep.bodies import BodyError, load_body
-from cmsweep.interface import motor_command, sensor_value
+from cmsweep.model import chaos_np
+from cmsweep.engine import reference as exact
+from cmsweep.model.body import BodyError, load_body
+from cmsweep.model.interface import motor_command, sensor_value
 from conftest import preset_params
-from cmsweep.presets import PRESETS
+from cmsweep.experiments.presets import PRESETS
 
 
 def test_muscle_joint_structure(body):

@@ -2,7 +2,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from cmsweep import chaos, chaos_np
+from cmsweep.model import chaos
+from cmsweep.model import chaos_np
 
 N = 12
 

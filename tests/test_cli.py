@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 
 from cmsweep.cli import main
-from cmsweep.output import read_metadata
+from cmsweep.pipeline.output import read_metadata
 from conftest import SHORT, henon_series
 
 RUN = ["run", "--model", "muscle_joint", "--rule", "A", "--sensor", "tension", "--a", "1.55",
@@ -37,10 +37,10 @@ def test_cpu_and_mjx_runs_agree(tmp_path):
 def test_run_flags_reach_the_simulation(tmp_path):
     """Values unlike every default (a, eps1 != eps2, seed, a gain, the length sensor's gain switch
     and the rule): the written trace is the exact path's run of those parameters, bit for bit."""
-    from cmsweep.bodies import load_body
-    from cmsweep.exact import run_exact
-    from cmsweep.params import Setup, gains_with, initial_u, make_params
-    from cmsweep.presets import PRESETS
+    from cmsweep.model.body import load_body
+    from cmsweep.engine.reference import run_exact
+    from cmsweep.model.params import Setup, gains_with, initial_u, make_params
+    from cmsweep.experiments.presets import PRESETS
 
     out = tmp_path / "b.parquet"
     assert main(["run", "--rule", "B", "--sensor", "length", "--a", "1.62", "--eps1", "0.2", "--eps2", "0.4",
@@ -112,7 +112,7 @@ def test_bench_bad_flags_are_one_line_exit_2(capsys, args, message):
 def test_lyap_prints_the_spectrum_of_a_file(tmp_path, capsys):
     """Hénon x, 300 points, m = 2: the NumPy float64 reference's spectrum, largest first, near
     the known 0.42 (REFERENCE.md; 300 points give 0.39); the JAX backend within float32."""
-    from cmsweep.lyapunov import lyap_spec_np
+    from cmsweep.measures.lyapunov import lyap_spec_np
 
     series = henon_series()
     path = tmp_path / "henon.txt"
@@ -151,7 +151,7 @@ def test_gcm_reports_the_coherent_phase_and_refuses_bad_a(capsys):
 def test_verify_criteria_fail_where_they_should():
     """The pass rule of `verify`, on constructed results: a large one-step error, a short
     horizon or ensemble statistics more than 25 % apart each fail it."""
-    from cmsweep.verify import Agreement, all_ok, statistics_agree
+    from cmsweep.reports.verify import Agreement, all_ok, statistics_agree
 
     stats = {"range_x": 0.1, "range_y": 0.05, "mean_abs_x": 0.03, "mean_abs_y": 0.02, "rhythmicity": 0.9, "period": 3}
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from cmsweep.clusters import count_clusters, iterate, phase
+from cmsweep.measures.clusters import count_clusters, iterate, phase
 
 
 def test_count_clusters_on_constructed_groups():

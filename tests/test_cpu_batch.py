@@ -2,12 +2,13 @@
 
 import numpy as np
 
-from cmsweep import chaos, chaos_np
-from cmsweep.cpu_batch import run_batch
-from cmsweep.bodies import load_body
-from cmsweep.exact import run_exact
-from cmsweep.params import Setup
-from cmsweep.presets import PRESETS
+from cmsweep.model import chaos
+from cmsweep.model import chaos_np
+from cmsweep.engine.mujoco_batch import run_batch
+from cmsweep.model.body import load_body
+from cmsweep.engine.reference import run_exact
+from cmsweep.model.params import Setup
+from cmsweep.experiments.presets import PRESETS
 from conftest import preset_params
 
 

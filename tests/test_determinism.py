@@ -8,7 +8,7 @@ import sys
 
 import jax
 
-from cmsweep import determinism
+from cmsweep.engine import determinism
 from cmsweep.cli import main
 
 TINY = ["grid", "--a", "1.5", "--eps", "0.1", "--ics", "2", "--steps", "60", "--backend", "mjx", "--quiet"]

@@ -9,12 +9,15 @@ import mujoco
 import numpy as np
 import pytest
 
-from cmsweep import cpu_batch, exact, goal, locomotion
-from cmsweep.bodies import load_body
-from cmsweep.measures import analyse, columns
-from cmsweep.params import Setup, stack
-from cmsweep.rollout import make_rollout, stack_traces
-from cmsweep.verify import ONE_STEP_TOL_CONTACT, one_step_error
+from cmsweep.engine import mujoco_batch as cpu_batch
+from cmsweep.engine import reference as exact
+from cmsweep.model import goal
+from cmsweep.measures import locomotion
+from cmsweep.model.body import load_body
+from cmsweep.measures.table import analyse, columns
+from cmsweep.model.params import Setup, stack
+from cmsweep.engine.mjx import make_rollout, stack_traces
+from cmsweep.reports.verify import ONE_STEP_TOL_CONTACT, one_step_error
 from conftest import preset_params
 
 STEPS = 6
@@ -94,7 +97,7 @@ def test_goal_side_and_away_side_freeze_the_legs_nearest_and_farthest_from_the_g
 
 
 def test_unknown_freeze_rule_is_a_body_error(tmp_path, monkeypatch):
-    from cmsweep import bodies
+    from cmsweep.model import body as bodies
     for f in ("insect_goal.toml", "insect_goal.xml", "insect_legs.xml"):
         text = (bodies.MJCF_DIR / f).read_text()
         (tmp_path / f).write_text(text.replace("n_frozen = 2", 'n_frozen = 2\nfreeze = "sideways"'))
@@ -174,9 +177,9 @@ def test_cpu_batch_runs_the_insect_like_exact(insect):
     cols = analyse(fast, insect.tc, insect)
     assert set(cols) == set(columns(insect)) and "speed" in cols and "goal_reached_s" not in cols
     # the batched columns are the single-run measures of each trace
-    from cmsweep.clusters import count_clusters
-    from cmsweep.order import classify
-    from cmsweep.rhythm import rhythmicity
+    from cmsweep.measures.clusters import count_clusters
+    from cmsweep.measures.order import classify
+    from cmsweep.measures.rhythm import rhythmicity
     for k in range(3):
         assert cols["order_class"][k] == classify(fast.xy[k], insect.tc)[0]
         assert cols["n_clusters"][k] == count_clusters(fast.u_out[k])

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cmsweep.lyapunov import SeriesError, lyap_spec_batch, lyap_spec_np
+from cmsweep.measures.lyapunov import SeriesError, lyap_spec_batch, lyap_spec_np
 from conftest import henon_series, logistic_series
 
 # Largest exponents of x -> 1 - a x^2 (long orbits; shared/REFERENCE.md)
@@ -70,7 +70,7 @@ def test_small_linear_algebra_equals_numpy_float64(m):
     neighbour covariances like the estimator's, including rank-deficient ones (singular flag)."""
     import jax.numpy as jnp
 
-    from cmsweep.lyapunov import SINGULAR_RTOL, small_eigvalsh, small_spd_solve
+    from cmsweep.measures.lyapunov import SINGULAR_RTOL, small_eigvalsh, small_spd_solve
 
     rng = np.random.default_rng(m)
     X = rng.uniform(0, 1, (200, 30, m))

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cmsweep.motion import angle_between, direction, direction_switches, lean, motion_type, rotation, straightness
+from cmsweep.measures.motion import angle_between, direction, direction_switches, lean, motion_type, rotation, straightness
 
 T = np.arange(310)
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from cmsweep.behaviour import traces
-from cmsweep.order import classify, paper_measure
+from cmsweep.reports.behaviour import traces
+from cmsweep.measures.order import classify, paper_measure
 from conftest import logistic_series
 
 TC = 0.21
@@ -51,7 +51,7 @@ def test_paper_measure_flags_and_orders():
 
 
 def test_batch_classifier_equals_single_runs():
-    from cmsweep.order import classify_batch
+    from cmsweep.measures.order import classify_batch
 
     runs = traces("fig4", range(6), "cpu")
     xy = np.stack([t.xy for t in runs] + [np.full_like(runs[0].xy, np.nan)])

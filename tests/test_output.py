@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from cmsweep.output import write_atomic, write_json
+from cmsweep.pipeline.output import write_atomic, write_json
 
 
 def test_two_writers_of_one_path_interleaved_both_succeed(tmp_path):

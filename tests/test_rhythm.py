@@ -4,8 +4,8 @@ stated ceiling, drift and noise do not, and a motionless axis does not poison th
 import numpy as np
 import pytest
 
-from cmsweep.order import classify, window_features
-from cmsweep.rhythm import rhythm_onset, rhythmicity
+from cmsweep.measures.order import classify, window_features
+from cmsweep.measures.rhythm import rhythm_onset, rhythmicity
 from conftest import logistic_series
 
 T = 310
@@ -68,8 +68,8 @@ def test_rhythm_onset_finds_where_a_lasting_swing_starts():
 def test_a_body_at_rest_is_still_not_rhythmic():
     """The rounding residue of a resting body (1e-10 m) has an autocorrelation of its own: it is
     below the motion floor, so neither rhythmic nor a class; the row says `still`."""
-    from cmsweep.measures import analyse
-    from cmsweep.rollout import Trace
+    from cmsweep.measures.table import analyse
+    from cmsweep.engine.mjx import Trace
 
     residue = 1e-10 * swing(3)
     assert np.isnan(rhythmicity(residue)) and classify(residue, 0.21)[0] == "C"

@@ -6,12 +6,13 @@ import jax
 import numpy as np
 import pytest
 
-from cmsweep import exact, physics
-from cmsweep._mjx import mjx
-from cmsweep.exact import run_exact
-from cmsweep.params import stack, unstack
-from cmsweep.rollout import make_rollout, rollout_one
-from cmsweep.verify import horizon, one_step_error
+from cmsweep.engine import reference as exact
+from cmsweep.engine import mjx_physics as physics
+from cmsweep.engine._mjx import mjx
+from cmsweep.engine.reference import run_exact
+from cmsweep.model.params import stack, unstack
+from cmsweep.engine.mjx import make_rollout, rollout_one
+from cmsweep.reports.verify import horizon, one_step_error
 from conftest import SHORT, preset_params
 
 
@@ -64,7 +65,7 @@ def test_closed_loop_tracks_cpu_over_initial_horizon(body, fig4_setup, fig4_batc
 
 def test_second_call_compiles_nothing(body, fig4_setup, fig4_batch):
     plist, run, _ = fig4_batch
-    from cmsweep import rollout
+    from cmsweep.engine import mjx as rollout
     compiled, executables = run.compile_s, len(rollout._EXECUTABLES)
     new = [preset_params("fig4", s, body) for s in (7, 8, 9)]
     new = [type(p)(1.5, 0.1, 0.2, p.gains, p.u0) for p in new]

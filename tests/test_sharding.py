@@ -9,8 +9,8 @@ import textwrap
 
 import numpy as np
 
-from cmsweep.params import stack
-from cmsweep.rollout import make_rollout
+from cmsweep.model.params import stack
+from cmsweep.engine.mjx import make_rollout
 from conftest import preset_params
 
 CHILD = textwrap.dedent("""
@@ -18,10 +18,10 @@ CHILD = textwrap.dedent("""
     import jax, numpy as np
     sys.path.insert(0, "tests")
     from conftest import preset_params, SHORT
-    from cmsweep.bodies import load_body
-    from cmsweep.params import Setup, stack
-    from cmsweep.presets import PRESETS
-    from cmsweep.rollout import make_rollout
+    from cmsweep.model.body import load_body
+    from cmsweep.model.params import Setup, stack
+    from cmsweep.experiments.presets import PRESETS
+    from cmsweep.engine.mjx import make_rollout
     body = load_body("muscle_joint")
     e = PRESETS["fig4"]
     setup = Setup(e.model, e.rule, e.sensor, SHORT)

@@ -158,8 +158,8 @@ def test_fig7_maps_gives_the_tangent_probability_its_own_map_when_cells_are_too_
     third panel (the full-resolution grid has 2,601 cells)."""
     import matplotlib.image as mpimg
 
-    from cmsweep.grid import load_spec, resolve
-    from cmsweep.plots import fig7_maps
+    from cmsweep.experiments.spec import load_spec, resolve
+    from cmsweep.reports.plots import fig7_maps
 
     sweep = resolve(load_spec("sweeps/fig7_full.toml"), {})
     a, eps = np.meshgrid(np.round(np.arange(1.3, 1.51, 0.01), 2), np.round(np.arange(0, 0.21, 0.01), 2))
@@ -193,7 +193,7 @@ def test_cells_are_the_instances_aggregated(tiny_run):
 
 
 def test_rank_correlation_needs_three_cells():
-    from cmsweep.sweep import rank_correlation
+    from cmsweep.pipeline.sweep import rank_correlation
 
     cells = pd.DataFrame({"p_ordered": [0.1, 0.5, 0.9, 0.3], "class_score": [0.0, 1.0, 2.0, 0.5]})
     assert rank_correlation(cells) == pytest.approx(1.0)
@@ -204,7 +204,7 @@ def test_rank_correlation_needs_three_cells():
 def test_default_chunk_fills_every_gpu_and_stays_small_on_a_cpu():
     """A GPU chunk grows with the local devices (the batch is split over them); the CPU paths,
     and MJX on a CPU, keep chunks that finish in seconds."""
-    from cmsweep.sweep import CPU_CHUNK, GPU_CHUNK_PER_DEVICE, default_chunk
+    from cmsweep.pipeline.sweep import CPU_CHUNK, GPU_CHUNK_PER_DEVICE, default_chunk
     assert default_chunk("mjx", "gpu", 4) == 4 * GPU_CHUNK_PER_DEVICE >= 4 * 26010
     assert default_chunk("mjx", "gpu", 1) == GPU_CHUNK_PER_DEVICE
     assert default_chunk("mjx", "cpu", 4) == default_chunk("cpu", "gpu", 8) == CPU_CHUNK

@@ -5,10 +5,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from cmsweep import chaos
-from cmsweep.params import Setup, stack
-from cmsweep.rollout import make_rollout
-from cmsweep.tangent import benettin
+from cmsweep.model import chaos
+from cmsweep.model.params import Setup, stack
+from cmsweep.engine.mjx import make_rollout
+from cmsweep.engine.tangent import benettin
 from conftest import preset_params
 
 
@@ -45,7 +45,7 @@ def test_jvp_exponent_equals_the_exact_paths_twin_trajectory_estimate(body):
     """Two independent estimates of the same exponent: MJX's jvp tangent (float32) and MuJoCo C's
     twin trajectory 1e-8 away (float64). Fig. 4 seed 0 stays on MuJoCo C's trajectory for all
     120 steps (x, y within 1e-4 m), with feedback on; Fig. 3 (chaotic) only statistically."""
-    from cmsweep.exact import run_exact
+    from cmsweep.engine.reference import run_exact
 
     setup = Setup("muscle_joint", "A", "tension", 120)       # the compiled setup of the test above
     plist = [preset_params("fig4", 0, body), preset_params("fig3", 0, body)]

@@ -5,12 +5,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from cmsweep import exact
-from cmsweep.bodies import load_body
-from cmsweep.exact import run_exact
-from cmsweep.params import Setup, make_params, stack, unstack
-from cmsweep.presets import PRESETS
-from cmsweep.rollout import make_rollout
+from cmsweep.engine import reference as exact
+from cmsweep.model.body import load_body
+from cmsweep.engine.reference import run_exact
+from cmsweep.model.params import Setup, make_params, stack, unstack
+from cmsweep.experiments.presets import PRESETS
+from cmsweep.engine.mjx import make_rollout
 
 VARIANTS = {"muscle_joint_askew": 24, "muscle_joint_disproportionate": 16, "muscle_joint_obstacle": 12}
 STEPS = 18     # 3.78 s: past the obstacle's entry at 3 s
@@ -75,7 +75,7 @@ def test_mjx_places_the_obstacle_like_the_exact_path():
 
 def test_reproduce_quick_writes_a_full_report(tmp_path):
     from cmsweep.cli import main
-    from cmsweep.reproduce import CLAIMS
+    from cmsweep.reports.reproduce import CLAIMS
 
     assert main(["reproduce", "--quick", "--out", str(tmp_path)]) == 0
     report = (tmp_path / "report.md").read_text()
@@ -123,7 +123,7 @@ def test_render_writes_a_gif(tmp_path):
 
 
 def test_verdict_thresholds():
-    from cmsweep.reproduce import verdict
+    from cmsweep.reports.reproduce import verdict
 
     assert [verdict(s) for s in (1.0, 0.8, 0.79, 0.3, 0.29, 0.0)] == [
         "reproduced", "reproduced", "partly", "partly", "not reproduced", "not reproduced"]

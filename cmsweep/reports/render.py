@@ -12,8 +12,8 @@ import mujoco
 import numpy as np
 from PIL import Image, ImageDraw
 
-from .exact import run_exact
-from .order import classify
+from cmsweep.engine.reference import run_exact
+from cmsweep.measures.order import classify
 
 
 def _camera(mobile):
@@ -25,7 +25,7 @@ def _camera(mobile):
 
 def render_run(body, setup, params, path, every=3, size=(320, 240)):
     """Write an animated GIF of one instance. Returns (order class, number of frames)."""
-    from .measures import is_mobile
+    from cmsweep.measures.table import is_mobile
 
     mobile = is_mobile(body)       # a walking robot: the camera follows it, the label gives its path
     cls, onset = classify(run_exact(body, setup, params).xy, body.tc)

@@ -4,10 +4,10 @@ import dataclasses
 
 import numpy as np
 
-from .bodies import load_body
-from .exact import run_exact
-from .params import make_params, stack, unstack
-from .rollout import make_rollout
+from cmsweep.model.body import load_body
+from cmsweep.engine.reference import run_exact
+from cmsweep.model.params import make_params, stack, unstack
+from cmsweep.engine.mjx import make_rollout
 
 def run_single(setup, a, eps1, eps2, gains, seed, backend, body=None):
     """Returns (body, params, trace) for one instance; trace arrays are NumPy."""

@@ -16,10 +16,12 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
-from . import chaos, goal, physics
-from .tangent import benettin
-from ._mjx import mjx
-from .interface import element_output, motor_command, sensor_value
+from cmsweep.model import chaos
+from cmsweep.model import goal
+from cmsweep.engine import mjx_physics as physics
+from cmsweep.engine.tangent import benettin
+from cmsweep.engine._mjx import mjx
+from cmsweep.model.interface import element_output, motor_command, sensor_value
 
 
 @jax.tree_util.register_dataclass

@@ -15,9 +15,9 @@ import tomllib
 
 import numpy as np
 
-from .interface import GAIN_NAMES, Gains
-from .params import InputError, Params, Setup, check, initial_u
-from .presets import PRESETS
+from cmsweep.model.interface import GAIN_NAMES, Gains
+from cmsweep.model.params import InputError, Params, Setup, check, initial_u
+from cmsweep.experiments.presets import PRESETS
 
 DEFAULT_STEP = 0.05
 # The axes of Fig. 7, used when the sweep is the Fig. 7 preset and gives no a / eps.
@@ -148,7 +148,7 @@ def resolve(spec, flags):
     setup = Setup(str(merged.get("model", base.model)), str(merged.get("rule", base.rule)),
                   str(merged.get("sensor", base.sensor)), int(merged.get("steps", 310)),
                   None if merged.get("tc") is None else float(merged["tc"]))
-    from .measures import MIN_STEPS
+    from cmsweep.measures.table import MIN_STEPS
     if setup.n_steps < MIN_STEPS:
         raise InputError(f"steps = {setup.n_steps}: the analysis needs at least {MIN_STEPS} chaos steps")
     ics = int(merged.get("ics", 10))

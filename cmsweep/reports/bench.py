@@ -10,7 +10,7 @@ Workloads (each timed after a warm-up call that compiles; compile time reported 
   lyap         the batched TISEAN-style estimator on 300-point series (series/s)
   exact        the single-run CPU path (MuJoCo C + NumPy float64), one core, for reference
   cpu-batch    the CPU baseline: the same closed loop with mujoco.rollout on all cores and the
-               chaos update vectorised in NumPy (cmsweep.cpu_batch); the ratio column divides by it
+               chaos update vectorised in NumPy (cmsweep.engine.mujoco_batch); the ratio column divides by it
 Memory: `call MiB` is the device memory one compiled rollout call needs (XLA's memory analysis),
 `peak MiB` the device's peak so far in this process (so it carries over from earlier rows).
 The table goes to stdout and, with --out, to CSV and JSON.
@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from . import determinism
+from cmsweep.engine import determinism
 
 
 def _device(all_local=False):
@@ -44,10 +44,10 @@ def _peak_mem():
 
 
 def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fig7", model=None):
-    from .bodies import load_body
-    from .params import Setup, stack
-    from .presets import PRESETS
-    from .rollout import make_rollout
+    from cmsweep.model.body import load_body
+    from cmsweep.model.params import Setup, stack
+    from cmsweep.experiments.presets import PRESETS
+    from cmsweep.engine.mjx import make_rollout
 
     e = PRESETS[preset]
     body = load_body(model or e.model)
@@ -72,7 +72,7 @@ def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fi
 
 
 def bench_lyap(batch_sizes, n=300, repeats=2):
-    from .lyapunov import lyap_spec_batch
+    from cmsweep.measures.lyapunov import lyap_spec_batch
 
     rows = []
     rng = np.random.default_rng(0)
@@ -98,10 +98,10 @@ def _workload(preset, tangent=False, n_elements=None):
 
 
 def bench_exact(n_instances=4, n_steps=310, preset="fig7"):
-    from .bodies import load_body
-    from .exact import run_exact
-    from .params import Setup
-    from .presets import PRESETS
+    from cmsweep.model.body import load_body
+    from cmsweep.engine.reference import run_exact
+    from cmsweep.model.params import Setup
+    from cmsweep.experiments.presets import PRESETS
 
     e = PRESETS[preset]
     body = load_body(e.model)
@@ -117,10 +117,10 @@ def bench_exact(n_instances=4, n_steps=310, preset="fig7"):
 def bench_cpu_batch(batch, n_steps=310, preset="fig7", model=None):
     import os
 
-    from .bodies import load_body
-    from .cpu_batch import run_batch
-    from .params import Setup
-    from .presets import PRESETS
+    from cmsweep.model.body import load_body
+    from cmsweep.engine.mujoco_batch import run_batch
+    from cmsweep.model.params import Setup
+    from cmsweep.experiments.presets import PRESETS
 
     e = PRESETS[preset]
     body = load_body(model or e.model)
@@ -139,11 +139,11 @@ def step_cost(batch=4096):
     import jax
     import jax.numpy as jnp
 
-    from . import physics
-    from ._mjx import mjx
-    from .bodies import load_body
-    from .presets import PRESETS
-    from .rollout import initial_data
+    from cmsweep.engine import mjx_physics as physics
+    from cmsweep.engine._mjx import mjx
+    from cmsweep.model.body import load_body
+    from cmsweep.experiments.presets import PRESETS
+    from cmsweep.engine.mjx import initial_data
 
     body = load_body(PRESETS["fig7"].model)
     mx = mjx.put_model(body.mj_model)
@@ -196,7 +196,7 @@ def run_bench(quick, out=None, steps=None, sizes=None, skip=()):
     import jax
     unknown = set(skip) - set(WORKLOADS)
     if unknown:
-        from .params import InputError
+        from cmsweep.model.params import InputError
         raise InputError(f"--skip: unknown workload(s) {', '.join(sorted(unknown))}; choose from {', '.join(WORKLOADS)}")
     gpu = jax.default_backend() != "cpu"
     if quick:

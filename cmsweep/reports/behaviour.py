@@ -1,21 +1,21 @@
 """Section 3.1.2 of the paper as measured fractions over seeds (`python -m cmsweep behaviour`).
 
 Per run (310 chaos steps): rhythmicity of (x, y) early (steps 10-110) and late (150-310), the
-onset step of lasting rhythm (cmsweep.rhythm.rhythm_onset), the number of element clusters at
+onset step of lasting rhythm (cmsweep.measures.rhythm.rhythm_onset), the number of element clusters at
 the end, and (with --measures) the orderliness class, the paper's time-series Lyapunov verdict
 and the tangent-space exponent of the whole system. Rhythmic: rhythmicity > rhythm.RHYTHMIC.
 """
 
 import numpy as np
 
-from .bodies import load_body
-from .exact import run_exact
-from .params import Setup, stack, unstack
-from .presets import PRESETS
-from .clusters import count_clusters
-from .measures import analyse
-from .rhythm import RHYTHMIC, rhythm_onset, rhythmicity
-from .rollout import make_rollout, stack_traces
+from cmsweep.model.body import load_body
+from cmsweep.engine.reference import run_exact
+from cmsweep.model.params import Setup, stack, unstack
+from cmsweep.experiments.presets import PRESETS
+from cmsweep.measures.clusters import count_clusters
+from cmsweep.measures.table import analyse
+from cmsweep.measures.rhythm import RHYTHMIC, rhythm_onset, rhythmicity
+from cmsweep.engine.mjx import make_rollout, stack_traces
 
 CASES = {
     "fig3": "no feedback: chaotic, no clusters",

@@ -26,18 +26,18 @@ import jax
 import numpy as np
 import pandas as pd
 
-from . import determinism
-from .bodies import load_body
-from .grid import GRID_KEYS, Sweep
-from .measures import analyse
-from .output import write_json, write_parquet
-from .params import InputError, stack
-from .rollout import make_rollout
+from cmsweep.engine import determinism
+from cmsweep.model.body import load_body
+from cmsweep.experiments.spec import GRID_KEYS, Sweep
+from cmsweep.measures.table import analyse
+from cmsweep.pipeline.output import write_json, write_parquet
+from cmsweep.model.params import InputError, stack
+from cmsweep.engine.mjx import make_rollout
 
 def versions():
     import mujoco
 
-    from . import __version__
+    from cmsweep import __version__
     return {"cmsweep": __version__, "jax": jax.__version__, "mujoco": mujoco.__version__,
             "numpy": np.__version__, "pandas": pd.__version__, "devices": [str(d) for d in jax.devices()]}
 
@@ -110,7 +110,7 @@ def _simulate_chunk(sweep, body, backend, params, chunk):
     """(traces of one chunk, seconds spent compiling for it). On mjx the chunk is padded to
     `chunk` instances so that every call has the same shapes and compiles once."""
     if backend == "cpu":
-        from . import cpu_batch            # all cores through mujoco.rollout
+        from cmsweep.engine import mujoco_batch as cpu_batch            # all cores through mujoco.rollout
         return cpu_batch.run_batch(body, sweep.setup, params, tangent=sweep.tangent), 0.0
     padded = params + [params[-1]] * (chunk - len(params))
     run = make_rollout(body, sweep.setup, sweep.tangent)
@@ -189,7 +189,7 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
     instances = merge(sweep, out, config, len(starts))
     cells = cell_table(instances, sweep)
     write_parquet(cells, out / "cells.parquet", {"config": config})
-    from .plots import fig7_maps
+    from cmsweep.reports.plots import fig7_maps
     fig7_maps(cells, sweep, out / "fig7.png")
     summary = {"instances": len(instances), "wall_s": time.time() - t_start, "compute_s": compute_s,
                "rank_corr_p_ordered_vs_class": rank_correlation(cells)} | timing
@@ -198,7 +198,7 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
 
 
 def _instance_total(sweep):
-    from .grid import instance_count
+    from cmsweep.experiments.spec import instance_count
     return instance_count(sweep)
 
 

@@ -10,7 +10,7 @@ partially ordered (few- and many-cluster states depending on the initial conditi
 
 import numpy as np
 
-from . import chaos_np
+from cmsweep.model import chaos_np
 
 def count_clusters(u_out, last=50, tol=1e-3):
     """Number of groups of elements whose u_out over the last `last` steps agree within tol.

@@ -16,8 +16,8 @@ All take the (x, y) trace of one run (n_steps, 2), sampled every chaos step.
 
 import numpy as np
 
-from .order import ANGLE_TOL, HOP, WINDOW, _same_pattern, window_features
-from .rhythm import RHYTHMIC
+from cmsweep.measures.order import ANGLE_TOL, HOP, WINDOW, _same_pattern, window_features
+from cmsweep.measures.rhythm import RHYTHMIC
 
 STILL = 1e-3          # m: a peak-to-peak swing below 1 mm is no motion
 ROTATING = 0.8        # share of steps turning the same way
@@ -90,7 +90,7 @@ def motion_type(xy, start=150):
     oscillation  rhythmic (rhythmicity > RHYTHMIC over the window) without switches;
     aperiodic    anything else;
     diverged     the state became non-finite in the window (no motion type)."""
-    from .rhythm import rhythmicity
+    from cmsweep.measures.rhythm import rhythmicity
 
     w = xy[start:]
     if not np.all(np.isfinite(w)):

@@ -10,8 +10,8 @@ import dataclasses
 import jax
 import numpy as np
 
-from .chaos import RULES
-from .interface import GAIN_NAMES, Gains
+from cmsweep.model.chaos import RULES
+from cmsweep.model.interface import GAIN_NAMES, Gains
 
 
 @jax.tree_util.register_dataclass

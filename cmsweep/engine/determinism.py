@@ -15,7 +15,7 @@ default stays fast; a researcher who needs a rerun to give the same parquet asks
 
 import os
 
-from .params import InputError
+from cmsweep.model.params import InputError
 
 FLAG = "--xla_gpu_deterministic_ops=true"
 

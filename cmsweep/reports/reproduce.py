@@ -14,16 +14,16 @@ import pathlib
 
 import numpy as np
 
-from . import determinism
-from .bodies import load_body
-from . import locomotion
-from .clusters import count_clusters
-from .exact import run_exact
-from .motion import angle_between, direction, direction_switches, motion_type, straightness
-from .order import classify
-from .output import write_json
-from .params import Setup, make_params, stack, unstack
-from .presets import PRESETS
+from cmsweep.engine import determinism
+from cmsweep.model.body import load_body
+from cmsweep.measures import locomotion
+from cmsweep.measures.clusters import count_clusters
+from cmsweep.engine.reference import run_exact
+from cmsweep.measures.motion import angle_between, direction, direction_switches, motion_type, straightness
+from cmsweep.measures.order import classify
+from cmsweep.pipeline.output import write_json
+from cmsweep.model.params import Setup, make_params, stack, unstack
+from cmsweep.experiments.presets import PRESETS
 
 REPRODUCED, PARTLY = 0.8, 0.3
 
@@ -82,7 +82,7 @@ def simulate(claim, n_ics, backend, model=None):
     plist = [make_params(claim.a, eps, eps, e.gains, s, body.n_elements) for s in range(n_ics)]
     if backend == "cpu":
         return body, [run_exact(body, setup, p) for p in plist]
-    from .rollout import make_rollout
+    from cmsweep.engine.mjx import make_rollout
     batch = make_rollout(body, setup)(stack(plist))
     return body, [unstack(batch, k) for k in range(n_ics)]
 
@@ -238,7 +238,7 @@ def run_reproduce(out, quick=False, backend="cpu", claims=None, overwrite=False)
     (DIR/claims/KEY.json and its figure), so an interrupted run resumes with the claims still
     missing, and a run of a few claims updates their rows; the report lists every claim saved in
     DIR for this backend and number of ICs. overwrite: recompute the selected claims."""
-    from .plots import insect_paths_and_legs, trajectory_and_clusters
+    from cmsweep.reports.plots import insect_paths_and_legs, trajectory_and_clusters
 
     out = pathlib.Path(out)
     (out / "figures").mkdir(parents=True, exist_ok=True)

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from ._mjx import derivative, mjx, mjx_forward, support
+from cmsweep.engine._mjx import derivative, mjx, mjx_forward, support
 
 _muscle_gain_dvel = jax.vmap(jax.grad(support.muscle_gain, argnums=1))
 

@@ -14,7 +14,7 @@ import tomllib
 import mujoco
 import numpy as np
 
-MJCF_DIR = pathlib.Path(__file__).resolve().parent.parent / "mjcf"
+MJCF_DIR = pathlib.Path(__file__).resolve().parents[2] / "mjcf"
 SENSOR_QUANTITIES = ("actuator_length", "actuator_force")
 
 
@@ -169,7 +169,7 @@ def load_body(name, tc=None):
 
 
 def _goal(name, model, spec, act_ids):
-    from .goal import FREEZE_RULES, Goal
+    from cmsweep.model.goal import FREEZE_RULES, Goal
 
     def ident(kind, obj_name):
         i = mujoco.mj_name2id(model, kind, obj_name)

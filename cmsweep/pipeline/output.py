@@ -10,7 +10,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .params import InputError
+from cmsweep.model.params import InputError
 
 
 def check_writable(path):

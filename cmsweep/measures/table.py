@@ -17,11 +17,11 @@ bodies also locomotion.GOAL_COLUMNS; `columns(body)` lists what a body's rows ho
 
 import numpy as np
 
-from . import locomotion
-from .clusters import count_clusters
-from .motion import STILL
-from .order import DELTA, classify_batch, paper_measure
-from .rhythm import rhythmicity
+from cmsweep.measures import locomotion
+from cmsweep.measures.clusters import count_clusters
+from cmsweep.measures.motion import STILL
+from cmsweep.measures.order import DELTA, classify_batch, paper_measure
+from cmsweep.measures.rhythm import rhythmicity
 
 # The measures need windows of 40 steps and >= 33 samples for k = 30 neighbours after the first
 # 10 steps; below this the analysis is not meaningful and a sweep refuses to run.

@@ -19,15 +19,15 @@ import functools
 import jax
 import numpy as np
 
-from . import exact
-from ._mjx import mjx
-from .bodies import load_body
-from .exact import run_exact
-from .interface import motor_command
-from .params import Setup, stack, unstack
-from .presets import PRESETS
-from .rhythm import rhythm_peak
-from .rollout import make_rollout, physics_chaos_step
+from cmsweep.engine import reference as exact
+from cmsweep.engine._mjx import mjx
+from cmsweep.model.body import load_body
+from cmsweep.engine.reference import run_exact
+from cmsweep.model.interface import motor_command
+from cmsweep.model.params import Setup, stack, unstack
+from cmsweep.experiments.presets import PRESETS
+from cmsweep.measures.rhythm import rhythm_peak
+from cmsweep.engine.mjx import make_rollout, physics_chaos_step
 
 # Thresholds: float32 physics over one chaos step stays within ~1e-5 of float64 (measured);
 # 1e-4 leaves room for other cards. xy_tol = 1 mm is ~1 % of the link's swing.

@@ -10,7 +10,7 @@ exactly repeating data make the fit singular, so lambda_max is the other series'
 NaN only when both are singular (then ordered).
 
 Orderliness class (Table 2), from sliding windows of the (x, y) trajectory (window WINDOW chaos
-steps, hop HOP). In each window: rhythmicity r (cmsweep.rhythm), the dominant period (lag of
+steps, hop HOP). In each window: rhythmicity r (cmsweep.measures.rhythm), the dominant period (lag of
 the autocorrelation peak) and the direction of oscillation (principal axis of (x, y), degrees
 mod 180). A window is rhythmic if r > RHYTHMIC; two rhythmic windows carry the same pattern if
 their periods are equal and their directions differ by less than ANGLE_TOL (the
@@ -27,8 +27,8 @@ import dataclasses
 
 import numpy as np
 
-from .lyapunov import lyap_spec_batch
-from .rhythm import RHYTHMIC, first_peak, pooled_autocorrelation
+from cmsweep.measures.lyapunov import lyap_spec_batch
+from cmsweep.measures.rhythm import RHYTHMIC, first_peak, pooled_autocorrelation
 
 DELTA = 0.02
 LYAP_START, LYAP_STOP = 10, 310

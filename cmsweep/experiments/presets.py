@@ -6,8 +6,8 @@ A preset is plain data; the CLI and the sweep specs start from one and override 
 
 import dataclasses
 
-from .interface import Gains
-from .params import make_params
+from cmsweep.model.interface import Gains
+from cmsweep.model.params import make_params
 
 # Section 3.1.1: (g_uout, o_uout) = (0.5, 0.5) in all muscle-joint experiments; (g_sin, o_sin) is
 # (-2.5, 3.0) for the tension sensor and (1.0, 0.0) for the length sensor.

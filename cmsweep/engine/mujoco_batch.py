@@ -26,9 +26,10 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from . import chaos, goal
-from .interface import Gains, GAIN_NAMES, element_output, motor_command, sensor_value
-from .rollout import Trace
+from cmsweep.model import chaos
+from cmsweep.model import goal
+from cmsweep.model.interface import Gains, GAIN_NAMES, element_output, motor_command, sensor_value
+from cmsweep.engine.mjx import Trace
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS   # what mujoco.rollout takes and returns (no warm start)
 TWIN_DISTANCE = 1e-8

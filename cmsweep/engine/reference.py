@@ -7,9 +7,10 @@ engine and for runs that must not depend on float32.
 import mujoco
 import numpy as np
 
-from . import chaos_np, goal
-from .interface import element_output, motor_command, sensor_value
-from .rollout import Trace
+from cmsweep.model import chaos_np
+from cmsweep.model import goal
+from cmsweep.model.interface import element_output, motor_command, sensor_value
+from cmsweep.engine.mjx import Trace
 
 
 def new_data(body):
