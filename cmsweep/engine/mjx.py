@@ -7,7 +7,6 @@ reuses the compiled code. With tangent=True the same scan also pushes a tangent 
 every chaos step (`tangent.benettin`), giving the system's true maximal exponent per instance.
 """
 
-import dataclasses
 import functools
 import time
 
@@ -16,35 +15,18 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
-from cmsweep.model import chaos
-from cmsweep.model import goal
 from cmsweep.engine import mjx_physics as physics
-from cmsweep.engine.tangent import benettin
 from cmsweep.engine._mjx import mjx
-from cmsweep.model.interface import element_output, motor_command, sensor_value
-
-
-@jax.tree_util.register_dataclass
-@dataclasses.dataclass(frozen=True)
-class Trace:
-    """Per chaos step n (the state after the command of step n was held for Tc)."""
-
-    xy: np.ndarray          # (..., n_steps, 2) global variable
-    u_out: np.ndarray       # (..., n_steps, N) element outputs u_out that drove step n
-    contact: np.ndarray     # (..., n_steps) physics substeps of step n with a contact (penetration)
-    diverged: np.ndarray    # (...,) bool: a non-finite state appeared
-    lyap_true: np.ndarray   # (...,) tangent-space maximal exponent per chaos step (NaN if not computed)
+from cmsweep.engine.loop import TANGENT_SKIP, chaos_step
+from cmsweep.engine.tangent import benettin
+from cmsweep.model import chaos
+from cmsweep.model.trace import Trace
 
 
 def in_contact(d):
     """Whether any contact penetrates (dist < 0) in this state; False for bodies without contacts."""
     dist = d._impl.contact.dist
     return jnp.any(dist < 0) if dist.size else jnp.array(False)
-
-
-def stack_traces(traces):
-    """Single-instance Traces (e.g. from the exact path) -> one batched Trace."""
-    return jax.tree_util.tree_map(lambda *xs: np.stack(xs), *traces)
 
 
 def physics_chaos_step(mx, body, d, ctrl):
@@ -66,59 +48,65 @@ def initial_data(mx):
     return jax.tree_util.tree_map(lambda x: x.astype(jnp.float32) if jnp.issubdtype(x.dtype, jnp.floating) else x, d)
 
 
-def apply_events(body, d):
-    """Move mocap bodies whose scripted event falls in this chaos step (see bodies.Event)."""
-    for ev in body.events:
-        fire = body.event_fires(ev, d.time)
-        target = jnp.stack(ev.target(body.global_xy(d))).astype(d.mocap_pos.dtype)
-        d = d.replace(mocap_pos=d.mocap_pos.at[ev.mocap].set(jnp.where(fire, target, d.mocap_pos[ev.mocap])))
-    return d
+class MjxPhysics:
+    """The loop's physics adapter (engine.loop) on one instance's mjx.Data, functional: every
+    stage returns a new Data. vmap makes it a batch."""
 
+    xp = jnp
+    update = staticmethod(chaos.update)
 
-def apply_goal(body, d, command):
-    """Goal-directed bodies (goal.py): set the weight servo and the leg locks; frozen legs get no
-    motor torque. Other bodies: unchanged."""
-    if body.goal is None:
-        return d, command
-    target, lock = goal.commands(body.goal, d.qpos, body.global_xy(d), jnp)
-    ctrl = d.ctrl.at[body.goal.servo].set(target).at[body.goal.locks].set(lock)
-    return d.replace(ctrl=ctrl), command * (1.0 - lock)
+    def __init__(self, mx, body):
+        self.mx, self.body = mx, body
 
+    def global_xy(self, d):
+        return self.body.global_xy(d)
 
-def coupled_step(mx, body, setup, params, carry):
-    """One chaos step of one instance: carry = (mjx.Data, u, diverged)."""
-    d, u, bad = carry
-    g = params.gains
-    d = apply_events(body, d)
-    d, command = apply_goal(body, d, motor_command(u, g))
-    d, contact = physics_chaos_step(mx, body, d, command)
-    s_raw = body.sensor_raw(d, setup.sensor)
-    s = sensor_value(s_raw, g, body.sensors[setup.sensor].clamp_s_in)
-    bad = bad | ~jnp.all(jnp.isfinite(d.qpos)) | ~jnp.all(jnp.isfinite(d.qvel))
-    record = (body.global_xy(d), element_output(u, g), contact)
-    u_next = chaos.update(setup.rule, u, s, params.a, params.eps1, params.eps2)
-    return (d, u_next, bad), record
+    def qpos(self, d):
+        return d.qpos
 
+    def time(self, d):
+        return d.time
 
-TANGENT_SKIP = 10   # chaos steps left out of the tangent exponent's mean, as for the time series
+    def move_mocap(self, d, mocap, fire, target):
+        target = jnp.stack(target).astype(d.mocap_pos.dtype)
+        return d.replace(mocap_pos=d.mocap_pos.at[mocap].set(jnp.where(fire, target, d.mocap_pos[mocap])))
+
+    def set_goal_controls(self, d, target, lock):
+        goal = self.body.goal
+        return d.replace(ctrl=d.ctrl.at[goal.servo].set(target).at[goal.locks].set(lock))
+
+    def hold(self, d, ctrl):
+        return physics_chaos_step(self.mx, self.body, d, ctrl)
+
+    def actuator_quantity(self, d, quantity):
+        return getattr(d, quantity)[self.body.actuator_ids]
+
+    def unstable(self, d):
+        return ~jnp.all(jnp.isfinite(d.qpos)) | ~jnp.all(jnp.isfinite(d.qvel))
 
 
 def rollout_one(body, setup, tangent, mx, params):
+    """The closed loop of one instance: lax.scan of engine.loop.chaos_step. A diverging instance
+    keeps running (its NaNs stay in its own lane of the batch) and is flagged."""
+    phys = MjxPhysics(mx, body)
     d0 = initial_data(mx)
     u0 = jnp.asarray(params.u0, jnp.float32)
     no_flag = jnp.array(False)
-    # A diverging instance keeps running (its NaNs stay in its own lane of the batch) and is flagged.
+
+    def step(carry):
+        d, u, bad = carry
+        d, u_next, rec = chaos_step(phys, body, setup, params, d, u)
+        return (d, u_next, bad | rec.unstable), (rec.xy, rec.u_out, rec.contact)
+
     if not tangent:
-        step = functools.partial(coupled_step, mx, body, setup, params)
         (_, _, bad), (xy, u_out, contact) = jax.lax.scan(lambda c, _: step(c), (d0, u0, no_flag), None,
                                                          length=setup.n_steps)
         return Trace(xy=xy, u_out=u_out, contact=contact, diverged=bad, lyap_true=jnp.float32(jnp.nan))
 
-    def chaos_map(aux, z):
+    def chaos_map(aux, z):   # the state z = (qpos, qvel, act, u); the rest of Data rides along in aux
         d_prev, bad = aux
         qpos, qvel, act, u = z
-        d = d_prev.replace(qpos=qpos, qvel=qvel, act=act)
-        (d1, u1, bad1), record = coupled_step(mx, body, setup, params, (d, u, bad))
+        (d1, u1, bad1), record = step((d_prev.replace(qpos=qpos, qvel=qvel, act=act), u, bad))
         return (d1.qpos, d1.qvel, d1.act, u1), ((d1, bad1), record)
 
     z0 = (d0.qpos, d0.qvel, d0.act, u0)

@@ -1,16 +1,19 @@
-"""The exact single-run path: MuJoCo C (`mj_step`) in float64 and the NumPy float64 chaos twin.
+"""The reference backend: one mjData per instance stepped by MuJoCo C's mj_step in float64, and
+the element-by-element NumPy chaos rules of `model.chaos_np`.
 
-It runs the same closed loop as `rollout` one instance at a time, for checking the batched MJX
-engine and for runs that must not depend on float32.
+It runs the closed loop of engine.loop one instance at a time, independently of the batched
+paths (its own physics calls, the solver warm started as MuJoCo does, its own chaos arithmetic),
+for checking them and for runs that must not depend on float32; the renderer takes its frames
+here (`on_substep`).
 """
+
+import dataclasses
 
 import mujoco
 import numpy as np
 
+from cmsweep.engine.loop import run_lanes
 from cmsweep.model import chaos_np
-from cmsweep.model import goal
-from cmsweep.model.interface import element_output, motor_command, sensor_value
-from cmsweep.engine.mjx import Trace
 
 
 def new_data(body):
@@ -42,91 +45,81 @@ def _unstable(data):
     return data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.all(np.isfinite(data.qpos))
 
 
-# Finite-difference Benettin on the exact path: a twin trajectory 1e-8 away (in the state
-# (qpos, qvel, act, u), float64), renormalised back to that distance after every chaos step.
-TWIN_DISTANCE = 1e-8
-TANGENT_SKIP = 10
+@dataclasses.dataclass
+class Lanes:
+    datas: list            # one mjData per lane
+    n_main: int            # lanes n_main.. are the twins of lanes ..n_main (tangent runs)
 
 
-def _state(data, u):
-    return np.concatenate([data.qpos, data.qvel, data.act, u])
+class ReferencePhysics:
+    """The loop's physics adapter (engine.loop) over a list of mjData, stepped one by one."""
+
+    xp = np
+
+    def __init__(self, body, on_substep=None):
+        self.body, self.on_substep = body, on_substep
+
+    @staticmethod
+    def update(rule, u, s, a, eps1, eps2):
+        return np.stack([chaos_np.update(rule, u[i], s[i], a[i, 0], eps1[i, 0], eps2[i, 0]) for i in range(len(u))])
+
+    def initial_state(self, lanes):
+        return Lanes([new_data(self.body) for _ in range(lanes)], lanes)
+
+    def global_xy(self, s):
+        return np.stack([self.body.global_xy(d) for d in s.datas])
+
+    def qpos(self, s):
+        return np.stack([d.qpos for d in s.datas])
+
+    def time(self, s):
+        return np.array([d.time for d in s.datas])
+
+    def move_mocap(self, s, mocap, fire, target):
+        target = np.broadcast_to(np.stack(np.broadcast_arrays(*target), axis=-1), (len(s.datas), 3))
+        for d, f, t in zip(s.datas, fire, target):
+            if f:
+                d.mocap_pos[mocap] = t
+        return s
+
+    def set_goal_controls(self, s, target, lock):
+        for d, t, k in zip(s.datas, target, lock):
+            d.ctrl[self.body.goal.servo] = t
+            d.ctrl[self.body.goal.locks] = k
+        return s
+
+    def hold(self, s, ctrl):
+        contact = np.zeros(len(s.datas), np.int32)
+        for i, d in enumerate(s.datas):
+            if i >= s.n_main:      # a twin starts from its trajectory's warm start (not part of the state)
+                d.qacc_warmstart[:] = s.datas[i - s.n_main].qacc_warmstart
+            contact[i] = physics_chaos_step(self.body, d, ctrl[i], self.on_substep if i == 0 else None)
+        return s, contact
+
+    def actuator_quantity(self, s, quantity):
+        return np.stack([getattr(d, quantity)[self.body.actuator_ids] for d in s.datas])
+
+    def unstable(self, s):
+        return np.array([_unstable(d) for d in s.datas])
+
+    def physical(self, s):
+        return np.stack([np.concatenate([d.qpos, d.qvel, d.act]) for d in s.datas])
+
+    def set_twins(self, s, n, dz):
+        """Lanes n.. become lanes ..n moved by dz in (qpos, qvel, act), quaternions kept unit length."""
+        m = self.body.mj_model
+        s.n_main = n
+        for i in range(n):
+            z = np.concatenate([s.datas[i].qpos, s.datas[i].qvel, s.datas[i].act]) + dz[i]
+            twin = s.datas[n + i]
+            twin.qpos[:], twin.qvel[:], twin.act[:] = z[: m.nq], z[m.nq: m.nq + m.nv], z[m.nq + m.nv:]
+            mujoco.mj_normalizeQuat(m, twin.qpos)
+            mujoco.mj_forward(m, twin)
+        return s
 
 
-def _set_state(body, data, z):
-    m = body.mj_model
-    data.qpos[:] = z[: m.nq]
-    data.qvel[:] = z[m.nq: m.nq + m.nv]
-    data.act[:] = z[m.nq + m.nv: m.nq + m.nv + m.na]
-    return z[m.nq + m.nv + m.na:].copy()
-
-
-def apply_events(body, data):
-    for ev in body.events:
-        if body.event_fires(ev, data.time):
-            data.mocap_pos[ev.mocap] = ev.target(body.global_xy(data))
-
-
-def apply_goal(body, data, command):
-    """As rollout.apply_goal, in place on mjData; returns the motor command."""
-    if body.goal is None:
-        return command
-    target, lock = goal.commands(body.goal, data.qpos, body.global_xy(data), np)
-    data.ctrl[body.goal.servo] = target
-    data.ctrl[body.goal.locks] = lock
-    return command * (1.0 - lock)
-
-
-def _chaos_step(body, setup, params, data, u, on_substep=None):
-    """Advance one instance by one chaos step in place; returns (u_next, xy, unstable, contact)."""
-    g = params.gains
-    apply_events(body, data)
-    contact = physics_chaos_step(body, data, apply_goal(body, data, motor_command(u, g)), on_substep)
-    if _unstable(data):
-        return u, np.full(2, np.nan), True, contact
-    s = sensor_value(body.sensor_raw(data, setup.sensor), g, body.sensors[setup.sensor].clamp_s_in)
-    u_next = chaos_np.update(setup.rule, u, s, params.a, params.eps1, params.eps2)
-    return u_next, body.global_xy(data), False, contact
-
-
-def run_exact(body, setup, params, tangent=False, on_substep=None):
-    """One instance, float64. Returns a Trace with the same fields as the batched rollout;
-    with tangent=True, lyap_true is the finite-difference (twin trajectory) Benettin estimate,
-    an independent check of the batched engine's jvp exponent. on_substep: see
-    physics_chaos_step (called for the main trajectory only)."""
-    g = params.gains
-    data = new_data(body)
-    u = np.asarray(params.u0, dtype=np.float64)
-    if tangent:
-        twin = new_data(body)
-        v = np.random.default_rng(0).normal(size=len(_state(data, u)))
-        z = _state(data, u) + TWIN_DISTANCE * v / np.linalg.norm(v)
-        u_twin = _set_state(body, twin, z)
-        mujoco_normalize(body, twin)
-        logs = []
-    xy = np.full((setup.n_steps, 2), np.nan)
-    u_out = np.full((setup.n_steps, body.n_elements), np.nan)
-    contact = np.zeros(setup.n_steps, np.int32)
-    diverged = False
-    for n in range(setup.n_steps):
-        u_out[n] = element_output(u, g)
-        u_next, xy[n], diverged, contact[n] = _chaos_step(body, setup, params, data, u, on_substep)
-        if tangent and not diverged:
-            twin.qacc_warmstart[:] = data.qacc_warmstart   # the warm start is not part of the state
-            u_twin, _, bad, _ = _chaos_step(body, setup, params, twin, u_twin)
-            diverged |= bad
-            dz = _state(twin, u_twin) - _state(data, u_next)
-            dist = np.linalg.norm(dz)
-            logs.append(np.log(dist / TWIN_DISTANCE))
-            u_twin = _set_state(body, twin, _state(data, u_next) + dz * (TWIN_DISTANCE / dist))
-            mujoco_normalize(body, twin)
-        if diverged:
-            break
-        u = u_next
-    lam = np.mean(logs[TANGENT_SKIP:]) if tangent and not diverged and len(logs) > TANGENT_SKIP else np.nan
-    return Trace(xy=xy, u_out=u_out, contact=contact, diverged=np.bool_(diverged), lyap_true=np.float64(lam))
-
-
-def mujoco_normalize(body, data):
-    """Re-normalise quaternions after setting qpos by hand (the twin's perturbed state)."""
-    mujoco.mj_normalizeQuat(body.mj_model, data.qpos)
-    mujoco.mj_forward(body.mj_model, data)
+def run_reference(body, setup, params_list, tangent=False, on_substep=None):
+    """Every instance of params_list, one after another; a batched Trace (NumPy, float64). With
+    tangent=True, lyap_true is the twin-trajectory estimate (engine.loop). on_substep: see
+    physics_chaos_step (called for the first instance's trajectory only)."""
+    return run_lanes(ReferencePhysics(body, on_substep), body, setup, params_list, tangent)

@@ -14,12 +14,10 @@ import tomllib
 import mujoco
 import numpy as np
 
+from cmsweep.errors import BodyError
+
 MJCF_DIR = pathlib.Path(__file__).resolve().parents[2] / "mjcf"
 SENSOR_QUANTITIES = ("actuator_length", "actuator_force")
-
-
-class BodyError(ValueError):
-    """A body description that cannot be used (unknown model, bad field)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,11 +45,13 @@ class Event:
     distance: float
 
     def target(self, xy):
-        """Where the mocap body goes, given the global variable at the event (NumPy or JAX)."""
+        """Where the mocap body goes, given the global variable (..., 2) at the event (NumPy or JAX):
+        a list of three coordinates, each a number or an array over the leading axes."""
         if self.place == "fixed":
             return [self.pos[0], self.pos[1], self.pos[2]]
-        r = (xy[0] * xy[0] + xy[1] * xy[1]) ** 0.5 + 1e-9
-        return [-self.distance * xy[0] / r, -self.distance * xy[1] / r, self.pos[2] + 0.0 * r]
+        x, y = xy[..., 0], xy[..., 1]
+        r = (x * x + y * y) ** 0.5 + 1e-9
+        return [-self.distance * x / r, -self.distance * y / r, self.pos[2] + 0.0 * r]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

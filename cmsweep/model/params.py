@@ -10,6 +10,7 @@ import dataclasses
 import jax
 import numpy as np
 
+from cmsweep.errors import InputError
 from cmsweep.model.chaos import RULES
 from cmsweep.model.interface import GAIN_NAMES, Gains
 
@@ -31,10 +32,6 @@ class Setup:
     sensor: str
     n_steps: int
     tc: float | None = None     # None: the body description's Tc
-
-
-class InputError(ValueError):
-    """Invalid user input; the CLI prints it as one line and exits 2."""
 
 
 def initial_u(seed, n):

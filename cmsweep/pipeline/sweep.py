@@ -32,7 +32,7 @@ from cmsweep.experiments.spec import GRID_KEYS, Sweep
 from cmsweep.measures.table import analyse
 from cmsweep.pipeline.output import write_json, write_parquet
 from cmsweep.model.params import InputError, stack
-from cmsweep.engine.mjx import make_rollout
+from cmsweep.engine import resolve_backend, simulate
 
 def versions():
     import mujoco
@@ -40,12 +40,6 @@ def versions():
     from cmsweep import __version__
     return {"cmsweep": __version__, "jax": jax.__version__, "mujoco": mujoco.__version__,
             "numpy": np.__version__, "pandas": pd.__version__, "devices": [str(d) for d in jax.devices()]}
-
-
-def resolve_backend(backend):
-    if backend != "auto":
-        return backend
-    return "mjx" if jax.default_backend() != "cpu" else "cpu"
 
 
 # Instances per chunk by default. GPU: 32,768 per local device, so that the full Fig. 7 grid
@@ -109,13 +103,9 @@ def _write_json(path, obj):
 def _simulate_chunk(sweep, body, backend, params, chunk):
     """(traces of one chunk, seconds spent compiling for it). On mjx the chunk is padded to
     `chunk` instances so that every call has the same shapes and compiles once."""
-    if backend == "cpu":
-        from cmsweep.engine import mujoco_batch as cpu_batch            # all cores through mujoco.rollout
-        return cpu_batch.run_batch(body, sweep.setup, params, tangent=sweep.tangent), 0.0
-    padded = params + [params[-1]] * (chunk - len(params))
-    run = make_rollout(body, sweep.setup, sweep.tangent)
-    trace = run(stack(padded))
-    return jax.tree_util.tree_map(lambda x: x[: len(params)], trace), run.compile_s
+    timings = {}
+    trace = simulate(body, sweep.setup, params, backend, sweep.tangent, pad_to=chunk, timings=timings)
+    return trace, timings["compile_s"]
 
 
 def process_share():

@@ -1,0 +1,132 @@
+"""The closed loop, defined once: the order of one chaos step, and the twin-trajectory Benettin
+exponent of the NumPy backends.
+
+One chaos step of the paper's system (section 2, eqs (3)-(10)), whatever runs the physics:
+  1. scripted events due in this step move their mocap bodies (the environment changes, Fig. 12);
+  2. the element states u become outputs u_out (7) and motor commands m (8);
+  3. a goal controller, where the body has one, sets its weight servo and leg locks, and the
+     frozen legs get no command (section 3.2.3, `model.goal`);
+  4. the physics runs for Tc with the command held (zero-order hold), saturated to the
+     actuators' control range;
+  5. every element reads its own sensor, normalised by the body description and eqs (9)-(10);
+  6. every element updates by the rule, eqs (4)-(6) (`model.chaos`).
+The trace of step n holds the global variable after 4, the u_out of 2 and the physics substeps
+spent in contact.
+
+`chaos_step` is written once against a physics adapter, which owns the body-facing stages on its
+own kind of state; each backend is one adapter plus the driver that repeats the step:
+  engine.mjx           mjx.Data, functional, under jit(vmap(lax.scan)); the jvp exponent
+  engine.mujoco_batch  a batch of MuJoCo C states stepped by mujoco.rollout on all cores
+  engine.reference     one mjData per instance, mj_step, float64 (the independent check)
+An adapter has: `xp` (the array module), `update` (the chaos rule on the element axis),
+`global_xy`, `qpos` and `time` of a state, `move_mocap`, `set_goal_controls`, `hold` (Tc of
+physics under a fixed control: (state, substeps in contact)), `actuator_quantity` (a per-actuator
+field of the state, (..., N)) and `unstable` (a non-finite or reset state). The NumPy adapters
+also have `initial_state`, `physical` ((qpos, qvel, act) per lane) and `set_twins`, which
+`run_lanes` needs for the twin trajectories.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from cmsweep.model import goal
+from cmsweep.model.interface import GAIN_NAMES, Gains, element_output, motor_command, sensor_value
+from cmsweep.model.trace import Trace
+
+# Chaos steps left out of the mean of an exponent (the settling transient), for the whole-system
+# exponents (jvp and twin) as for the time series.
+TANGENT_SKIP = 10
+# The twin trajectory's distance from the main one in the state (qpos, qvel, act, u), float64,
+# renormalised back to it after every chaos step.
+TWIN_DISTANCE = 1e-8
+
+
+@dataclasses.dataclass(frozen=True)
+class StepRecord:
+    xy: object          # (..., 2) global variable after the step
+    u_out: object       # (..., N) element outputs that drove the step
+    contact: object     # (...,) physics substeps in contact
+    unstable: object    # (...,) bool
+
+
+def chaos_step(phys, body, setup, params, state, u):
+    """One chaos step (the module docstring's order). params holds a, eps1, eps2 and gains (numbers,
+    or columns over a NumPy batch). Returns (state, u_next, StepRecord)."""
+    g = params.gains
+    xy = phys.global_xy(state)                               # where the body is as the step begins
+    for ev in body.events:
+        state = phys.move_mocap(state, ev.mocap, body.event_fires(ev, phys.time(state)), ev.target(xy))
+    u_out = element_output(u, g)
+    command = motor_command(u, g)
+    if body.goal is not None:
+        target, lock = goal.commands(body.goal, phys.qpos(state), xy, phys.xp)
+        state = phys.set_goal_controls(state, target, lock)
+        command = command * (1.0 - lock)
+    state, contact = phys.hold(state, phys.xp.clip(command, body.ctrl_low, body.ctrl_high))
+    spec = body.sensors[setup.sensor]
+    s_raw = (phys.actuator_quantity(state, spec.quantity) - spec.offset) / spec.scale
+    s = sensor_value(s_raw, g, spec.clamp_s_in)
+    u_next = phys.update(setup.rule, u, s, params.a, params.eps1, params.eps2)
+    return state, u_next, StepRecord(phys.global_xy(state), u_out, contact, phys.unstable(state))
+
+
+@dataclasses.dataclass(frozen=True)
+class Columns:
+    """The Params of a NumPy batch as (lanes, 1) float64 columns, so that they broadcast over the
+    element axis."""
+
+    a: np.ndarray
+    eps1: np.ndarray
+    eps2: np.ndarray
+    gains: Gains
+
+
+def columns(params_list, repeat=1):
+    def col(values):
+        return np.tile(np.asarray(values, np.float64)[:, None], (repeat, 1))
+    return Columns(col([p.a for p in params_list]), col([p.eps1 for p in params_list]),
+                   col([p.eps2 for p in params_list]),
+                   Gains(**{k: col([getattr(p.gains, k) for p in params_list]) for k in GAIN_NAMES}))
+
+
+def run_lanes(phys, body, setup, params_list, tangent=False):
+    """The closed loop of a NumPy adapter for every instance of params_list at once. With
+    tangent=True every instance gets a twin lane TWIN_DISTANCE away in a random direction (fixed
+    seed), renormalised after every chaos step: the mean log stretch from step TANGENT_SKIP on is
+    the finite-difference Benettin estimate of the whole system's maximal exponent, an
+    independent check of the MJX path's jvp exponent. Returns a batched Trace (NumPy, float64)."""
+    n, N = len(params_list), body.n_elements
+    lanes = 2 * n if tangent else n
+    params = columns(params_list, 2 if tangent else 1)
+    u = np.stack([np.asarray(p.u0, np.float64) for p in params_list])
+    state = phys.initial_state(lanes)
+    if tangent:
+        v = np.random.default_rng(0).normal(size=(n, phys.physical(state).shape[1] + N))
+        v *= TWIN_DISTANCE / np.linalg.norm(v, axis=1, keepdims=True)
+        state = phys.set_twins(state, n, v[:, :-N])
+        u = np.concatenate([u, u + v[:, -N:]])
+        logs = []
+    xy = np.full((n, setup.n_steps, 2), np.nan)
+    u_out = np.full((n, setup.n_steps, N), np.nan)
+    contact = np.zeros((n, setup.n_steps), np.int32)
+    first_bad = np.full(lanes, setup.n_steps)
+    for step in range(setup.n_steps):
+        with np.errstate(invalid="ignore", over="ignore"):     # a diverged lane is flagged, not fatal
+            state, u, rec = chaos_step(phys, body, setup, params, state, u)
+        first_bad = np.where(rec.unstable & (first_bad == setup.n_steps), step, first_bad)
+        xy[:, step], u_out[:, step], contact[:, step] = rec.xy[:n], rec.u_out[:n], rec.contact[:n]
+        if tangent:
+            z = phys.physical(state)
+            dz = np.concatenate([z[n:] - z[:n], u[n:] - u[:n]], axis=1)
+            dist = np.linalg.norm(dz, axis=1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                logs.append(np.log(dist / TWIN_DISTANCE))
+            dz *= (TWIN_DISTANCE / np.maximum(dist, 1e-300))[:, None]
+            state = phys.set_twins(state, n, dz[:, :-N])
+            u[n:] = u[:n] + dz[:, -N:]
+    first_bad = np.minimum(first_bad[:n], first_bad[n:]) if tangent else first_bad
+    diverged = first_bad < setup.n_steps
+    xy[np.arange(setup.n_steps)[None, :] >= first_bad[:, None]] = np.nan
+    lam = np.mean(logs[TANGENT_SKIP:], axis=0) if tangent and len(logs) > TANGENT_SKIP else np.full(n, np.nan)
+    return Trace(xy=xy, u_out=u_out, contact=contact, diverged=diverged, lyap_true=np.where(diverged, np.nan, lam))

@@ -1,0 +1,29 @@
+"""The result of a closed-loop run, whatever the backend: what every measure reads."""
+
+import dataclasses
+
+import jax
+import numpy as np
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Trace:
+    """Per chaos step n (the state after the command of step n was held for Tc); a batch of runs
+    has a leading instance axis on every field."""
+
+    xy: np.ndarray          # (..., n_steps, 2) global variable; NaN from the step an instance diverged
+    u_out: np.ndarray       # (..., n_steps, N) element outputs u_out that drove step n
+    contact: np.ndarray     # (..., n_steps) physics substeps of step n with a contact (penetration)
+    diverged: np.ndarray    # (...,) bool: a non-finite or reset state appeared
+    lyap_true: np.ndarray   # (...,) maximal exponent of the whole system per chaos step (NaN if not computed)
+
+
+def stack_traces(traces):
+    """Single-instance Traces -> one batched Trace."""
+    return jax.tree_util.tree_map(lambda *xs: np.stack(xs), *traces)
+
+
+def unstack_trace(trace, i):
+    """Instance i of a batched Trace."""
+    return jax.tree_util.tree_map(lambda x: np.asarray(x)[i] if np.ndim(x) else np.asarray(x), trace)
