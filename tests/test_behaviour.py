@@ -4,7 +4,7 @@ length Type-B -> rhythmic from the start. Rhythmic = rhythmicity > 0.8 (cmsweep.
 
 import numpy as np
 
-from cmsweep.engine.reference import run_exact
+from cmsweep.engine import simulate
 from cmsweep.model.params import Setup
 from cmsweep.experiments.presets import PRESETS
 from cmsweep.measures.clusters import count_clusters
@@ -15,7 +15,7 @@ from conftest import preset_params
 def _runs(body, name, seeds):
     e = PRESETS[name]
     setup = Setup(e.model, e.rule, e.sensor, 310)
-    return [run_exact(body, setup, preset_params(name, s, body)) for s in seeds]
+    return [simulate(body, setup, preset_params(name, s, body), "reference") for s in seeds]
 
 
 def test_no_feedback_is_chaotic_and_unclustered(body):

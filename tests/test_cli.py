@@ -12,7 +12,7 @@ RUN = ["run", "--model", "muscle_joint", "--rule", "A", "--sensor", "tension", "
        "--eps1", "0.3", "--eps2", "0.3", "--seed", "0", "--steps", str(SHORT)]
 
 
-@pytest.mark.parametrize("backend", ["cpu", "mjx"])
+@pytest.mark.parametrize("backend", ["reference", "mujoco", "mjx"])
 def test_run_writes_trace_and_plot(tmp_path, backend, capsys):
     out = tmp_path / "trace.parquet"
     assert main(RUN + ["--backend", backend, "--out", str(out)]) == 0
@@ -27,10 +27,10 @@ def test_run_writes_trace_and_plot(tmp_path, backend, capsys):
 
 
 def test_cpu_and_mjx_runs_agree(tmp_path):
-    for b in ("cpu", "mjx"):
+    for b in ("reference", "mjx"):
         assert main(RUN + ["--backend", b, "--no-plot", "--out", str(tmp_path / f"{b}.parquet")]) == 0
-    cpu, mjx = (pd.read_parquet(tmp_path / f"{b}.parquet") for b in ("cpu", "mjx"))
-    assert (cpu[["x", "y"]] - mjx[["x", "y"]]).abs().max().max() < 1e-3
+    ref, mjx = (pd.read_parquet(tmp_path / f"{b}.parquet") for b in ("reference", "mjx"))
+    assert (ref[["x", "y"]] - mjx[["x", "y"]]).abs().max().max() < 1e-3
 
 
 
@@ -38,17 +38,17 @@ def test_run_flags_reach_the_simulation(tmp_path):
     """Values unlike every default (a, eps1 != eps2, seed, a gain, the length sensor's gain switch
     and the rule): the written trace is the exact path's run of those parameters, bit for bit."""
     from cmsweep.model.body import load_body
-    from cmsweep.engine.reference import run_exact
+    from cmsweep.engine import simulate
     from cmsweep.model.params import Setup, gains_with, initial_u, make_params
     from cmsweep.experiments.presets import PRESETS
 
     out = tmp_path / "b.parquet"
     assert main(["run", "--rule", "B", "--sensor", "length", "--a", "1.62", "--eps1", "0.2", "--eps2", "0.4",
-                 "--seed", "3", "--g-u", "1.5", "--steps", str(SHORT), "--backend", "cpu", "--no-plot",
+                 "--seed", "3", "--g-u", "1.5", "--steps", str(SHORT), "--backend", "reference", "--no-plot",
                  "--out", str(out)]) == 0
     body = load_body("muscle_joint")
     gains = gains_with(PRESETS["fig5"].gains, g_u=1.5)            # the length gains, one overridden
-    want = run_exact(body, Setup("muscle_joint", "B", "length", SHORT), make_params(1.62, 0.2, 0.4, gains, 3, 12))
+    want = simulate(body, Setup("muscle_joint", "B", "length", SHORT), make_params(1.62, 0.2, 0.4, gains, 3, 12), "reference")
     df = pd.read_parquet(out)
     np.testing.assert_array_equal(df[["x", "y"]].to_numpy(), want.xy)
     np.testing.assert_array_equal(df[[f"u_out_{i}" for i in range(12)]].to_numpy(), want.u_out)
@@ -69,16 +69,16 @@ def test_run_flags_reach_the_simulation(tmp_path):
 ])
 def test_bad_input_is_one_line_exit_2(tmp_path, capsys, args, message):
     out = tmp_path / "x.parquet"
-    assert main(["run", "--backend", "cpu", "--out", str(out)] + args) == 2
+    assert main(["run", "--backend", "reference", "--out", str(out)] + args) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err and "Traceback" not in err
     assert not out.exists()
 
 
 def test_unwritable_output_is_refused(tmp_path, capsys):
-    assert main(["run", "--backend", "cpu", "--out", str(tmp_path / "missing" / "x.parquet")]) == 2
+    assert main(["run", "--backend", "reference", "--out", str(tmp_path / "missing" / "x.parquet")]) == 2
     assert "does not exist" in capsys.readouterr().err
-    assert main(["run", "--backend", "cpu", "--out", str(tmp_path)]) == 2
+    assert main(["run", "--backend", "reference", "--out", str(tmp_path)]) == 2
 
 
 def test_verify_passes_on_a_tiny_case(capsys):
@@ -91,7 +91,7 @@ def test_bench_table_and_files(tmp_path, capsys):
     """The bench prints its table and writes the same rows as CSV and JSON; --skip leaves
     workloads out; the lyap rate is series per second."""
     out = tmp_path / "bench"
-    assert main(["bench", "--quick", "--skip", "exact,cpu-batch,rollout,tangent,elements,insect", "--out", str(out)]) == 0
+    assert main(["bench", "--quick", "--skip", "reference,mujoco,rollout,tangent,elements,insect", "--out", str(out)]) == 0
     table = capsys.readouterr().out
     assert "lyap m=2 k=30" in table and "series/s" in table and "XLA cost" in table
     rows = pd.read_csv(f"{out}.csv")

@@ -4,9 +4,8 @@ import numpy as np
 
 from cmsweep.model import chaos
 from cmsweep.model import chaos_np
-from cmsweep.engine.mujoco_batch import run_batch
 from cmsweep.model.body import load_body
-from cmsweep.engine.reference import run_exact
+from cmsweep.engine import simulate
 from cmsweep.model.params import Setup
 from cmsweep.experiments.presets import PRESETS
 from conftest import preset_params
@@ -26,14 +25,14 @@ def test_batch_equals_exact_path(body):
         e = PRESETS[name]
         setup = Setup(e.model, e.rule, e.sensor, 20)
         plist = [preset_params(name, s, body) for s in range(3)]
-        batch = run_batch(body, setup, plist, tangent=True, nthread=2)
+        batch = simulate(body, setup, plist, "mujoco", tangent=True, nthread=2)
         for i, p in enumerate(plist):
-            ex = run_exact(body, setup, p, tangent=True)
+            ex = simulate(body, setup, p, "reference", tangent=True)
             np.testing.assert_allclose(batch.xy[i], ex.xy, atol=1e-9)
             np.testing.assert_allclose(batch.u_out[i], ex.u_out, atol=1e-9)
         # instance 0 draws the same twin perturbation as the exact path; the twins differ only in
         # the solver's warm start (carried by the exact path, not by mujoco.rollout): measured 9e-6
-        assert abs(batch.lyap_true[0] - run_exact(body, setup, plist[0], tangent=True).lyap_true) < 1e-4
+        assert abs(batch.lyap_true[0] - simulate(body, setup, plist[0], "reference", tangent=True).lyap_true) < 1e-4
         assert not batch.diverged.any()
 
 
@@ -45,8 +44,8 @@ def test_scripted_obstacle_moves_in_like_the_exact_path():
     e = PRESETS["fig12"]
     setup = Setup(body.name, e.rule, e.sensor, 24)            # 24 x 0.17 s: past the event at 3 s
     plist = [preset_params("fig12", s, body) for s in range(2)]
-    batch = run_batch(body, setup, plist, nthread=2)
-    refs = [run_exact(body, setup, p) for p in plist]
+    batch = simulate(body, setup, plist, "mujoco", nthread=2)
+    refs = [simulate(body, setup, p, "reference") for p in plist]
     event_step = int(np.ceil(3.0 / body.tc))
     assert all(r.contact[:event_step].sum() == 0 for r in refs)      # absent before 3 s
     assert any(r.contact[event_step:].sum() > 0 for r in refs)       # then in the way
@@ -62,8 +61,8 @@ def test_tangent_twins_with_contacts_leave_the_instances_alone():
     e = PRESETS["fig14"]
     setup = Setup(body.name, e.rule, e.sensor, 15)
     plist = [preset_params("fig14", s, body) for s in range(2)]
-    plain = run_batch(body, setup, plist, nthread=2)
-    twins = run_batch(body, setup, plist, tangent=True, nthread=2)
+    plain = simulate(body, setup, plist, "mujoco", nthread=2)
+    twins = simulate(body, setup, plist, "mujoco", tangent=True, nthread=2)
     np.testing.assert_array_equal(twins.xy, plain.xy)
     np.testing.assert_array_equal(twins.contact, plain.contact)
     assert plain.contact.sum() > 0 and np.isfinite(twins.lyap_true).all()

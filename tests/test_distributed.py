@@ -8,7 +8,7 @@ import sys
 import pandas as pd
 
 ARGS = ["--preset", "fig7", "--a", "1.5,1.6", "--eps", "0.1,0.3", "--ics", "2", "--steps", "60",
-        "--backend", "cpu", "--chunk", "2", "--quiet"]
+        "--backend", "mujoco", "--chunk", "2", "--quiet"]
 
 
 def _free_port():

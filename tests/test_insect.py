@@ -9,14 +9,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from cmsweep.engine import mujoco_batch as cpu_batch
+from cmsweep.engine import simulate
 from cmsweep.engine import reference as exact
 from cmsweep.model import goal
 from cmsweep.measures import locomotion
 from cmsweep.model.body import load_body
 from cmsweep.measures.table import analyse, columns
 from cmsweep.model.params import Setup, stack
-from cmsweep.engine.mjx import make_rollout, stack_traces
+from cmsweep.model.trace import stack_traces
 from cmsweep.reports.verify import ONE_STEP_TOL_CONTACT, one_step_error
 from conftest import preset_params
 
@@ -122,8 +122,8 @@ def test_cpu_batch_runs_the_goal_robot_like_exact(insect_goal):
     gives the exact path's walk (cold vs warm solver start: within 1e-4 m over 12 chaos steps)."""
     setup = Setup("insect_goal", "C", "angle", 12)
     params = [preset_params("fig16", s, insect_goal) for s in range(2)]
-    fast = cpu_batch.run_batch(insect_goal, setup, params, nthread=2)
-    ref = stack_traces([exact.run_exact(insect_goal, setup, p) for p in params])
+    fast = simulate(insect_goal, setup, params, "mujoco", nthread=2)
+    ref = stack_traces([simulate(insect_goal, setup, p, "reference") for p in params])
     np.testing.assert_allclose(fast.xy, ref.xy, atol=1e-4)
 
 
@@ -142,7 +142,7 @@ def test_frozen_legs_stay_still_and_weight_turns(insect_goal):
             angles.append((d.qpos[hip_qpos].copy(), d.ctrl[insect_goal.goal.locks].copy(), d.qpos[insect_goal.goal.hinge_qpos]))
             w, c = d.geom_xpos[weight][:2] - d.xpos[torso][:2], np.asarray(insect_goal.goal.xy) - d.xpos[torso][:2]
             bearing.append((math.atan2(w[1], w[0]), math.atan2(c[1], c[0])))
-    exact.run_exact(insect_goal, setup, p, on_substep=record)
+    simulate(insect_goal, setup, p, "reference", on_substep=record)
     theta = np.array([a for a, _, _ in angles[5:]])
     lock = np.array([l for _, l, _ in angles[5:]]).astype(bool)
     assert lock.sum(axis=1).tolist() == [insect_goal.goal.n_frozen] * len(lock)
@@ -156,9 +156,9 @@ def test_frozen_legs_stay_still_and_weight_turns(insect_goal):
 def test_mjx_agrees_with_mujoco_c_in_contact(insect):
     setup = Setup("insect", "C", "angle", STEPS)
     params = [preset_params("fig14", s, insect) for s in range(2)]
-    batch = make_rollout(insect, setup)(stack(params))
+    batch = simulate(insect, setup, params, "mjx")
     for k, p in enumerate(params):
-        ref = exact.run_exact(insect, setup, p)
+        ref = simulate(insect, setup, p, "reference")
         # float32 MJX vs float64 MuJoCo C through contacts: within 5 mm for the first chaos steps
         np.testing.assert_allclose(batch.xy[k, :3], ref.xy[:3], atol=5e-3)
     assert one_step_error(insect, setup, params[0]) <= ONE_STEP_TOL_CONTACT
@@ -168,8 +168,8 @@ def test_mjx_agrees_with_mujoco_c_in_contact(insect):
 def test_cpu_batch_runs_the_insect_like_exact(insect):
     setup = Setup("insect", "C", "angle", 60)          # the measures need >= 60 steps
     params = [preset_params("fig14", s, insect) for s in range(3)]
-    fast = cpu_batch.run_batch(insect, setup, params)
-    ref = stack_traces([exact.run_exact(insect, setup, p) for p in params])
+    fast = simulate(insect, setup, params, "mujoco")
+    ref = stack_traces([simulate(insect, setup, p, "reference") for p in params])
     np.testing.assert_allclose(fast.xy[:, :3], ref.xy[:, :3], atol=1e-4)   # cold vs warm solver start
     # penetrating contacts per chaos period, read from a contact sensor, as the exact path counts them
     np.testing.assert_array_equal(fast.contact[:, :3], ref.contact[:, :3])

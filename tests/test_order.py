@@ -32,9 +32,9 @@ def test_synthetic_classes():
 
 
 def test_paper_runs_classified_as_the_paper_describes():
-    fig3 = [classify(t.xy, TC)[0] for t in traces("fig3", range(6), "cpu")]
-    fig4 = [classify(t.xy, TC) for t in traces("fig4", range(10), "cpu")]
-    fig5 = [classify(t.xy, TC) for t in traces("fig5", range(6), "cpu")]
+    fig3 = [classify(t.xy, TC)[0] for t in traces("fig3", range(6), "reference")]
+    fig4 = [classify(t.xy, TC) for t in traces("fig4", range(10), "reference")]
+    fig5 = [classify(t.xy, TC) for t in traces("fig5", range(6), "reference")]
     assert fig3 == ["C"] * 6                                   # no feedback: chaotic
     a4 = [o for c, o in fig4 if c == "A"]
     assert len(a4) >= 5 and np.median(a4) > 2 * TC * 10        # tension: order after a chaotic start
@@ -53,7 +53,7 @@ def test_paper_measure_flags_and_orders():
 def test_batch_classifier_equals_single_runs():
     from cmsweep.measures.order import classify_batch
 
-    runs = traces("fig4", range(6), "cpu")
+    runs = traces("fig4", range(6), "reference")
     xy = np.stack([t.xy for t in runs] + [np.full_like(runs[0].xy, np.nan)])
     cls, onset = classify_batch(xy, TC)
     single = [classify(x, TC) for x in xy]

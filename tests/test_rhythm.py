@@ -69,7 +69,7 @@ def test_a_body_at_rest_is_still_not_rhythmic():
     """The rounding residue of a resting body (1e-10 m) has an autocorrelation of its own: it is
     below the motion floor, so neither rhythmic nor a class; the row says `still`."""
     from cmsweep.measures.table import analyse
-    from cmsweep.engine.mjx import Trace
+    from cmsweep.model.trace import Trace
 
     residue = 1e-10 * swing(3)
     assert np.isnan(rhythmicity(residue)) and classify(residue, 0.21)[0] == "C"

@@ -9,7 +9,7 @@ import pytest
 from cmsweep.engine import reference as exact
 from cmsweep.engine import mjx_physics as physics
 from cmsweep.engine._mjx import mjx
-from cmsweep.engine.reference import run_exact
+from cmsweep.engine import simulate
 from cmsweep.model.params import stack, unstack
 from cmsweep.engine.mjx import make_rollout, rollout_one
 from cmsweep.reports.verify import horizon, one_step_error
@@ -59,7 +59,7 @@ def test_batched_equals_loop_of_single_rollouts(body, fig4_setup, fig4_batch):
 def test_closed_loop_tracks_cpu_over_initial_horizon(body, fig4_setup, fig4_batch):
     plist, _, batch = fig4_batch
     for k, p in enumerate(plist):
-        cpu = run_exact(body, fig4_setup, p)
+        cpu = simulate(body, fig4_setup, p, "reference")
         assert horizon(cpu.xy, unstack(batch, k).xy, tol=1e-3) == SHORT
 
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from cmsweep.model import chaos
-from cmsweep.model.params import Setup, stack
-from cmsweep.engine.mjx import make_rollout
+from cmsweep.engine import simulate
+from cmsweep.model.params import Setup
 from cmsweep.engine.tangent import benettin
 from conftest import preset_params
 
@@ -26,7 +26,7 @@ def test_no_feedback_exponent_is_the_elements_logistic_exponent(body):
     system's exponent is the largest finite-time exponent among the elements' own orbits."""
     setup = Setup("muscle_joint", "A", "tension", 120)
     plist = [preset_params("fig3", s, body) for s in range(2)]
-    out = make_rollout(body, setup, tangent=True)(stack(plist))
+    out = simulate(body, setup, plist, "mjx", tangent=True)
     lam, bad = out.lyap_true, out.diverged
     assert not bad.any()
     for p, got in zip(plist, lam):
@@ -37,7 +37,7 @@ def test_no_feedback_exponent_is_the_elements_logistic_exponent(body):
         want = np.max(np.mean(logs[10:], axis=0))
         assert got == pytest.approx(want, abs=0.05)
     # the same scan's trace equals the plain rollout's
-    plain = make_rollout(body, setup)(stack(plist))
+    plain = simulate(body, setup, plist, "mjx")
     np.testing.assert_allclose(out.xy[:, :10], plain.xy[:, :10], atol=1e-5)
 
 
@@ -45,12 +45,11 @@ def test_jvp_exponent_equals_the_exact_paths_twin_trajectory_estimate(body):
     """Two independent estimates of the same exponent: MJX's jvp tangent (float32) and MuJoCo C's
     twin trajectory 1e-8 away (float64). Fig. 4 seed 0 stays on MuJoCo C's trajectory for all
     120 steps (x, y within 1e-4 m), with feedback on; Fig. 3 (chaotic) only statistically."""
-    from cmsweep.engine.reference import run_exact
 
     setup = Setup("muscle_joint", "A", "tension", 120)       # the compiled setup of the test above
     plist = [preset_params("fig4", 0, body), preset_params("fig3", 0, body)]
-    out = make_rollout(body, setup, tangent=True)(stack(plist))
-    exact = [run_exact(body, setup, p, tangent=True) for p in plist]
+    out = simulate(body, setup, plist, "mjx", tangent=True)
+    exact = [simulate(body, setup, p, "reference", tangent=True) for p in plist]
     np.testing.assert_allclose(out.xy[0], exact[0].xy, atol=1e-4)
     assert out.lyap_true[0] == pytest.approx(exact[0].lyap_true, abs=0.01) and out.lyap_true[0] < -0.5
     assert out.lyap_true[1] == pytest.approx(exact[1].lyap_true, abs=0.05) and exact[1].lyap_true > 0.3

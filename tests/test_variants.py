@@ -7,10 +7,10 @@ import pytest
 
 from cmsweep.engine import reference as exact
 from cmsweep.model.body import load_body
-from cmsweep.engine.reference import run_exact
-from cmsweep.model.params import Setup, make_params, stack, unstack
+from cmsweep.engine import simulate
+from cmsweep.model.params import Setup, make_params
 from cmsweep.experiments.presets import PRESETS
-from cmsweep.engine.mjx import make_rollout
+from cmsweep.engine.loop import chaos_step, columns
 
 VARIANTS = {"muscle_joint_askew": 24, "muscle_joint_disproportionate": 16, "muscle_joint_obstacle": 12}
 STEPS = 18     # 3.78 s: past the obstacle's entry at 3 s
@@ -23,8 +23,8 @@ def test_variant_runs_on_both_backends(name, n):
     e = PRESETS["fig5"]
     setup = Setup(name, e.rule, e.sensor, STEPS)
     p = make_params(e.a, e.eps1, e.eps2, e.gains, 0, n)
-    cpu = run_exact(body, setup, p)
-    gpu = unstack(make_rollout(body, setup)(stack([p])), 0)
+    cpu = simulate(body, setup, p, "reference")
+    gpu = simulate(body, setup, p, "mjx")
     assert not cpu.diverged and not gpu.diverged
     assert np.abs(cpu.xy).max() > 1e-3                              # the link moves
     np.testing.assert_allclose(gpu.xy[:10], cpu.xy[:10], atol=1e-3)  # and the engines agree early
@@ -35,8 +35,8 @@ def test_obstacle_absent_before_3s_present_after():
     base = load_body("muscle_joint")
     e = PRESETS["fig5"]
     p = make_params(e.a, e.eps1, e.eps2, e.gains, 0, 12)
-    with_obs = run_exact(body, Setup(body.name, e.rule, e.sensor, STEPS), p)
-    without = run_exact(base, Setup(base.name, e.rule, e.sensor, STEPS), p)
+    with_obs = simulate(body, Setup(body.name, e.rule, e.sensor, STEPS), p, "reference")
+    without = simulate(base, Setup(base.name, e.rule, e.sensor, STEPS), p, "reference")
     first = int(np.ceil(3.0 / body.tc))            # the chaos step that starts at or after 3 s
     np.testing.assert_allclose(with_obs.xy[:first], without.xy[:first], atol=1e-12)
     assert np.abs(with_obs.xy[first:] - without.xy[first:]).max() > 0.01
@@ -44,13 +44,15 @@ def test_obstacle_absent_before_3s_present_after():
     assert without.contact.sum() == 0
 
     # where the post is: far away before, beside the joint after
-    data = exact.new_data(body)
+    phys = exact.ReferencePhysics(body)
+    state = phys.initial_state(1)
+    data = state.datas[0]
     ev = body.events[0]
     assert data.mocap_pos[ev.mocap][2] < -5
-    u = np.asarray(p.u0)
+    u = np.asarray(p.u0)[None]
     contacts = []
     for n in range(STEPS):
-        u, xy, _, _ = exact._chaos_step(body, Setup(body.name, e.rule, e.sensor, STEPS), p, data, u)
+        state, u, _ = chaos_step(phys, body, Setup(body.name, e.rule, e.sensor, STEPS), columns([p]), state, u)
         contacts.append(data.ncon)
         placed = np.linalg.norm(data.mocap_pos[ev.mocap][:2])
         if n < first:
@@ -65,8 +67,8 @@ def test_mjx_places_the_obstacle_like_the_exact_path():
     e = PRESETS["fig5"]
     setup = Setup(body.name, e.rule, e.sensor, STEPS)
     p = make_params(e.a, e.eps1, e.eps2, e.gains, 0, 12)
-    cpu = run_exact(body, setup, p)
-    gpu = unstack(make_rollout(body, setup)(stack([p])), 0)
+    cpu = simulate(body, setup, p, "reference")
+    gpu = simulate(body, setup, p, "mjx")
     first = int(np.ceil(3.0 / body.tc))
     np.testing.assert_allclose(gpu.xy[:first], cpu.xy[:first], atol=1e-4)
     # the first impact: float32 contact (MJX) vs float64 (MuJoCo C) measured ~1e-3 rad apart
@@ -87,6 +89,10 @@ def test_reproduce_quick_writes_a_full_report(tmp_path):
     # the no-feedback claim holds on this body in every IC, and Type-B length is rhythmic at once
     assert "class C and no clusters in 8/8 ICs | reproduced" in report
     assert "class A with onset <= 3 s in 8/8 ICs | reproduced" in report
+    # the claims that fail link the document that explains them
+    import re
+    link = re.search(r"\]\(([^)#]*reproduction\.md)#why-some-claims-fail\)", report)
+    assert link and "## Why some claims fail" in (tmp_path / link.group(1)).read_text()
 
     # resumable: a claim saved in DIR is kept, a missing one is computed, the report lists both
     import json
@@ -127,3 +133,22 @@ def test_verdict_thresholds():
 
     assert [verdict(s) for s in (1.0, 0.8, 0.79, 0.3, 0.29, 0.0)] == [
         "reproduced", "reproduced", "partly", "partly", "not reproduced", "not reproduced"]
+
+
+def test_a_claim_is_its_preset_with_overrides():
+    """A claim runs its preset's experiment with only the fields it overrides changed; fig10's
+    baseline is the same experiment on the plain body."""
+    import dataclasses
+
+    from cmsweep.experiments.claims import CLAIMS
+
+    claims = {c.key: c for c in CLAIMS}
+    askew = claims["fig9_1.3"].experiment()
+    assert (askew.model, askew.a) == ("muscle_joint_askew", 1.3)
+    assert dataclasses.replace(askew, model="muscle_joint", a=PRESETS["fig9"].a) == PRESETS["fig9"]
+    assert claims["fig3"].experiment() == PRESETS["fig3"]
+    fig10 = claims["fig10"]
+    assert fig10.experiment().model == "muscle_joint_disproportionate"
+    assert fig10.experiment(fig10.baseline_model) == PRESETS["fig10"]
+    eps = dataclasses.replace(claims["fig4"], eps=0.1).experiment()
+    assert (eps.eps1, eps.eps2) == (0.1, 0.1)

@@ -16,8 +16,10 @@ import tomllib
 import numpy as np
 
 from cmsweep.model.interface import GAIN_NAMES, Gains
-from cmsweep.model.params import InputError, Params, Setup, check, initial_u
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.errors import InputError
+from cmsweep.model.params import Params, Setup, check, initial_u
+from cmsweep.experiments.presets import PRESETS, default_gains
+from cmsweep.model.body import available_models, body_sensors
 
 DEFAULT_STEP = 0.05
 # The axes of Fig. 7, used when the sweep is the Fig. 7 preset and gives no a / eps.
@@ -90,16 +92,22 @@ class Sweep:
             cells.append({k: cell[k] for k in GRID_KEYS})
         return cells
 
+    def instance(self, cell, ic, n_elements):
+        """The Params of initial condition ic of cell number `cell` (as in instances())."""
+        return self._params(self.cells()[cell], ic, n_elements)
+
+    def _params(self, cell, ic, n_elements):
+        gains = Gains(**{g: cell[g] for g in GAIN_NAMES})
+        return Params(cell["a"], cell["eps1"], cell["eps2"], gains, initial_u(self.seed + ic, n_elements))
+
     def instances(self, n_elements):
         """(rows, params): one row dict and one Params per (cell, ic). Initial condition ic of
         every cell uses seed + ic, so each cell sees the same ICs (comparable cells)."""
         rows, params = [], []
         for c, cell in enumerate(self.cells()):
-            gains = Gains(**{g: cell[g] for g in GAIN_NAMES})
             for ic in range(self.ics):
-                seed = self.seed + ic
-                rows.append({"cell": c, "ic": ic, "seed": seed, **cell})
-                params.append(Params(cell["a"], cell["eps1"], cell["eps2"], gains, initial_u(seed, n_elements)))
+                rows.append({"cell": c, "ic": ic, "seed": self.seed + ic, **cell})
+                params.append(self._params(cell, ic, n_elements))
         return rows, params
 
 
@@ -117,21 +125,37 @@ def load_spec(path):
     return spec
 
 
-def resolve(spec, flags):
-    """Merge spec (dict from TOML) and flags (dict of CLI values, None = not given) into a Sweep."""
+def resolve(spec, flags, default_preset="fig7", min_steps=None):
+    """The one configuration merge: a preset, overridden by a spec (dict from TOML), overridden by
+    flags (dict of CLI or API values, None = not given), checked, as a Sweep. Used by grid, run,
+    render and the Python API.
+
+    default_preset: the preset when neither names one (grid: fig7, whose a and eps default to
+    Fig. 7's axes; run: fig4). min_steps: refuse fewer chaos steps (a sweep's analysis needs
+    measures.table.MIN_STEPS; a single run does not)."""
     merged = {k: v for k, v in spec.items()}
     merged.update({k: v for k, v in flags.items() if v is not None})
-    base = PRESETS[merged.get("preset", "fig7")] if merged.get("preset", "fig7") in PRESETS else None
-    if base is None:
-        raise InputError(f"unknown preset {merged['preset']!r}; presets: {', '.join(sorted(PRESETS))}")
+    preset = merged.get("preset", default_preset)
+    if preset not in PRESETS:
+        raise InputError(f"unknown preset {preset!r}; presets: {', '.join(sorted(PRESETS))}")
+    base = PRESETS[preset]
+    model, sensor = str(merged.get("model", base.model)), str(merged.get("sensor", base.sensor))
+    if model not in available_models():
+        raise InputError(f"unknown model {model!r}; available: {', '.join(available_models())}")
+    sensors = body_sensors(model)
+    if sensor not in sensors:
+        raise InputError(f"model {model} has no sensor {sensor!r}; it has {', '.join(sensors)}")
+    gains = base.gains
+    if "preset" not in merged and (model, sensor) != (base.model, base.sensor):
+        gains = default_gains(model, sensor)   # another body or sensor: its own gains, not the preset's
     # eps ties eps1 = eps2 (one axis); a flag --eps1/--eps2 unties them, --eps on the command
     # line overrides a spec's eps1/eps2
     if flags.get("eps") is not None:
         for key in ("eps1", "eps2"):
             if flags.get(key) is None:
                 merged.pop(key, None)
-    defaults = {"a": base.a, "eps1": base.eps1, "eps2": base.eps2, **dataclasses.asdict(base.gains)}
-    if merged.get("preset", "fig7") == "fig7":
+    defaults = {"a": base.a, "eps1": base.eps1, "eps2": base.eps2, **dataclasses.asdict(gains)}
+    if preset == "fig7" and default_preset == "fig7":
         merged.setdefault("a", FIG7_AXES["a"])
         if not any(k in merged for k in ("eps", "eps1", "eps2")):
             merged["eps"] = FIG7_AXES["eps"]
@@ -145,12 +169,10 @@ def resolve(spec, flags):
     else:
         axes = {k: parse_values(merged.get(k, defaults[k]), k) for k in ("a", "eps1", "eps2")}
     axes.update({k: parse_values(merged.get(k, defaults[k]), k.replace("_", "-")) for k in GAIN_NAMES})
-    setup = Setup(str(merged.get("model", base.model)), str(merged.get("rule", base.rule)),
-                  str(merged.get("sensor", base.sensor)), int(merged.get("steps", 310)),
+    setup = Setup(model, str(merged.get("rule", base.rule)), sensor, int(merged.get("steps", 310)),
                   None if merged.get("tc") is None else float(merged["tc"]))
-    from cmsweep.measures.table import MIN_STEPS
-    if setup.n_steps < MIN_STEPS:
-        raise InputError(f"steps = {setup.n_steps}: the analysis needs at least {MIN_STEPS} chaos steps")
+    if min_steps is not None and setup.n_steps < min_steps:
+        raise InputError(f"steps = {setup.n_steps}: the analysis needs at least {min_steps} chaos steps")
     ics = int(merged.get("ics", 10))
     if ics < 1:
         raise InputError(f"ics = {ics} must be at least 1")
@@ -158,8 +180,18 @@ def resolve(spec, flags):
     eps2 = axes.get("eps2", axes.get("eps"))
     for a, e1, e2 in itertools.product(axes["a"], eps1, eps2):
         check(setup, a, e1, e2)
-    return Sweep(str(merged.get("name", merged.get("preset", "fig7"))), setup, axes, ics,
+    return Sweep(str(merged.get("name", preset)), setup, axes, ics,
                  int(merged.get("seed", 0)), bool(merged.get("tangent", True)))
+
+
+def sweep_from(spec_path=None, options=None, default_preset="fig7", min_steps=None):
+    """resolve() of a spec file (path or None) and options (SPEC_KEYS -> value or None); unknown
+    option names are refused like unknown spec keys."""
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(SPEC_KEYS))
+    if unknown:
+        raise InputError(f"unknown option(s) {', '.join(unknown)}; allowed: {', '.join(SPEC_KEYS)}")
+    return resolve(load_spec(spec_path) if spec_path else {}, options, default_preset, min_steps)
 
 
 def instance_count(sweep):

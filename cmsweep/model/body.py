@@ -94,6 +94,11 @@ def available_models():
     return sorted(p.stem for p in MJCF_DIR.glob("*.toml"))
 
 
+def body_sensors(name):
+    """The sensor kinds a body description declares, read without compiling its model."""
+    return tuple(tomllib.loads((MJCF_DIR / f"{name}.toml").read_text()).get("sensors", {}))
+
+
 def _actuator_quantity(model, act_id, name):
     lmin, lmax = model.actuator_lengthrange[act_id]
     values = {"lmin": lmin, "lmax": lmax, "lspan": lmax - lmin,

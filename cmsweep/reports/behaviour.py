@@ -9,13 +9,13 @@ and the tangent-space exponent of the whole system. Rhythmic: rhythmicity > rhyt
 import numpy as np
 
 from cmsweep.model.body import load_body
-from cmsweep.engine.reference import run_exact
-from cmsweep.model.params import Setup, stack, unstack
+from cmsweep.engine import simulate
+from cmsweep.model.params import Setup
+from cmsweep.model.trace import unstack_trace
 from cmsweep.experiments.presets import PRESETS
 from cmsweep.measures.clusters import count_clusters
 from cmsweep.measures.table import analyse
 from cmsweep.measures.rhythm import RHYTHMIC, rhythm_onset, rhythmicity
-from cmsweep.engine.mjx import make_rollout, stack_traces
 
 CASES = {
     "fig3": "no feedback: chaotic, no clusters",
@@ -25,15 +25,17 @@ CASES = {
 }
 
 
-def traces(name, seeds, backend, n_steps=310, tangent=False):
+def ensemble(name, seeds, backend, n_steps=310, tangent=False):
+    """(body, batched Trace) of preset `name` over the initial conditions of `seeds`."""
     e = PRESETS[name]
-    setup = Setup(e.model, e.rule, e.sensor, n_steps)
     body = load_body(e.model)
     plist = [e.params(s, body.n_elements) for s in seeds]
-    if backend == "cpu":
-        return [run_exact(body, setup, p) for p in plist]
-    batch = make_rollout(body, setup, tangent)(stack(plist))
-    return [unstack(batch, k) for k in range(len(plist))]
+    return body, simulate(body, Setup(e.model, e.rule, e.sensor, n_steps), plist, backend, tangent)
+
+
+def traces(name, seeds, backend, n_steps=310, tangent=False):
+    _, batch = ensemble(name, seeds, backend, n_steps, tangent)
+    return [unstack_trace(batch, k) for k in range(len(seeds))]
 
 
 def summarise(runs):
@@ -70,10 +72,9 @@ def measures_table(seeds):
     lines = [f"{'case':<5} {'A/B/C':>9} {'median onset s':>14} {'TS ordered':>10} {'TS singular':>11} "
              f"{'TS lmax med':>11} {'true lmax med':>13} {'true <= delta':>13} {'sign agree':>10}"]
     for name in CASES:
-        runs = traces(name, seeds, "mjx", tangent=True)
-        batch = stack_traces(runs)
-        m = analyse(batch, load_body(PRESETS[name].model).tc)
-        n = len(runs)
+        body, batch = ensemble(name, seeds, "mjx", tangent=True)
+        m = analyse(batch, body.tc)
+        n = len(seeds)
         cls = m["order_class"]
         abc = "/".join(str(int((cls == c).sum())) for c in "ABC")
         onset = np.nanmedian(m["order_onset_s"]) if np.isfinite(m["order_onset_s"]).any() else float("nan")

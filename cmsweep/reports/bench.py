@@ -8,8 +8,8 @@ Workloads (each timed after a warm-up call that compiles; compile time reported 
                against the number of elements, at the largest batch size
   insect       the insect robot (contacts), Fig. 14 setup
   lyap         the batched TISEAN-style estimator on 300-point series (series/s)
-  exact        the single-run CPU path (MuJoCo C + NumPy float64), one core, for reference
-  cpu-batch    the CPU baseline: the same closed loop with mujoco.rollout on all cores and the
+  reference    the reference backend (MuJoCo C mj_step + NumPy float64), one instance at a time, one core
+  mujoco       the CPU baseline: the same closed loop with mujoco.rollout on all cores and the
                chaos update vectorised in NumPy (cmsweep.engine.mujoco_batch); the ratio column divides by it
 Memory: `call MiB` is the device memory one compiled rollout call needs (XLA's memory analysis),
 `peak MiB` the device's peak so far in this process (so it carries over from earlier rows).
@@ -97,39 +97,27 @@ def _workload(preset, tangent=False, n_elements=None):
     return name + ("+tan" if tangent else "")
 
 
-def bench_exact(n_instances=4, n_steps=310, preset="fig7"):
-    from cmsweep.model.body import load_body
-    from cmsweep.engine.reference import run_exact
-    from cmsweep.model.params import Setup
-    from cmsweep.experiments.presets import PRESETS
-
-    e = PRESETS[preset]
-    body = load_body(e.model)
-    setup = Setup(e.model, e.rule, e.sensor, n_steps)
-    plist = [e.params(s, body.n_elements) for s in range(n_instances)]
-    wall = _timed(lambda: [run_exact(body, setup, p) for p in plist])
-    return [{"workload": _workload(preset), "backend": "exact (1 core)", "device": "cpu", "batch": 1,
-             "wall_s": wall / n_instances, "compile_s": 0.0,
-             "rate": n_instances * n_steps * body.substeps / wall, "unit": "instance-steps/s",
-             "peak_mem_mib": float("nan")}]
-
-
-def bench_cpu_batch(batch, n_steps=310, preset="fig7", model=None):
+def bench_numpy(backend, n_instances, n_steps=310, preset="fig7", model=None):
+    """A row for a NumPy backend: "reference" (instances one after another on one core; the row
+    is per instance) or "mujoco" (all n_instances in one batch on all cores)."""
     import os
 
+    from cmsweep.engine import simulate
     from cmsweep.model.body import load_body
-    from cmsweep.engine.mujoco_batch import run_batch
     from cmsweep.model.params import Setup
     from cmsweep.experiments.presets import PRESETS
 
     e = PRESETS[preset]
     body = load_body(model or e.model)
     setup = Setup(body.name, e.rule, e.sensor, n_steps)
-    plist = [e.params(s, body.n_elements) for s in range(batch)]
-    wall = _timed(lambda: run_batch(body, setup, plist))
-    return [{"workload": _workload(preset, n_elements=body.n_elements if model else None), "backend": f"cpu-batch ({os.cpu_count()} cores)", "device": "cpu",
-             "batch": batch, "wall_s": wall, "compile_s": 0.0, "rate": batch * n_steps * body.substeps / wall,
-             "unit": "instance-steps/s", "peak_mem_mib": float("nan")}]
+    plist = [e.params(s, body.n_elements) for s in range(n_instances)]
+    wall = _timed(lambda: simulate(body, setup, plist, backend))
+    one = backend == "reference"
+    return [{"workload": _workload(preset, n_elements=body.n_elements if model else None),
+             "backend": "reference (1 core)" if one else f"mujoco ({os.cpu_count()} cores)", "device": "cpu",
+             "batch": 1 if one else n_instances, "wall_s": wall / n_instances if one else wall, "compile_s": 0.0,
+             "rate": n_instances * n_steps * body.substeps / wall, "unit": "instance-steps/s",
+             "peak_mem_mib": float("nan")}]
 
 
 def step_cost(batch=4096):
@@ -169,12 +157,12 @@ def _timed(fn):
 
 
 def format_table(rows):
-    """The table; the ratio column divides by the cpu-batch row of the same workload family."""
+    """The table; the ratio column divides by the mujoco row of the same workload family."""
     def base_of(r):
         family = r["workload"].split("+")[0]
-        return next((b["rate"] for b in rows if b["backend"].startswith("cpu-batch") and b["workload"] == family), None)
+        return next((b["rate"] for b in rows if b["backend"].startswith("mujoco") and b["workload"] == family), None)
     head = f"{'workload':<14} {'backend':<20} {'device':<26} {'batch':>6} {'rate':>12} {'unit':<17} " \
-           f"{'wall s':>8} {'compile s':>9} {'call MiB':>9} {'peak MiB':>9} {'x cpu-batch':>11}"
+           f"{'wall s':>8} {'compile s':>9} {'call MiB':>9} {'peak MiB':>9} {'x mujoco':>11}"
     lines = [head]
     for r in rows:
         base = base_of(r)
@@ -185,7 +173,7 @@ def format_table(rows):
     return "\n".join(lines)
 
 
-WORKLOADS = ("exact", "cpu-batch", "rollout", "tangent", "elements", "lyap", "insect")
+WORKLOADS = ("reference", "mujoco", "rollout", "tangent", "elements", "lyap", "insect")
 FIBRE_MODELS = ("muscle_joint_24", "muscle_joint_48")   # cost against the number of elements
 
 
@@ -196,7 +184,7 @@ def run_bench(quick, out=None, steps=None, sizes=None, skip=()):
     import jax
     unknown = set(skip) - set(WORKLOADS)
     if unknown:
-        from cmsweep.model.params import InputError
+        from cmsweep.errors import InputError
         raise InputError(f"--skip: unknown workload(s) {', '.join(sorted(unknown))}; choose from {', '.join(WORKLOADS)}")
     gpu = jax.default_backend() != "cpu"
     if quick:
@@ -208,25 +196,25 @@ def run_bench(quick, out=None, steps=None, sizes=None, skip=()):
     n_steps, insect_steps = steps or 310, steps or 353
     want = [w for w in WORKLOADS if w not in skip]
     rows = []
-    if "exact" in want:
-        rows += bench_exact(n_steps=n_steps)
-    if "cpu-batch" in want:
-        rows += bench_cpu_batch(64 if quick else 1024, n_steps)
+    if "reference" in want:
+        rows += bench_numpy("reference", 4, n_steps)
+    if "mujoco" in want:
+        rows += bench_numpy("mujoco", 64 if quick else 1024, n_steps)
     if "rollout" in want:
         rows += bench_rollout(sizes, n_steps)
     if "tangent" in want:
         rows += bench_rollout(sizes[-1:], n_steps, tangent=True)
     if "elements" in want:                    # 24 and 48 fibres at the largest batch (12: above)
         for model in FIBRE_MODELS:
-            if "cpu-batch" in want:
-                rows += bench_cpu_batch(64 if quick else 1024, n_steps, model=model)
+            if "mujoco" in want:
+                rows += bench_numpy("mujoco", 64 if quick else 1024, n_steps, model=model)
             rows += bench_rollout(sizes[-1:], n_steps, model=model)
     if "lyap" in want:
         rows += bench_lyap(lyap_sizes)
     if "insect" in want:                      # the insect (contacts), Fig. 14
         insect = ([1024] if quick else [256, 1024, 4096]) if gpu else [4]
-        rows += bench_exact(2, insect_steps, "fig14")
-        rows += bench_cpu_batch(64 if quick or not gpu else 1024, insect_steps, "fig14")
+        rows += bench_numpy("reference", 2, insect_steps, "fig14")
+        rows += bench_numpy("mujoco", 64 if quick or not gpu else 1024, insect_steps, "fig14")
         rows += bench_rollout(insect, insect_steps, preset="fig14")
     table = format_table(rows)
     cost = step_cost(4096 if gpu else 64)

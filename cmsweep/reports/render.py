@@ -1,6 +1,6 @@
 """`python -m cmsweep render`: a video (GIF) of one instance, rendered offscreen by MuJoCo.
 
-The run is the exact path (MuJoCo C), so what is shown is what the report measures; frames are
+The run is the reference backend (MuJoCo C, float64), so what is shown is what the report measures; frames are
 taken every `every` physics steps and labelled with the time and the run's orderliness class
 (Table 2, computed on the whole run first). Offscreen rendering needs an OpenGL backend without a
 display: OSMesa (Debian package libosmesa6; MUJOCO_GL=osmesa, the default here) or EGL with a GPU
@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 from PIL import Image, ImageDraw
 
-from cmsweep.engine.reference import run_exact
+from cmsweep.engine import simulate
 from cmsweep.measures.order import classify
 
 
@@ -28,7 +28,7 @@ def render_run(body, setup, params, path, every=3, size=(320, 240)):
     from cmsweep.measures.table import is_mobile
 
     mobile = is_mobile(body)       # a walking robot: the camera follows it, the label gives its path
-    cls, onset = classify(run_exact(body, setup, params).xy, body.tc)
+    cls, onset = classify(simulate(body, setup, params, "reference").xy, body.tc)
     label = f"class {cls}" + (f", order from {onset:.1f} s" if np.isfinite(onset) else "")
     renderer = mujoco.Renderer(body.mj_model, size[1], size[0])
     cam, frames, steps = _camera(mobile), [], [0]
@@ -46,7 +46,7 @@ def render_run(body, setup, params, path, every=3, size=(320, 240)):
                                      fill=(255, 255, 255))
             frames.append(img.quantize(colors=64))
 
-    run_exact(body, setup, params, on_substep=take)
+    simulate(body, setup, params, "reference", on_substep=take)
     renderer.close()
     frames[0].save(path, save_all=True, append_images=frames[1:], loop=0,
                    duration=int(1000 * body.mj_model.opt.timestep * every))

@@ -1,7 +1,7 @@
-"""Agreement of the batched MJX engine with the exact path (MuJoCo C, float64).
+"""Agreement of the batched MJX engine with the reference backend (MuJoCo C, float64).
 
 Three checks per instance:
-  one_step   from the same state (reached by the exact path after `warmup` chaos steps) and the
+  one_step   from the same state (reached by the reference backend after `warmup` chaos steps) and the
              same motor commands, one chaos step of physics (Tc/dt substeps): max |dq| over
              qpos, qvel and muscle activations;
   horizon    closed loop from the same initial u: the number of chaos steps before the (x, y)
@@ -19,15 +19,16 @@ import functools
 import jax
 import numpy as np
 
-from cmsweep.engine import reference as exact
+from cmsweep.engine import reference
 from cmsweep.engine._mjx import mjx
 from cmsweep.model.body import load_body
-from cmsweep.engine.reference import run_exact
 from cmsweep.model.interface import motor_command
-from cmsweep.model.params import Setup, stack, unstack
+from cmsweep.model.params import Setup
+from cmsweep.model.trace import unstack_trace
 from cmsweep.experiments.presets import PRESETS
 from cmsweep.measures.rhythm import rhythm_peak
-from cmsweep.engine.mjx import make_rollout, physics_chaos_step
+from cmsweep.engine import simulate
+from cmsweep.engine.mjx import physics_chaos_step
 
 # Thresholds: float32 physics over one chaos step stays within ~1e-5 of float64 (measured);
 # 1e-4 leaves room for other cards. xy_tol = 1 mm is ~1 % of the link's swing.
@@ -50,7 +51,7 @@ class Agreement:
     one_step: float
     horizon: int
     n_steps: int
-    stats_cpu: dict
+    stats_ref: dict
     stats_mjx: dict
     contacts: bool = False
 
@@ -85,11 +86,11 @@ def statistics_agree(a, b):
 
 
 def cases_agree(results):
-    """Per case name: (ensemble cpu, ensemble mjx, agree)."""
+    """Per case name: (ensemble reference, ensemble mjx, agree)."""
     out = {}
     for name in dict.fromkeys(r.name for r in results):
         rs = [r for r in results if r.name == name]
-        ec, em = ensemble_statistics([r.stats_cpu for r in rs]), ensemble_statistics([r.stats_mjx for r in rs])
+        ec, em = ensemble_statistics([r.stats_ref for r in rs]), ensemble_statistics([r.stats_mjx for r in rs])
         out[name] = (ec, em, True if rs[0].contacts else statistics_agree(ec, em))
     return out
 
@@ -108,17 +109,17 @@ def _mjx_chaos_step(body):
 
 def one_step_error(body, setup, params, warmup=5):
     """Max abs difference of (qpos, qvel, act) after one chaos step from a shared state."""
-    data = exact.new_data(body)
+    data = reference.new_data(body)
     u = np.asarray(params.u0, np.float64)
     g = params.gains
     for _ in range(warmup):   # reach a moving state with open-loop commands of the run's own u
-        exact.physics_chaos_step(body, data, motor_command(u, g))
+        reference.physics_chaos_step(body, data, motor_command(u, g))
         u = 1.0 - params.a * u**2
     ctrl = motor_command(u, g)
     mx = mjx.put_model(body.mj_model)
     dx = mjx.put_data(body.mj_model, data)
     dx = _mjx_chaos_step(body)(mx, dx, np.asarray(ctrl, np.float32))
-    exact.physics_chaos_step(body, data, ctrl)
+    reference.physics_chaos_step(body, data, ctrl)
     return max(float(np.max(np.abs(np.asarray(getattr(dx, f)) - getattr(data, f))))
                for f in ("qpos", "qvel", "act") if getattr(data, f).size)
 
@@ -137,28 +138,28 @@ def verify(presets=("fig3", "fig4", "fig5", "fig6"), seeds=(0, 1), n_steps=310):
         body = load_body(e.model)
         contacts = bool(np.any((body.mj_model.geom_contype | body.mj_model.geom_conaffinity) != 0))
         plist = [e.params(s, body.n_elements) for s in seeds]
-        batch = make_rollout(body, setup)(stack(plist))
+        batch = simulate(body, setup, plist, "mjx")
         for k, (seed, p) in enumerate(zip(seeds, plist)):
-            cpu = run_exact(body, setup, p)
-            gpu = unstack(batch, k)
-            sc, sm = run_statistics(cpu.xy), run_statistics(gpu.xy)
-            results.append(Agreement(name, seed, one_step_error(body, setup, p), horizon(cpu.xy, gpu.xy),
+            ref = simulate(body, setup, p, "reference")
+            mjx_run = unstack_trace(batch, k)
+            sc, sm = run_statistics(ref.xy), run_statistics(mjx_run.xy)
+            results.append(Agreement(name, seed, one_step_error(body, setup, p), horizon(ref.xy, mjx_run.xy),
                                      n_steps, sc, sm, contacts))
     return results
 
 
 def format_table(results):
     head = (f"{'case':<6} {'seed':>4} {'1-step |dq|':>11} {'horizon':>8} "
-            f"{'range x cpu/mjx':>16} {'mean|x| cpu/mjx':>16} {'period cpu/mjx':>14} {'r cpu/mjx':>10}  ok")
+            f"{'range x ref/mjx':>16} {'mean|x| ref/mjx':>16} {'period ref/mjx':>14} {'r ref/mjx':>10}  ok")
     lines = [head]
     for r in results:
-        c, m = r.stats_cpu, r.stats_mjx
+        c, m = r.stats_ref, r.stats_mjx
         lines.append(f"{r.name:<6} {r.seed:>4} {r.one_step:>11.2e} {r.horizon:>4}/{r.n_steps:<3} "
                      f"{c['range_x']:>7.3f}/{m['range_x']:<7.3f} {c['mean_abs_x']:>7.4f}/{m['mean_abs_x']:<7.4f}  "
                      f"{c['period']:>5}/{m['period']:<5} {c['rhythmicity']:>4.2f}/{m['rhythmicity']:<4.2f}  "
                      f"{'yes' if r.ok else 'NO'}")
     lines.append("")
-    lines.append(f"{'case':<6} {'seed-mean range x cpu/mjx':>26} {'range y':>15} {'mean|x|':>15} "
+    lines.append(f"{'case':<6} {'seed-mean range x ref/mjx':>26} {'range y':>15} {'mean|x|':>15} "
                  f"{'mean|y|':>15} {'modal period':>12}  ok")
     for name, (c, m, ok) in cases_agree(results).items():
         lines.append(f"{name:<6} {c['range_x']:>17.3f}/{m['range_x']:<8.3f} {c['range_y']:>7.3f}/{m['range_y']:<7.3f} "
