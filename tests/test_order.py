@@ -62,8 +62,9 @@ def test_batch_classifier_equals_single_runs():
 
 
 def test_run_shorter_than_one_window_is_class_c_not_an_error():
-    """reproduce's recovery time classifies the stretch after the last collision, which can be
-    shorter than one window (10 + 40 steps): class C, no onset, instead of an IndexError."""
+    """The obstacle claim's recovery time (experiments.claims) classifies the stretch after the
+    last collision, which can be shorter than one window (10 + 40 steps): class C, no onset,
+    instead of an IndexError."""
     t = np.arange(135)
     xy = np.stack([np.sin(2 * np.pi * t / 6), np.cos(2 * np.pi * t / 6)], axis=-1)
     cls, onset = classify(xy[:45], 0.21)

@@ -1,0 +1,211 @@
+"""The paper's claims (muscle joint, section 3.1; insect robot, section 3.2) as data, and the
+predicates that judge them.
+
+A claim is a preset of experiments.presets with small overrides (another a, a body variant, the
+number of chaos steps, eps) and a predicate. A predicate is a pure function
+`predicate(body, runs, baseline) -> (share, measured)`: runs are the single-instance Traces of
+the claim's initial conditions, baseline those of the same claim on `baseline_model`'s body
+(None where the claim has none), share the fraction of ICs that meet the claim and measured the
+sentence the report prints. Verdict: reproduced when at least REPRODUCED of the ICs meet the
+claim, partly when at least PARTLY, else not reproduced. The measures and thresholds are fixed
+here, before looking at the outcome.
+"""
+
+import dataclasses
+import functools
+from collections.abc import Callable
+
+import numpy as np
+
+from cmsweep.experiments.presets import PRESETS
+from cmsweep.measures import locomotion
+from cmsweep.measures.clusters import count_clusters
+from cmsweep.measures.motion import angle_between, direction, direction_switches, motion_type, straightness
+from cmsweep.measures.order import classify
+from cmsweep.model.trace import stack_traces
+
+REPRODUCED, PARTLY = 0.8, 0.3
+
+# Fig. 14's "after the initial chaotic period (a few seconds)": steady locomotion by 10 s
+INSECT_ONSET_S = 10.0
+# Fig. 12: the obstacle body's scripted event moves the post into the swing at this time
+OBSTACLE_S = 3.0
+# Fig. 12 says "within about 3 s"; the claim allows twice that
+RECOVERY_S = 6.0
+# Fig. 10: direction and straightness from this chaos step on, past the start
+SETTLED_STEP = 150
+
+
+def verdict(share):
+    return "reproduced" if share >= REPRODUCED else "partly" if share >= PARTLY else "not reproduced"
+
+
+@dataclasses.dataclass(frozen=True)
+class Claim:
+    key: str
+    figure: str
+    text: str
+    preset: str                         # a key of PRESETS
+    predicate: Callable                 # (body, runs, baseline) -> (share, measured text)
+    model: str | None = None            # a body variant in place of the preset's
+    a: float | None = None              # None: the preset's
+    eps: float | None = None            # eps1 = eps2; None: the preset's
+    steps: int = 310                    # chaos steps
+    baseline_model: str | None = None   # also run the claim on this body, for the predicate to compare
+
+    def experiment(self, model=None):
+        """The preset with this claim's overrides; model: another body (the baseline's)."""
+        e = PRESETS[self.preset]
+        eps1, eps2 = (e.eps1, e.eps2) if self.eps is None else (self.eps, self.eps)
+        return dataclasses.replace(e, model=model or self.model or e.model,
+                                   a=e.a if self.a is None else self.a, eps1=eps1, eps2=eps2)
+
+
+def _classes(body, runs):
+    return [classify(t.xy, body.tc) for t in runs]
+
+
+def no_feedback_chaos(body, runs, baseline):
+    """Fig. 3: chaotic motion and every element on its own."""
+    ok = [c == "C" and count_clusters(t.u_out) == body.n_elements for (c, _), t in zip(_classes(body, runs), runs)]
+    return np.mean(ok), f"class C and no clusters in {sum(ok)}/{len(runs)} ICs"
+
+
+def chaos_then_rhythm(body, runs, baseline):
+    """Fig. 4: a lasting rhythm that sets in after a chaotic start, with clustered elements."""
+    cls = _classes(body, runs)
+    ok = [c == "A" and o >= 1.0 and count_clusters(t.u_out) < body.n_elements for (c, o), t in zip(cls, runs)]
+    onsets = [o for (_, o), k in zip(cls, ok) if k]
+    med = f", median onset {np.median(onsets):.1f} s" if onsets else ""
+    return np.mean(ok), (f"chaotic start, then lasting rhythm (class A, onset >= 1 s) with clusters in "
+                         f"{sum(ok)}/{len(runs)} ICs{med}")
+
+
+def rhythm_from_start(body, runs, baseline):
+    """Fig. 5: class A with the order there within 3 s."""
+    ok = [c == "A" and o <= 3.0 for c, o in _classes(body, runs)]
+    return np.mean(ok), f"class A with onset <= 3 s in {sum(ok)}/{len(runs)} ICs"
+
+
+def switches_direction(body, runs, baseline):
+    """Fig. 6: rhythmic windows whose direction of oscillation changes."""
+    cls = _classes(body, runs)
+    ok = [direction_switches(t.xy) > 0 for t in runs]
+    counts = "/".join(f"{c}:{sum(1 for k, _ in cls if k == c)}" for c in "ABC")
+    return np.mean(ok), f"rhythmic windows that switch direction in {sum(ok)}/{len(runs)} ICs; classes {counts}"
+
+
+def motion_is(want, body, runs, baseline):
+    """Fig. 9: the motion type of measures.motion is `want` (bind it with functools.partial)."""
+    types = [motion_type(t.xy) for t in runs]
+    counts = {k: types.count(k) for k in sorted(set(types))}
+    return types.count(want) / len(runs), f"{want} in {types.count(want)}/{len(runs)} ICs (all: {counts})"
+
+
+def along_diagonal_straighter(body, runs, baseline):
+    """Fig. 10: rhythmic along (-1, 1)-(1, -1), and straighter than the baseline body's."""
+    dirs = [direction(t.xy[SETTLED_STEP:]) for t in runs]
+    ok = [c == "A" and angle_between(d, 135.0) < 20.0 for (c, _), d in zip(_classes(body, runs), dirs)]
+    st = np.median([straightness(t.xy[SETTLED_STEP:]) for t in runs])
+    st_base = np.median([straightness(t.xy[SETTLED_STEP:]) for t in baseline])
+    return np.mean(ok), (f"rhythmic along 135 +- 20 deg in {sum(ok)}/{len(runs)} ICs; median straightness "
+                         f"{st:.2f} (without the added fibres {st_base:.2f})")
+
+
+def recovery_time(trace, tc, t_event=OBSTACLE_S):
+    """Seconds after t_event until the motion is contact-free and class A to the end, or NaN."""
+    contact = np.asarray(trace.contact) > 0
+    n_event = int(np.ceil(t_event / tc))
+    hits = np.flatnonzero(contact[n_event:])
+    if len(hits) == 0:
+        return float("nan")                   # never touched: the obstacle did not block it
+    last = n_event + hits[-1] + 1
+    if last >= len(contact) - 20:
+        return float("nan")                   # still colliding near the end
+    cls, onset = classify(trace.xy[last:], tc)
+    if cls != "A":
+        return float("nan")
+    return (last * tc + onset) - t_event
+
+
+def recovers_from_obstacle(body, runs, baseline):
+    """Fig. 12: the post is hit, then a new collision-free lasting rhythm follows."""
+    rec = np.array([recovery_time(t, body.tc) for t in runs])
+    touched = sum(np.asarray(t.contact[int(np.ceil(OBSTACLE_S / body.tc)):]).sum() > 0 for t in runs)
+    ok = np.isfinite(rec) & (rec <= RECOVERY_S)
+    med = f", median recovery {np.nanmedian(rec[ok]):.1f} s" if ok.any() else ""
+    return np.mean(ok), (f"obstacle hit in {touched}/{len(runs)} ICs; new collision-free lasting rhythm within "
+                         f"{RECOVERY_S:.0f} s in {int(ok.sum())}/{len(runs)}{med}")
+
+
+def _locomotion(body, runs):
+    batch = stack_traces(runs)
+    return locomotion.analyse_locomotion(batch.xy, batch.u_out, body.tc, np.asarray(batch.diverged, bool))
+
+
+def no_locomotion(body, runs, baseline):
+    """Sec. 3.2.2 without feedback: no net locomotion, struggling around the same spot."""
+    loc = _locomotion(body, runs)
+    ok = (loc["speed"] < locomotion.MIN_SPEED) & ~np.isfinite(loc["locomotion_onset_s"])
+    return np.mean(ok), (f"net speed < {locomotion.MIN_SPEED} m/s and no steady locomotion in "
+                         f"{int(ok.sum())}/{len(runs)} ICs; median speed {np.median(loc['speed']):.3f} m/s")
+
+
+def steady_locomotion(body, runs, baseline):
+    """Fig. 14: steady locomotion in a stable direction after a few seconds."""
+    n = len(runs)
+    loc = _locomotion(body, runs)
+    onset = loc["locomotion_onset_s"]
+    ok = onset <= INSECT_ONSET_S
+    steady = np.isfinite(onset)
+    walkers = (f" (median onset {np.median(onset[steady]):.1f} s, speed {np.median(loc['speed'][steady]):.3f} m/s, "
+               f"largest synchronised leg group {int(np.median(loc['largest_leg_group'][steady]))})"
+               if steady.any() else "")
+    return np.mean(ok), (f"steady locomotion from <= {INSECT_ONSET_S:.0f} s in {int(ok.sum())}/{n} ICs, "
+                         f"at any time in {int(steady.sum())}/{n}{walkers}; largest leg group over all ICs: "
+                         f"median {int(np.median(loc['largest_leg_group']))}")
+
+
+def reaches_goal(body, runs, baseline):
+    """Fig. 16: within the goal's radius before the run ends."""
+    g = locomotion.analyse_goal(body.goal, np.stack([t.xy for t in runs]), body.tc)
+    ok = np.isfinite(g["goal_reached_s"])
+    med = f", median time {np.median(g['goal_reached_s'][ok]):.0f} s" if ok.any() else ""
+    duration = len(runs[0].xy) * body.tc
+    return np.mean(ok), (f"within {body.goal.radius} m of the goal in {int(ok.sum())}/{len(runs)} ICs within "
+                         f"{duration:.0f} s{med}; median final distance {np.median(g['goal_distance_end']):.2f} m "
+                         f"(start 7.07 m), median path efficiency {np.nanmedian(g['path_efficiency']):.2f}")
+
+
+CLAIMS = (
+    Claim("fig3", "Fig. 3", "no sensor feedback: chaotic motion, no element clusters", "fig3", no_feedback_chaos),
+    Claim("fig4", "Fig. 4", "tension, Type-A: chaotic at first, then rhythmic with clustered elements",
+          "fig4", chaos_then_rhythm),
+    Claim("fig5", "Fig. 5", "length, Type-B: rhythmic from the beginning", "fig5", rhythm_from_start),
+    Claim("fig6", "Fig. 6", "length, Type-A: rhythmic, then the direction of oscillation changes",
+          "fig6", switches_direction),
+    Claim("fig9_1.3", "Fig. 9", "askew fibres, a = 1.3: the joint stays leaning with a small oscillation",
+          "fig9", functools.partial(motion_is, "leaning"), model="muscle_joint_askew", a=1.3),
+    Claim("fig9_1.5", "Fig. 9", "askew fibres, a = 1.5: it alternates the direction of oscillation",
+          "fig9", functools.partial(motion_is, "alternating"), model="muscle_joint_askew", a=1.5),
+    Claim("fig9_1.6", "Fig. 9", "askew fibres, a = 1.6: aperiodic motion",
+          "fig9", functools.partial(motion_is, "aperiodic"), model="muscle_joint_askew", a=1.6),
+    Claim("fig9_1.75", "Fig. 9", "askew fibres, a = 1.75: orderly rotation",
+          "fig9", functools.partial(motion_is, "rotation"), model="muscle_joint_askew", a=1.75),
+    Claim("fig10", "Fig. 10", "disproportionate fibres: oscillation always along (-1, 1)-(1, -1), "
+          "straighter than without them", "fig10", along_diagonal_straighter,
+          model="muscle_joint_disproportionate", baseline_model="muscle_joint"),
+    Claim("fig12", "Fig. 12", "obstacle at t = 3 s: collisions, then within about 3 s a new "
+          "collision-free rhythmic motion", "fig12", recovers_from_obstacle, model="muscle_joint_obstacle",
+          steps=80),
+    Claim("insect_nofb", "Sec. 3.2.2", "insect, no sensor feedback (a = 1.47): no net locomotion, "
+          "struggling around the same spot", "insect_nofb", no_locomotion, steps=353),
+    Claim("insect_nofb_1.6", "Sec. 3.2.2", "insect, no sensor feedback, a = 1.6 (the paper gives no a): "
+          "no net locomotion", "insect_nofb", no_locomotion, a=1.6, steps=353),
+    Claim("fig14", "Fig. 14", "insect, Type-C feedback: after a few seconds steady locomotion in a "
+          "stable direction", "fig14", steady_locomotion, steps=353),
+    # the paper gives no duration for Fig. 16; 1765 chaos steps = 300 s (7.07 m at the 0.02-0.06 m/s
+    # the walkers reach needs 120-350 s)
+    Claim("fig16", "Fig. 16", "goal-directed insect: reaches the goal (-5, -5) from (0, 0)",
+          "fig16", reaches_goal, steps=1765),
+)
