@@ -6,7 +6,7 @@
   The paper gives no sizes or masses. Starting point: the best model of the feasibility search in
   shared/FEASIBILITY.md (disc r 0.20 m, 0.47 kg; legs 0.15 m, 0.067 kg; leg natural frequency
   near pi / Tc, which is what keeps the Type-C loop from freezing). Each choice is measured in the
-  README ("Choices of the insect robot").
+  docs/model.md ("The insect robot").
 -->
 <mujoco model="insect">
   <compiler angle="radian" autolimits="true"/>
@@ -14,11 +14,11 @@
   <!-- 0.01 s step as the paper; implicitfast integrates the hip springs and damping implicitly.
        Elliptic friction cones (Coulomb's cone, not MuJoCo's default pyramid): with the pyramid
        MJX 3.17 left MuJoCo C by 0.04-0.13 rad/s in qvel within one 0.01 s step in contact;
-       with the elliptic cone by 7.6e-6 (measured, README "The insect on MJX").
+       with the elliptic cone by 7.6e-6 (measured, docs/model.md, "The insect robot").
        Line search capped at 20 steps (MuJoCo's default 50): MuJoCo C's line search ends within 20
        here (Fig. 14 setup, 8 ICs x 30 chaos steps: x, y within 3.4e-10 m of the default's), while
        MJX under vmap runs every one of the ls_iterations in every solver iteration, so the cap made
-       the MJX insect 1.69x faster on the CPU (README, "Tuning"). Newton's iterations stay at 100:
+       the MJX insect 1.69x faster on the CPU (docs/performance.md, "Tuning"). Newton's iterations stay at 100:
        contacts need them (a cap of 4 moved x, y by 7 mm within 5 chaos steps). -->
   <option timestep="0.01" integrator="implicitfast" gravity="0 0 -9.81" cone="elliptic" ls_iterations="20"/>
 

@@ -9,11 +9,11 @@
   <!-- 0.01 s step as the paper; implicitfast integrates the hip springs and damping implicitly.
        Elliptic friction cones (Coulomb's cone, not MuJoCo's default pyramid): with the pyramid
        MJX 3.17 left MuJoCo C by 0.04-0.13 rad/s in qvel within one 0.01 s step in contact;
-       with the elliptic cone by 7.6e-6 (measured, README "The insect on MJX").
+       with the elliptic cone by 7.6e-6 (measured, docs/model.md, "The insect robot").
        Line search capped at 20 steps (MuJoCo's default 50): MuJoCo C's line search ends within 20
        here (Fig. 14 setup, 8 ICs x 30 chaos steps: x, y within 3.4e-10 m of the default's), while
        MJX under vmap runs every one of the ls_iterations in every solver iteration, so the cap made
-       the MJX insect 1.69x faster on the CPU (README, "Tuning"). Newton's iterations stay at 100:
+       the MJX insect 1.69x faster on the CPU (docs/performance.md, "Tuning"). Newton's iterations stay at 100:
        contacts need them (a cap of 4 moved x, y by 7 mm within 5 chaos steps). -->
   <option timestep="0.01" integrator="implicitfast" gravity="0 0 -9.81" cone="elliptic" ls_iterations="20"/>
 
@@ -41,7 +41,7 @@
     <default class="lock">
       <!-- kp 8 N m / rad, kd 0.16 N m s / rad: the frozen leg settles within one chaos step and
            holds against the kicks of the others. Chosen by the goal search with the weight below
-           (README, "The goal-directed robot"): kp 4 reached the goal in 0/32 ICs with the 1.5 kg
+           (docs/reproduction.md, "The goal-directed robot"): kp 4 reached the goal in 0/32 ICs with the 1.5 kg
            weight, kp 8 in 29/32. -->
       <general ctrlrange="0 1" gaintype="affine" gainprm="0 -8 -0.16" biastype="none"/>
     </default>

@@ -7,7 +7,7 @@
 
   The paper gives none of the dimensions, masses or muscle parameters; each choice below is ours,
   started from the measured feasibility search in shared/FEASIBILITY.md and checked by the
-  measurements in the README ("Choices of the muscle-joint body").
+  measurements in the docs/model.md ("The muscle-joint body").
 
   Frame: the joint centre is the origin, z up. The base plane is z = 0, so the global variable
   (x, y) is the upper link's centre of mass with z dropped.
@@ -23,7 +23,7 @@
        is about 3 % of one muscle's torque, but it biases every run toward the joint limit). -->
   <!-- Solver: at most 4 Newton iterations and 8 line-search steps (MuJoCo defaults 100 / 50). The
        only constraint is the joint limit; Newton converges within 4 iterations here, so MJX gave
-       bitwise the same 310-step trajectories (128 instances) 1.42x faster on CPU (README, "Tuning"). -->
+       bitwise the same 310-step trajectories (128 instances) 1.42x faster on CPU (docs/performance.md, "Tuning"). -->
   <option timestep="0.01" integrator="implicitfast" gravity="0 0 0" iterations="4" ls_iterations="8"/>
 
   <!-- rendering only (python -m cmsweep render): a brighter headlight -->
@@ -90,7 +90,7 @@
          attachment gives the fibres a moment arm large enough that co-contraction holds the link
          upright instead of tipping it onto the joint limit. The flange is modelled massless: a
          flange of only 0.005 kg (+5 % moment of inertia) took the tension-feedback order from
-         7/10 seeds to 1/10 (README, "Choices of the muscle-joint body"). -->
+         7/10 seeds to 1/10 (docs/model.md, "The muscle-joint body"). -->
     <body name="upper">
       <!-- Ball joint limited to a 0.5 rad cone (the paper's limit). Damping 0.24 N m s/rad
            stands for the joint's and the tissue's viscous losses. -->

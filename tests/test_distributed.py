@@ -1,5 +1,5 @@
 """One grid run by two jax.distributed processes on localhost into one directory equals the
-one-process run (issue 7: a cluster runs one grid with the same command)."""
+one-process run (a cluster runs one grid with the same command)."""
 
 import socket
 import subprocess

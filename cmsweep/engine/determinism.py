@@ -3,8 +3,8 @@
 By default XLA's GPU kernels are not run-to-run deterministic; the likely sources (not isolated
 here) are scatter-adds run with atomics in no fixed order (MJX sums the insect's contact forces so)
 and kernels that each process autotunes on its own. Chaos grows the float32 rounding differences
-to the size of the motion. Measured on one H100 (session 8,
-analysis/gpu_determinism.py, 32 ICs x 40 chaos steps): the insect of Fig. 16 differed between two
+to the size of the motion. Measured on one H100 80GB
+(analysis/gpu_determinism.py, 32 ICs x 40 chaos steps): the insect of Fig. 16 differed between two
 runs in one process in all 32 ICs (up to 0.03 m); the muscle joint of Fig. 4 was equal within a
 process but differed between two processes in all 32 (up to 0.26 m). With XLA's deterministic
 ops both were equal to the bit, within and between processes, at a price: the muscle joint's

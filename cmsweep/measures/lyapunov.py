@@ -13,7 +13,7 @@ TISEAN's `lyap_spec` (the estimator the paper used):
 Two implementations: `lyap_spec_np` (NumPy float64, one series, the reference) and
 `lyap_spec_batch` (JAX, any number of series of equal length at once). A singular local fit
 (typical of exactly periodic data, where TISEAN exits with code 19) is returned as a flag with
-NaN exponents, never raised. Known behaviour on short series, documented in the README: with m
+NaN exponents, never raised. Known behaviour on short series, documented in docs/measurements.md: with m
 larger than needed a spurious exponent appears, and noise gives negative exponents, so
 lambda_max <= 0 alone does not mean order.
 """

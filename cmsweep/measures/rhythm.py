@@ -13,7 +13,7 @@ moves dominates and a motionless axis adds nothing).
   stays correlated with itself at every short lag and would otherwise score near 1. A window
   whose autocorrelation does not cross zero by max_lag scores 0 (no oscillation).
 The bare logistic map at a = 1.6 scores about 0.5 at lag 2 and noise 0.1-0.4, so the threshold
-for "rhythmic" is 0.8 (README: how "rhythmic" was measured).
+for "rhythmic" is 0.8 (docs/measurements.md, "Rhythmicity").
 All functions take NumPy arrays with any leading batch axes.
 """
 

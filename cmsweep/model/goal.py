@@ -6,7 +6,7 @@ Once per chaos step the robot senses the direction of the goal and
      of the hip to 0, switched on by ctrl 1), and zeroes their motor torque; `freeze` can instead
      name the legs nearest the goal ("goal_side") or farthest from it ("away_side"), to steer a
      body whose legs all swing along one axis, as one side's legs steer a differential drive
-     (which side turns it toward the goal was measured, not derived: README, the insect search);
+     (which side turns it toward the goal was measured, not derived: docs/reproduction.md, the goal-directed robot);
 the other legs run the chaos rule unchanged, and every element, frozen or not, keeps iterating on
 its own sensor. The functions take the array module `xp` (jax.numpy or numpy) and any leading
 batch axes, so the MJX rollout (one instance under vmap), the exact path (one instance) and the
