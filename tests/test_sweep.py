@@ -15,7 +15,7 @@ TINY = ["grid", "--a", "1.5,1.6", "--eps", "0,0.3", "--ics", "2", "--steps", "60
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("grid") / "run"
-    assert main(TINY + ["--backend", "cpu", "--chunk", "3", "--out", str(out)]) == 0
+    assert main(TINY + ["--backend", "mujoco", "--chunk", "3", "--out", str(out)]) == 0
     return out
 
 
@@ -49,7 +49,7 @@ def test_resume_after_interruption_gives_identical_files(tiny_run, tmp_path):
     (out / "cells.parquet").unlink()
     (out / "chunks" / ".chunk-00002.parquet.x.tmp").write_bytes(b"half")
     before = (out / "chunks" / "chunk-00000.parquet").stat().st_mtime_ns
-    assert main(TINY + ["--backend", "cpu", "--out", str(out)]) == 0     # --chunk taken from run.json
+    assert main(TINY + ["--backend", "mujoco", "--out", str(out)]) == 0     # --chunk taken from run.json
     assert (out / "chunks" / "chunk-00000.parquet").stat().st_mtime_ns == before   # not recomputed
     for f in ("instances.parquet", "cells.parquet"):
         assert (out / f).read_bytes() == (tiny_run / f).read_bytes()
@@ -57,7 +57,7 @@ def test_resume_after_interruption_gives_identical_files(tiny_run, tmp_path):
 
 def test_same_command_twice_is_deterministic(tiny_run, tmp_path):
     out = tmp_path / "again"
-    assert main(TINY + ["--backend", "cpu", "--chunk", "3", "--out", str(out)]) == 0
+    assert main(TINY + ["--backend", "mujoco", "--chunk", "3", "--out", str(out)]) == 0
     assert (out / "instances.parquet").read_bytes() == (tiny_run / "instances.parquet").read_bytes()
 
 
@@ -65,9 +65,9 @@ def test_changed_config_is_refused_unless_overwrite(tiny_run, tmp_path, capsys):
     out = tmp_path / "changed"
     shutil.copytree(tiny_run, out)
     changed = [a if a != "2" else "3" for a in TINY]          # --ics 3
-    assert main(changed + ["--backend", "cpu", "--out", str(out)]) == 2
+    assert main(changed + ["--backend", "mujoco", "--out", str(out)]) == 2
     assert "different sweep" in capsys.readouterr().err
-    assert main(changed + ["--backend", "cpu", "--out", str(out), "--overwrite"]) == 0
+    assert main(changed + ["--backend", "mujoco", "--out", str(out), "--overwrite"]) == 0
     assert len(pd.read_parquet(out / "instances.parquet")) == 12
 
 
@@ -83,7 +83,7 @@ def test_changed_config_is_refused_unless_overwrite(tiny_run, tmp_path, capsys):
 ])
 def test_bad_input_writes_nothing(tmp_path, capsys, args, message):
     out = tmp_path / "bad"
-    assert main(["grid", "--backend", "cpu", "--quiet", "--out", str(out)] + args) == 2
+    assert main(["grid", "--backend", "mujoco", "--quiet", "--out", str(out)] + args) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err
     assert not out.exists()
@@ -101,7 +101,7 @@ def test_spec_and_flags(tmp_path):
     spec = tmp_path / "s.toml"
     spec.write_text('a = "1.5"\neps = "0.3"\nics = 1\nsteps = 60\n')
     out = tmp_path / "o"
-    assert main(["grid", "--spec", str(spec), "--a", "1.55,1.6", "--backend", "cpu", "--quiet",
+    assert main(["grid", "--spec", str(spec), "--a", "1.55,1.6", "--backend", "mujoco", "--quiet",
                  "--no-tangent", "--out", str(out)]) == 0
     df = pd.read_parquet(out / "instances.parquet")
     assert sorted(df["a"]) == [1.55, 1.6] and (df["eps1"] == 0.3).all()
@@ -139,7 +139,7 @@ def test_kill_9_mid_sweep_then_resume(tiny_run, tmp_path):
     import time
 
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "cmsweep"] + TINY + ["--backend", "cpu", "--chunk", "3", "--out", str(out)]
+    cmd = [sys.executable, "-m", "cmsweep"] + TINY + ["--backend", "mujoco", "--chunk", "3", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while not (out / "chunks" / "chunk-00000.parquet").exists() and time.time() < deadline:
@@ -148,7 +148,7 @@ def test_kill_9_mid_sweep_then_resume(tiny_run, tmp_path):
     proc.wait()
     assert (out / "chunks" / "chunk-00000.parquet").exists()
     assert not (out / "instances.parquet").exists()
-    assert main(TINY + ["--backend", "cpu", "--out", str(out)]) == 0
+    assert main(TINY + ["--backend", "mujoco", "--out", str(out)]) == 0
     for f in ("instances.parquet", "cells.parquet"):
         assert (out / f).read_bytes() == (tiny_run / f).read_bytes()
 
@@ -193,7 +193,7 @@ def test_cells_are_the_instances_aggregated(tiny_run):
 
 
 def test_rank_correlation_needs_three_cells():
-    from cmsweep.pipeline.sweep import rank_correlation
+    from cmsweep.pipeline.cells import rank_correlation
 
     cells = pd.DataFrame({"p_ordered": [0.1, 0.5, 0.9, 0.3], "class_score": [0.0, 1.0, 2.0, 0.5]})
     assert rank_correlation(cells) == pytest.approx(1.0)
@@ -207,5 +207,5 @@ def test_default_chunk_fills_every_gpu_and_stays_small_on_a_cpu():
     from cmsweep.pipeline.sweep import CPU_CHUNK, GPU_CHUNK_PER_DEVICE, default_chunk
     assert default_chunk("mjx", "gpu", 4) == 4 * GPU_CHUNK_PER_DEVICE >= 4 * 26010
     assert default_chunk("mjx", "gpu", 1) == GPU_CHUNK_PER_DEVICE
-    assert default_chunk("mjx", "cpu", 4) == default_chunk("cpu", "gpu", 8) == CPU_CHUNK
-    assert default_chunk("cpu") == CPU_CHUNK          # this machine's backend and devices
+    assert default_chunk("mjx", "cpu", 4) == default_chunk("mujoco", "gpu", 8) == CPU_CHUNK
+    assert default_chunk("mujoco") == CPU_CHUNK          # this machine's backend and devices
