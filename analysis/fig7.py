@@ -1,6 +1,6 @@
 """Redraw the Fig. 7 maps of a finished sweep from its parquet files alone (no simulation).
 
-    python analysis/fig7.py results/fig7 [--out fig7.png]
+    python -m analysis.fig7 results/fig7 [--out fig7.png]
 """
 
 import argparse
@@ -12,7 +12,7 @@ import pandas as pd
 
 from cmsweep.experiments.spec import resolve
 from cmsweep.reports.plots import fig7_maps
-from cmsweep.pipeline.sweep import rank_correlation
+from cmsweep.pipeline.cells import rank_correlation
 
 
 def main(argv=None):
@@ -22,7 +22,7 @@ def main(argv=None):
     args = p.parse_args(argv)
     run = pathlib.Path(args.run_dir)
     if not (run / "cells.parquet").exists() or not (run / "run.json").exists():
-        print(f"fig7.py: error: {run} has no cells.parquet / run.json (not a finished sweep)", file=sys.stderr)
+        print(f"analysis.fig7: error: {run} has no cells.parquet / run.json (not a finished sweep)", file=sys.stderr)
         return 2
     config = json.loads((run / "run.json").read_text())["config"]
     axes = config["axes"]

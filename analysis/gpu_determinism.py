@@ -3,20 +3,21 @@ compiled executable reused) and in two processes (each compiles, and autotunes, 
 with XLA's default GPU ops and with --xla_gpu_deterministic_ops (XLA reads its flags once, so
 every run is a child process).
 
-    python analysis/gpu_determinism.py [--steps 60] [--small]
+    python -m analysis.gpu_determinism [--steps 60] [--small]
 
-Prompted by session 8: the Fig. 16 claim (`reproduce --backend mjx --claims fig16`) ran twice
-on the same H200 at the same commit and gave 29/32 and then 31/32 ICs at the goal. Prints, per
-body and setting: seconds per run and, between the two runs of one process and between the two
-processes, how many ICs differ at all, the largest |x, y| difference, and the first chaos step at
-which any IC differs. Session 8's run on one H100 (`--steps 40`):
-analysis/determinism/gpu_determinism_h100.txt, README "Determinism on the GPU".
+Run from the repository root. Prompted by the Fig. 16 claim (`reproduce --backend mjx --claims
+fig16`), which ran twice on the same H200 at the same commit and gave 29/32 and then 31/32 ICs at
+the goal. Prints, per body and setting: seconds per run and, between the two runs of one process
+and between the two processes, how many ICs differ at all, the largest |x, y| difference, and the
+first chaos step at which any IC differs. The run on one H100 (`--steps 40`):
+analysis/determinism/gpu_determinism_h100.txt, docs/performance.md "Determinism".
 """
 
 import argparse
 import dataclasses
 import json
 import os
+import pathlib
 import subprocess
 import sys
 import tempfile
@@ -27,21 +28,28 @@ import numpy as np
 from cmsweep.engine.determinism import FLAG    # sets nothing by itself: the children get it through XLA_FLAGS
 
 KEYS = ("fig4", "fig16")            # muscle joint (no contacts), goal-directed insect (contacts)
+ROOT = pathlib.Path(__file__).resolve().parent.parent     # the children run `python -m` from here
 
 
 def simulate_twice(steps, n_ics, out):
     """Both claims twice in this process; the xy traces to out (npz), seconds per run returned."""
-    from cmsweep.reports.reproduce import CLAIMS, simulate
+    from cmsweep.engine import simulate
+    from cmsweep.experiments.claims import CLAIMS
+    from cmsweep.model.body import load_body
+
+    from analysis.claim_search import claim_instances
     claims = {c.key: c for c in CLAIMS}
     arrays, seconds = {}, {}
     for key in KEYS:
         claim = dataclasses.replace(claims[key], steps=min(steps, claims[key].steps))
-        simulate(claim, n_ics, "mjx")                # compile outside the timing
+        body = load_body(claim.experiment().model)
+        setup, plist = claim_instances(claim, body, n_ics)
+        simulate(body, setup, plist, "mjx")          # compile outside the timing
         for run in (0, 1):
             t = time.time()
-            _, traces = simulate(claim, n_ics, "mjx")
+            trace = simulate(body, setup, plist, "mjx")
             seconds[f"{key}_{run}"] = round(time.time() - t, 2)
-            arrays[f"{key}_{run}"] = np.stack([np.asarray(tr.xy) for tr in traces])
+            arrays[f"{key}_{run}"] = np.asarray(trace.xy)
     np.savez(out, **arrays)
     return seconds
 
@@ -55,7 +63,7 @@ def compare(a, b):
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=60, help="chaos steps per run (at most each claim's own)")
     ap.add_argument("--small", action="store_true", help="4 ICs, 8 steps: to check the script on a CPU")
     ap.add_argument("--child", help=argparse.SUPPRESS)
@@ -71,8 +79,9 @@ def main():
             done = []
             for proc in (0, 1):
                 path = f"{tmp}/{setting}_{proc}.npz"
-                p = subprocess.run([sys.executable, __file__, "--child", path, "--steps", str(steps)]
-                                   + (["--small"] if args.small else []), env=env, capture_output=True, text=True)
+                p = subprocess.run([sys.executable, "-m", "analysis.gpu_determinism", "--child", path,
+                                    "--steps", str(steps)] + (["--small"] if args.small else []),
+                                   env=env, cwd=ROOT, capture_output=True, text=True)
                 found = [ln[8:] for ln in p.stdout.splitlines() if ln.startswith("SECONDS ")]
                 if p.returncode or not found:
                     print(setting, "FAILED", p.returncode, (p.stderr or p.stdout)[-800:], flush=True)

@@ -2,7 +2,7 @@
 mean heading stability per cell, and the share of ICs in steady locomotion.
 
     python -m cmsweep grid --spec sweeps/insect_map.toml --out runs/insect_map
-    python analysis/insect_map.py runs/insect_map/cells.parquet --out analysis/figures/insect_map.png
+    python -m analysis.insect_map runs/insect_map/cells.parquet --out analysis/figures/insect_map_cpu.png
 """
 
 import argparse
@@ -34,7 +34,7 @@ def draw(cells, title, out):
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("cells")
     ap.add_argument("--out", required=True)
     ap.add_argument("--title", default="insect robot, Type-C (Fig. 14 gains)")

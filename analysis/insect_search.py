@@ -1,26 +1,26 @@
-"""Search of the insect robot's open physical choices with the batched CPU engine (issue 6).
+"""Search of the insect robot's open physical choices with batched MuJoCo C (backend "mujoco").
 
 Each candidate edits mjcf/insect.xml (or insect_goal.xml) through MjSpec: hip damping and
 armature, leg mass and length, splay angle, the swing axis (radial, tangential, parallel,
-oblique), the goal
-weight, the leg locks and which legs freeze. Every candidate runs the paper's cases over many initial conditions at
-once (cmsweep.engine.mujoco_batch on all cores; the first goal search, insect_search_goal.csv, ran on the
-exact path before cpu_batch ran the goal controller) and is scored by the
-shares the reproduction report uses (cmsweep.measures.locomotion). Results go to a CSV, one row per
-candidate, so the search can be read and re-ranked later.
+oblique), the goal weight, the leg locks and which legs freeze. Every candidate runs the paper's
+cases over many initial conditions at once (cmsweep.engine.simulate on the "mujoco" backend, all
+cores; the first goal search, insect_search_goal.csv, ran on the float64 reference backend before
+the batched engine ran the goal controller) and is scored by the shares the reproduction report
+uses (cmsweep.measures.locomotion). Results go to a CSV, one row per candidate, so the search can
+be read and re-ranked later.
 
-    python analysis/insect_search.py --out analysis/insect_search.csv [--ics 32]
-    python analysis/insect_search.py --out analysis/insect_search_refine.csv --refine
-    python analysis/insect_search.py --out analysis/insect_search_goal.csv --goal
-    python analysis/insect_search.py --out analysis/insect_search_goal_long.csv --goal-long
-    python analysis/insect_search.py --out analysis/insect_search_goal_splay.csv --goal-splay
-    python analysis/insect_search.py --out analysis/insect_search_goal_refine.csv --goal-refine --seed 32
-    python analysis/insect_search.py --out analysis/insect_search_scale.csv --scale
-    python analysis/insect_search.py --out analysis/insect_search_torque.csv --torque
-    python analysis/insect_search.py --out analysis/insect_search_swing.csv --swing
-    python analysis/insect_search.py --out analysis/insect_search_goal_parallel.csv --goal-parallel
-    python analysis/insect_search.py --out analysis/insect_search_goal_steer.csv --goal-steer
-    python analysis/insect_search.py --out analysis/insect_search_goal_steer_refine.csv --goal-steer-refine --seed 32
+    python -m analysis.insect_search --out analysis/searches/insect_search.csv [--ics 32]
+    python -m analysis.insect_search --out analysis/searches/insect_search_refine.csv --refine
+    python -m analysis.insect_search --out analysis/searches/insect_search_goal.csv --goal
+    python -m analysis.insect_search --out analysis/searches/insect_search_goal_long.csv --goal-long
+    python -m analysis.insect_search --out analysis/searches/insect_search_goal_splay.csv --goal-splay
+    python -m analysis.insect_search --out analysis/searches/insect_search_goal_refine.csv --goal-refine --seed 32
+    python -m analysis.insect_search --out analysis/searches/insect_search_scale.csv --scale
+    python -m analysis.insect_search --out analysis/searches/insect_search_torque.csv --torque
+    python -m analysis.insect_search --out analysis/searches/insect_search_swing.csv --swing
+    python -m analysis.insect_search --out analysis/searches/insect_search_goal_parallel.csv --goal-parallel
+    python -m analysis.insect_search --out analysis/searches/insect_search_goal_steer.csv --goal-steer
+    python -m analysis.insect_search --out analysis/searches/insect_search_goal_steer_refine.csv --goal-steer-refine --seed 32
 """
 
 import argparse
@@ -28,7 +28,6 @@ import dataclasses
 import itertools
 import math
 import pathlib
-import sys
 import tempfile
 import time
 
@@ -36,12 +35,11 @@ import mujoco
 import numpy as np
 import pandas as pd
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
-from cmsweep import cpu_batch  # noqa: E402
-from cmsweep.model.body import load_body  # noqa: E402
-from cmsweep.measures.table import analyse  # noqa: E402
-from cmsweep.model.params import Setup, make_params  # noqa: E402
-from cmsweep.experiments.presets import PRESETS  # noqa: E402
+from cmsweep.engine import simulate
+from cmsweep.experiments.presets import PRESETS
+from cmsweep.measures.table import analyse
+from cmsweep.model.body import load_body
+from cmsweep.model.params import Setup, make_params
 
 TMP = pathlib.Path(tempfile.mkdtemp(prefix="insect_search_"))
 
@@ -117,7 +115,7 @@ def run_case(body, preset, a, steps, ics, seed=0):
     e = PRESETS[preset]
     setup = Setup(body.name, e.rule, e.sensor, steps)
     plist = [make_params(a, e.eps1, e.eps2, e.gains, s, body.n_elements) for s in range(seed, seed + ics)]
-    trace = cpu_batch.run_batch(body, setup, plist)
+    trace = simulate(body, setup, plist, "mujoco")
     return pd.DataFrame(analyse(trace, body.tc, body))
 
 
@@ -183,7 +181,7 @@ SEARCHES = {
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True)
     ap.add_argument("--ics", type=int, default=32)
     ap.add_argument("--seed", type=int, default=0, help="first IC seed (fresh seeds check a choice)")

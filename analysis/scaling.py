@@ -2,7 +2,7 @@
 instance-steps/s against batch size per workload and backend (left), and against the number of
 elements, 12 / 24 / 48 fibres, at the largest batch measured for each (right).
 
-    python analysis/scaling.py FILE.csv OUT.png [--title "2-core CPU"]
+    python -m analysis.scaling FILE.csv OUT.png [--title "2-core CPU"]
 """
 
 import argparse
@@ -20,7 +20,7 @@ def elements(workload):
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("csv")
     ap.add_argument("png")
     ap.add_argument("--title", default="")

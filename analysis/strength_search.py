@@ -1,20 +1,21 @@
 """Search of the muscles' peak force F0 (the paper gives no muscle strength) over every
-muscle-joint claim of cmsweep/reproduce.py (issue 5).
+muscle-joint claim of cmsweep.experiments.claims.
 
 F0 scales by f in all four muscle bodies alike (MuJoCo muscle gainprm[2] = biasprm[2] = force),
 and the tension sensor's normalisation (-0.4 F0, muscle_joint*.toml) with it, so the fed-back
-tension stays relative to the muscle's own strength. Each f runs the claims on the exact path
-over the report's ICs and is scored by reproduce.evaluate (the report's own measures).
+tension stays relative to the muscle's own strength. Each f runs the claims on the float64
+reference backend over the report's ICs and is scored by each claim's predicate (the report's own
+measures).
 
-    python analysis/strength_search.py --out analysis/strength_search.csv [--factors 0.5,0.75,1,1.5,2]
+    python -m analysis.strength_search --out analysis/searches/strength_search.csv [--factors 0.5,0.75,1,1.5,2]
 """
 
 import copy
 import dataclasses
 
-from claim_search import main
+from cmsweep.experiments.claims import CLAIMS
 
-from cmsweep.reports.reproduce import CLAIMS
+from analysis.claim_search import main
 
 
 def stronger(body, f):
@@ -28,4 +29,5 @@ def stronger(body, f):
 
 
 if __name__ == "__main__":
-    main([c for c in CLAIMS if c.model.startswith("muscle_joint")], stronger, "0.5,0.75,1,1.5,2")
+    main([c for c in CLAIMS if c.experiment().model.startswith("muscle_joint")], stronger, "0.5,0.75,1,1.5,2",
+         __doc__.splitlines()[0])
