@@ -8,6 +8,8 @@ anything runs or is written.
 import argparse
 import sys
 
+import numpy as np
+
 from cmsweep.errors import InputError
 from cmsweep.experiments.presets import PRESETS
 from cmsweep.model.body import available_models
@@ -150,6 +152,30 @@ def _add_lyap(sub):
                    help="numpy: float64 reference; jax: the batched float32 estimator")
 
 
+def _add_classify(sub):
+    p = sub.add_parser("classify", help="Table 2 class, onset, period and switches of any (x, y) trace file",
+                       description="Judges a trace by the rule of the sweeps (docs/measurements.md): a `run` "
+                                   "parquet, a CSV with a header, or a text file of numbers.")
+    p.add_argument("file", help="trace file: .parquet, .csv or text")
+    p.add_argument("--columns", default="x,y", help="the two columns of the global variable: names, or numbers "
+                                                    "for a text file (default x,y)")
+    p.add_argument("--tc", type=float, help="chaos period in s (default: the file's metadata, else 0.21)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (class, still, onset_s, "
+                                                       "period_steps, switches, patterns, ...)")
+
+
+def _add_itinerancy(sub):
+    p = sub.add_parser("itinerancy", help="the rhythmic patterns of a spec's runs and the switches between them",
+                       description="Per cell of a spec: pattern types across initial conditions (nodes), "
+                                   "switches from one to the next (edges) and dwell times; writes "
+                                   "DIR/patterns.csv, DIR/switches.csv and DIR/switch_graph.png.")
+    p.add_argument("--spec", required=True, help="sweep spec (sweeps/NAME.toml)")
+    p.add_argument("--ics", type=int, help="initial conditions per cell (default: the spec's)")
+    p.add_argument("--steps", type=int, help="chaos steps (default: the spec's)")
+    p.add_argument("--backend", default="mujoco", help=BACKEND_HELP + " (default mujoco)")
+    p.add_argument("--out", required=True, help="output directory")
+
+
 def _add_coupled_map(sub, kind, eq):
     p = sub.add_parser(kind, help=f"the pure {kind.upper()} {eq}: cluster count and phase")
     p.add_argument("--a", type=float, required=True)
@@ -165,7 +191,8 @@ def parser():
     p = _Parser(prog="python -m cmsweep", description=__doc__.split("\n\n")[0], epilog=EXAMPLES,
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
-    for add in (_add_run, _add_grid, _add_reproduce, _add_render, _add_verify, _add_behaviour, _add_bench, _add_lyap):
+    for add in (_add_run, _add_grid, _add_reproduce, _add_render, _add_verify, _add_behaviour, _add_bench, _add_lyap,
+                _add_classify, _add_itinerancy):
         add(sub)
     _add_coupled_map(sub, "gcm", "eq. (2)")
     _add_coupled_map(sub, "cml", "eq. (1)")
@@ -304,6 +331,52 @@ def _cmd_lyap(args):
     return 0
 
 
+def _cmd_classify(args):
+    import json
+
+    from cmsweep.measures.table import judge
+    from cmsweep.pipeline.series_file import read_xy
+
+    xy, tc = read_xy(args.file, args.columns)
+    tc = args.tc or tc or 0.21
+    if tc <= 0:
+        raise InputError(f"--tc {tc}: must be positive")
+    if not np.isfinite(xy).all():
+        raise InputError(f"{args.file}: the trace has non-finite values (a diverged run?)")
+    result = judge(xy, tc)
+    if args.json:                               # JSON has no NaN: an undefined value is null
+        def plain(v):
+            if isinstance(v, dict):
+                return {k: plain(x) for k, x in v.items()}
+            if isinstance(v, list):
+                return [plain(x) for x in v]
+            return None if isinstance(v, float) and np.isnan(v) else v
+        print(json.dumps(plain(result)))
+        return 0
+    onset = "" if np.isnan(result["onset_s"]) else f", order from {result['onset_s']:.1f} s"
+    period = "" if np.isnan(result["period_steps"]) else f", period {result['period_steps']:.2f} chaos steps"
+    print(f"class {result['class']}{' (still)' if result['still'] else ''}{onset}{period}; "
+          f"{result['n_patterns']} pattern(s), {result['switches']} switch(es)")
+    for p in result["patterns"]:
+        shape = f"axis {p['axis_deg']:.0f} deg" if p["rotation"] == 0 else ("anticlockwise" if p["rotation"] > 0 else "clockwise")
+        print(f"  {p['start_s']:7.1f}-{p['end_s']:7.1f} s  period {p['period_steps']:6.2f}  {shape}  "
+              f"amplitude {p['amplitude']:.3g} m")
+    return 0
+
+
+def _cmd_itinerancy(args):
+    from cmsweep.api import make_sweep
+    from cmsweep.engine import resolve_backend
+    from cmsweep.reports.itinerancy import run_itinerancy
+
+    backend = resolve_backend(args.backend)
+    sweep = make_sweep(args.spec, ics=args.ics, steps=args.steps, tangent=False)
+    nodes, edges = run_itinerancy(sweep, backend, args.out)
+    print(f"wrote {args.out}/patterns.csv ({len(nodes)} pattern types over {nodes['cell'].nunique() if len(nodes) else 0} "
+          f"cells with rhythm), switches.csv ({int(edges['count'].sum()) if len(edges) else 0} switches), switch_graph.png")
+    return 0
+
+
 def _cmd_coupled_map(args):
     from cmsweep.measures.clusters import count_clusters, iterate, phase
 
@@ -322,7 +395,7 @@ def _cmd_coupled_map(args):
 
 COMMANDS = {"run": _cmd_run, "grid": _cmd_grid, "reproduce": _cmd_reproduce, "render": _cmd_render,
             "verify": _cmd_verify, "behaviour": _cmd_behaviour, "bench": _cmd_bench, "lyap": _cmd_lyap,
-            "gcm": _cmd_coupled_map, "cml": _cmd_coupled_map}
+            "classify": _cmd_classify, "itinerancy": _cmd_itinerancy, "gcm": _cmd_coupled_map, "cml": _cmd_coupled_map}
 
 
 def main(argv=None):

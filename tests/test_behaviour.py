@@ -1,6 +1,6 @@
 """Section 3.1.2 of the paper, measured on the exact path (CPU MuJoCo, 310 chaos steps):
 no feedback -> chaotic, unclustered; tension Type-A -> rhythmic later, clustered;
-length Type-B -> rhythmic from the start. Rhythmic = rhythmicity > 0.8 (cmsweep.measures.rhythm)."""
+length Type-B -> rhythmic from the start. Rhythmic = rhythmicity >= RHYTHMIC (cmsweep.measures.rhythm)."""
 
 import numpy as np
 
@@ -28,12 +28,12 @@ def test_tension_type_a_becomes_rhythmic_with_clusters(body):
     runs = _runs(body, "fig4", range(10))
     late = np.array([rhythmicity(tr.xy, 150) for tr in runs])
     clusters = np.array([count_clusters(tr.u_out) for tr in runs])
-    ordered = late > RHYTHMIC
+    ordered = late >= RHYTHMIC
     assert ordered.sum() >= 5                       # measured 7/10 seeds
     assert (clusters[ordered] < 12).all()           # ordered runs are clustered
 
 
 def test_length_type_b_is_rhythmic_from_the_start(body):
     for tr in _runs(body, "fig5", range(5)):
-        assert rhythmicity(tr.xy, 10, 110) > RHYTHMIC
-        assert rhythmicity(tr.xy, 150) > RHYTHMIC
+        assert rhythmicity(tr.xy, 10, 110) >= RHYTHMIC
+        assert rhythmicity(tr.xy, 150) >= RHYTHMIC

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from cmsweep.measures.motion import angle_between, direction, direction_switches, lean, motion_type, rotation, straightness
+from cmsweep.measures.motion import direction, direction_switches, lean, motion_type, rotation, straightness
+from cmsweep.measures.order import angle_between
 
 T = np.arange(310)
 

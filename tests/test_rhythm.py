@@ -1,82 +1,144 @@
-"""Rhythmicity (rhythm.py): periodic swings of any direction score near 1 up to the estimator's
-stated ceiling, drift and noise do not, and a motionless axis does not poison the other."""
+"""Rhythm (rhythm.py) and Table 2 classes (order.py) on signals of known kind: periodic swings of
+any period from 2 to 60 chaos steps, integer or not, in 1 % noise are rhythmic with their period;
+chaos, noise and drift are not; the class follows Table 2's words."""
 
 import numpy as np
 import pytest
 
-from cmsweep.measures.order import classify, window_features
-from cmsweep.measures.rhythm import rhythm_onset, rhythmicity
+from cmsweep.measures.order import classify, describe_batch, run_patterns, window_features
+from cmsweep.measures.rhythm import HOP, MAX_LAG, RHYTHMIC, WINDOW, rhythm_onset, rhythm_peak, rhythm_windows, rhythmicity
 from conftest import logistic_series
 
 T = 310
-n = np.arange(T)
+TC = 0.21
+RNG = np.random.default_rng(7)
 
 
-def swing(period, angle=0.3, amp=0.1, phase=0.4):
-    s = amp * np.sin(2 * np.pi * n / period + phase)
-    return np.stack([s * np.cos(angle), s * np.sin(angle)], axis=-1)
+def swing(period, angle=0.3, amp=0.1, phase=0.4, noise=0.01, n=T):
+    """A straight swing of `period` chaos steps along `angle` (rad), with Gaussian noise of
+    `noise` times the amplitude on both axes."""
+    s = amp * np.sin(2 * np.pi * np.arange(n) / period + phase)
+    xy = np.stack([s * np.cos(angle), s * np.sin(angle)], axis=-1)
+    return xy + noise * amp * RNG.normal(size=xy.shape)
 
 
-@pytest.mark.parametrize("period", [2, 3, 4, 5, 7])
+def chaos(n=T, amp=0.1):
+    """Two independent chaotic logistic series (a = 1.7 and 1.9) as x and y."""
+    return amp * np.stack([logistic_series(1.7, n, x0=0.3), logistic_series(1.9, n, x0=0.1)], axis=-1)
+
+
+@pytest.mark.parametrize("period", [2, 3, 3.3, 4.5, 5.5, 6.5, 7.5, 9, 12, 18, 24, 40, 60])
+def test_swings_of_any_period_are_class_a_with_their_period(period):
+    xy = swing(period)
+    d = describe_batch(xy[None], TC)
+    assert d["order_class"][0] == "A" and d["order_onset_s"][0] == pytest.approx(10 * TC)
+    assert d["period_steps"][0] == pytest.approx(period, rel=0.03)
+    assert d["n_switches"][0] == 0 and d["n_patterns"][0] == 1
+    r, p = rhythm_peak(xy)
+    assert r >= RHYTHMIC and p == pytest.approx(period, rel=0.03)
+
+
 @pytest.mark.parametrize("angle", [0.0, 0.3, np.pi / 2])
-def test_periodic_swings_are_rhythmic_along_any_axis(period, angle):
+def test_the_axis_of_a_swing_and_a_still_axis(angle):
     """angle 0 and pi/2 leave one axis exactly still, which must weigh nothing."""
-    xy = swing(period, angle)
-    assert rhythmicity(xy) > 0.9
-    assert classify(xy, 0.21) == ("A", pytest.approx(10 * 0.21))
-    assert set(window_features(xy).period.tolist()) == {period}
+    d = describe_batch(swing(5, angle, noise=0.0)[None], TC)
+    assert d["order_class"][0] == "A"
+    assert d["axis_deg"][0] == pytest.approx(np.degrees(angle) % 180, abs=1.0)
+    assert d["rotation"][0] == 0
 
 
-def test_the_biased_ceiling_is_as_documented():
-    """A period-P swing scores about (T - P) / T in a T-step window: 40-step windows admit
-    periods up to 7, the 160 late steps up to 31."""
-    for period in (4, 8, 10, 16):
-        r = window_features(swing(period)).rhythmicity
-        assert np.median(r) == pytest.approx((40 - period) / 40, abs=0.03)
-    assert classify(swing(10), 0.21)[0] == "C"
-    assert rhythmicity(swing(20)) == pytest.approx((160 - 20) / 160, abs=0.03)
+def test_rotation_and_its_sense():
+    t = np.arange(T)
+    circle = 0.1 * np.stack([np.cos(2 * np.pi * t / 7), np.sin(2 * np.pi * t / 7)], axis=-1)
+    for xy, sense in ((circle, 1), (circle[:, ::-1], -1)):
+        d = describe_batch(xy[None], TC)
+        assert d["order_class"][0] == "A" and d["rotation"][0] == sense and np.isnan(d["axis_deg"][0])
+        assert d["period_steps"][0] == pytest.approx(7, rel=0.03)
 
 
-def test_drift_and_noise_are_not_rhythm():
-    rng = np.random.default_rng(0)
-    ramp = np.stack([n * 1e-3, n * 5e-4], axis=-1)
-    walk = np.cumsum(rng.normal(size=(T, 2)), axis=0)
-    noise = rng.normal(size=(T, 2))
-    for xy in (ramp, walk):
-        assert rhythmicity(xy) < 0.1 and np.nanmax(window_features(xy).rhythmicity) < 0.1
-        assert classify(xy, 0.21)[0] == "C"
-    assert rhythmicity(noise) < 0.4 and classify(noise, 0.21)[0] == "C"
+def test_chaos_noise_and_drift_are_class_c():
+    t = np.arange(T)
+    ramp = np.stack([t * 1e-3, t * 5e-4], axis=-1)
+    walk = np.cumsum(RNG.normal(size=(T, 2)), axis=0)
+    noise = RNG.normal(size=(T, 2))
+    for xy in (chaos(), ramp, walk, noise):
+        assert classify(xy, TC) == ("C", pytest.approx(np.nan, nan_ok=True))
+        _, r, _ = rhythm_windows(xy)
+        assert np.nanmax(r) < RHYTHMIC
     # an oscillation riding on a small drift is still rhythmic
-    assert rhythmicity(swing(3) + ramp * 0.1) > 0.9
+    assert rhythmicity(swing(3) + ramp * 0.1) >= RHYTHMIC
 
 
-def test_logistic_map_scores_about_one_half_and_still_is_nan():
-    chaos = logistic_series(1.6, n=T + 1, skip=699 - T)
-    xy = np.stack([chaos[1:], chaos[:-1]], axis=1)
-    assert 0.4 < rhythmicity(xy) < 0.65
-    assert np.isnan(rhythmicity(np.zeros((T, 2))))
+def test_the_bare_logistic_map_is_not_rhythmic():
+    """a = 1.7 (one-band chaos): its chance near-recurrences stay below the threshold."""
+    c = logistic_series(1.7, n=T + 1)
+    xy = 0.1 * np.stack([c[1:], c[:-1]], axis=1)
+    assert classify(xy, TC)[0] == "C" and rhythmicity(xy) < RHYTHMIC
+
+
+def test_chaos_then_a_lasting_rhythm_is_a_with_its_onset():
+    xy = np.concatenate([chaos()[:100], swing(5)[100:]])
+    cls, onset = classify(xy, TC)
+    assert cls == "A" and 90 * TC <= onset <= 110 * TC
+
+
+def test_rhythm_chaos_and_another_rhythm_is_b():
+    xy = np.concatenate([swing(5)[:100], chaos()[100:200], swing(8, angle=1.5)[200:]])
+    d = describe_batch(xy[None], TC)
+    assert d["order_class"][0] == "B" and d["order_onset_s"][0] == pytest.approx(10 * TC)
+    assert d["n_patterns"][0] == 2 and d["n_switches"][0] == 1
+
+
+def test_rhythm_that_breaks_into_disorder_is_b_and_the_same_pattern_again_is_no_switch():
+    breaks = np.concatenate([swing(5)[:150], chaos()[150:]])
+    again = np.concatenate([swing(5)[:100], chaos()[100:180], swing(5)[180:]])
+    for xy in (breaks, again):
+        d = describe_batch(xy[None], TC)
+        assert d["order_class"][0] == "B" and d["n_switches"][0] == 0 and d["n_patterns"][0] == 1
+    assert len(run_patterns(again[None])[0]) == 2              # two stretches of the one pattern
+
+
+def test_a_swing_that_turns_by_90_degrees_half_way_is_b_with_one_switch():
+    xy = np.concatenate([swing(5)[:155], swing(5, angle=0.3 + np.pi / 2)[155:]])
+    d = describe_batch(xy[None], TC)
+    assert d["order_class"][0] == "B" and d["n_switches"][0] == 1 and d["n_patterns"][0] == 2
+    first, second = run_patterns(xy[None])[0]        # each ends or starts within a window of the turn
+    assert 155 - WINDOW <= first.end <= 155 + HOP and 155 - HOP <= second.start <= 155 + WINDOW
+    assert d["mean_dwell_s"][0] == pytest.approx(np.mean([first.steps, second.steps]) * TC)
+
+
+def test_a_rhythm_seen_only_at_the_very_end_is_not_lasting():
+    """Rule.min_lasting (60 steps) of rhythm to the end make A; 50 are a rhythm that appears (B)."""
+    assert classify(np.concatenate([chaos()[:250], swing(4)[250:]]), TC) == ("A", pytest.approx(250 * TC))
+    assert classify(np.concatenate([chaos()[:260], swing(4)[260:]]), TC)[0] == "B"
 
 
 def test_rhythm_onset_finds_where_a_lasting_swing_starts():
-    rng = np.random.default_rng(2)
-    xy = np.concatenate([0.1 * rng.normal(size=(100, 2)), swing(3)[100:]])
-    assert 100 <= rhythm_onset(xy) <= 130
+    xy = np.concatenate([0.1 * RNG.normal(size=(100, 2)), swing(3)[100:]])
+    assert 90 <= rhythm_onset(xy) <= 110
     assert rhythm_onset(swing(3)) == 10
-    assert rhythm_onset(0.1 * rng.normal(size=(T, 2))) == -1
+    assert rhythm_onset(0.1 * RNG.normal(size=(T, 2))) == -1
+
+
+def test_windows_see_periods_up_to_the_maximal_lag_at_both_ends():
+    """A window is compared with the block MAX_LAG steps later or earlier, whichever the run holds:
+    every window of a period-60 swing, the first and the last included, is rhythmic."""
+    f = window_features(swing(MAX_LAG))
+    assert np.all(f.rhythmicity >= RHYTHMIC) and np.allclose(f.period, MAX_LAG, rtol=0.03)
 
 
 def test_a_body_at_rest_is_still_not_rhythmic():
-    """The rounding residue of a resting body (1e-10 m) has an autocorrelation of its own: it is
-    below the motion floor, so neither rhythmic nor a class; the row says `still`."""
+    """The rounding residue of a resting body (1e-10 m) recurs in its own way: it is below the
+    motion floor, so neither rhythmic nor a class; the row says `still`."""
     from cmsweep.measures.table import analyse
     from cmsweep.model.trace import Trace
 
-    residue = 1e-10 * swing(3)
-    assert np.isnan(rhythmicity(residue)) and classify(residue, 0.21)[0] == "C"
-    xy = np.stack([swing(3), residue, swing(3) * 1e-3])           # moving, at rest, a 0.2 mm swing
+    residue = 1e-10 * swing(3, noise=0.0)
+    assert np.isnan(rhythmicity(residue)) and classify(residue, TC)[0] == "C"
+    xy = np.stack([swing(3), residue, swing(3) * 1e-3])           # moving, at rest, a 0.1 mm swing
     B = len(xy)
     trace = Trace(xy=xy, u_out=np.random.default_rng(0).uniform(-1, 1, (B, T, 12)),
                   contact=np.zeros((B, T), np.int32), diverged=np.zeros(B, bool), lyap_true=np.zeros(B))
-    cols = analyse(trace, 0.21)
+    cols = analyse(trace, TC)
     assert cols["still"].tolist() == [False, True, True]
     assert cols["order_class"].tolist() == ["A", "C", "A"]      # a small swing is still a rhythm

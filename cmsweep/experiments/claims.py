@@ -20,8 +20,8 @@ import numpy as np
 from cmsweep.experiments.presets import PRESETS
 from cmsweep.measures import locomotion
 from cmsweep.measures.clusters import count_clusters
-from cmsweep.measures.motion import angle_between, direction, direction_switches, motion_type, straightness
-from cmsweep.measures.order import classify
+from cmsweep.measures.motion import direction, direction_switches, motion_type, straightness
+from cmsweep.measures.order import angle_between, classify
 from cmsweep.model.trace import stack_traces
 
 REPRODUCED, PARTLY = 0.8, 0.3

@@ -4,8 +4,8 @@ All take the (x, y) trace of one run (n_steps, 2), sampled every chaos step.
 
   direction(xy)        principal axis of (x, y) in degrees [0, 180): the direction of oscillation
   straightness(xy)     1 - minor/major standard deviation: 1 for a straight swing, 0 for a circle
-  direction_switches   how often the rhythmic pattern changes between runs of rhythmic windows
-                       (order.window_features): Fig. 6's change of oscillating direction
+  direction_switches   how often the rhythmic pattern (order.patterns) changes from one stretch to
+                       the next: Fig. 6's change of oscillating direction
   rotation(xy)         mean of sin(turn) of (x, y) about the joint axis per chaos step (the
                        signed area swept, so a swing through the axis scores 0), and the share of
                        steps turning the majority way: orderly rotation
@@ -16,8 +16,9 @@ All take the (x, y) trace of one run (n_steps, 2), sampled every chaos step.
 
 import numpy as np
 
-from cmsweep.measures.order import ANGLE_TOL, HOP, WINDOW, _same_pattern, window_features
-from cmsweep.measures.rhythm import RHYTHMIC
+from cmsweep.measures import order
+from cmsweep.measures.order import run_patterns, same_pattern
+from cmsweep.measures.rhythm import rhythmicity
 
 STILL = 1e-3          # m: a peak-to-peak swing below 1 mm is no motion
 ROTATING = 0.8        # share of steps turning the same way
@@ -37,29 +38,12 @@ def straightness(xy):
     return float(1.0 - np.sqrt(max(evals[0], 0.0) / max(evals[1], 1e-30)))
 
 
-def angle_between(d1, d2):
-    """Difference of two axis directions (degrees mod 180), in [0, 90]."""
-    d = abs(d1 - d2) % 180.0
-    return min(d, 180.0 - d)
-
-
-def direction_switches(xy, threshold=RHYTHMIC, angle_tol=ANGLE_TOL, start=10):
-    """Number of changes of pattern (period or direction) between rhythmic windows (from chaos
-    step start on) that follow each other without overlap: overlapping windows drift gradually
-    across a switch, so each rhythmic window is compared with the one a full window later, and a
-    counted switch moves the comparison past it."""
-    f = window_features(xy, start=start)
-    rhythmic = np.nan_to_num(f.rhythmicity, nan=0.0) > threshold
-    gap = max(1, WINDOW // HOP)
-    switches, i = 0, 0
-    while i + gap < len(rhythmic):
-        j = i + gap
-        if rhythmic[i] and rhythmic[j] and not _same_pattern(f, i, j, angle_tol, 0.5):
-            switches += 1
-            i = j
-        else:
-            i += 1
-    return switches
+def direction_switches(xy, start=10):
+    """Number of changes of pattern (period, direction or sense of turning) from one rhythmic
+    stretch of the run to the next, counting those whose later stretch starts at chaos step
+    `start` or after."""
+    pats = run_patterns(np.asarray(xy)[None])[0]
+    return sum(not same_pattern(p, q) for p, q in zip(pats, pats[1:]) if q.start >= start)
 
 
 def rotation(xy):
@@ -87,11 +71,9 @@ def motion_type(xy, start=150):
                  mean sin(turn) above 0.1;
     leaning      its mean offset exceeds LEANING times its spread (held to one side, small swing);
     alternating  rhythmic windows with at least one direction switch;
-    oscillation  rhythmic (rhythmicity > RHYTHMIC over the window) without switches;
+    oscillation  rhythmic (rhythmicity >= the rule's threshold over the window) without switches;
     aperiodic    anything else;
     diverged     the state became non-finite in the window (no motion type)."""
-    from cmsweep.measures.rhythm import rhythmicity
-
     w = xy[start:]
     if not np.all(np.isfinite(w)):
         return "diverged"
@@ -104,6 +86,6 @@ def motion_type(xy, start=150):
         return "leaning"
     if direction_switches(xy, start=start) > 0:
         return "alternating"
-    if rhythmicity(xy, start) > RHYTHMIC:
+    if rhythmicity(xy, start) >= order.RULE.threshold:
         return "oscillation"
     return "aperiodic"

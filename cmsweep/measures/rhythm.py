@@ -1,95 +1,200 @@
-"""Rhythmicity of the global variable of a run.
+"""Rhythm of the global variable: recurrence of the (x, y) motion at some lag, of any period.
 
-Rhythmicity of (x, y) over a window of T chaos steps is the largest autocorrelation at lags
-2..max_lag that follow a dip below zero, with x and y pooled by their variances (so the axis that
-moves dominates and a motionless axis adds nothing).
-- The estimator is the biased one (lag k summed over its T - k products, divided by T): it keeps
-  the noise of the long lags down, at the price of a ceiling: a perfectly periodic swing of
-  period P scores (T - P) / T. In the 40-step windows of the orderliness class that admits
-  periods up to 7 chaos steps as rhythmic (1.5 s at Tc = 0.21; the swings of these bodies have
-  periods of 2-4 steps), in the 160 late steps of `rhythmicity` periods up to 31.
-- Only lags after the first one with autocorrelation <= 0 count: an oscillation swings through
-  its mean within half a period, while a slow drift (a ramp, a random walk, a body that creeps)
-  stays correlated with itself at every short lag and would otherwise score near 1. A window
-  whose autocorrelation does not cross zero by max_lag scores 0 (no oscillation).
-The bare logistic map at a = 1.6 scores about 0.5 at lag 2 and noise 0.1-0.4, so the threshold
-for "rhythmic" is 0.8 (docs/measurements.md, "Rhythmicity").
-All functions take NumPy arrays with any leading batch axes.
+Method. A stretch of motion is rhythmic when it comes back on itself: for a block A of L chaos
+steps and the same block B shifted by a lag k, the normalised squared difference
+
+    d(k) = mean_t |p(t) - p(t + k)|^2 / (var A + var B)        (p = (x, y), var pooled over x, y)
+
+is 0 for an exact recurrence, about 1 for unrelated motion (noise, chaos past its correlation
+time) and grows with k for a drift (the blocks' means differ). Slow smooth motion is also close to
+itself at short lags, so, as YIN does for the pitch of sound (de Cheveigne & Kawahara, J. Acoust.
+Soc. Am. 111, 1917 (2002)), d is also compared with its own mean over shorter lags,
+
+    d'(k) = d(k) / mean_{j <= k} d(j)        (the cumulative mean normalised difference),
+
+which stays near 1 or above at the short lags of a slow motion and dips to 0 at its period. The
+score of lag k is 1 - max(d(k), d'(k)) and the rhythmicity of a block is the best score over lags
+2..MAX_LAG: a periodic swing of any period up to MAX_LAG, integer or not, in a few per cent of
+noise scores near 1 (a non-integer period P recurs at the integer lag nearest a multiple of P), the
+logistic map and noise score near 0 or below. Rhythmic: rhythmicity >= RHYTHMIC, the same 0.8 as a
+correlation of 0.8 at the lag. This is a recurrence test in the sense of recurrence plots
+(Marwan et al., Phys. Rep. 438, 237 (2007)) made on whole blocks, with YIN's guard against short lags.
+
+Windows of a run (for Table 2): blocks of WINDOW steps every HOP steps; each is compared with the
+block k steps later and k steps earlier, whichever the run holds (the better of the two counts),
+so a rhythm is seen from its first window to the run's last one, for lags up to MAX_LAG = 60
+chaos steps (12.6 s at Tc = 0.21 s).
+
+The period: the first lag that is a local best with a score >= RHYTHMIC, refined by a parabola
+through its neighbours; that lag may be a multiple m of a non-integer period, so m is the nearest
+whole number of periods of the window's spectral peak in it (accepted when within PERIOD_TOL)
+and the period is lag / m.
+
+Everything is vectorised over any leading batch axes (NumPy, float64).
 """
 
 import numpy as np
 
-RHYTHMIC = 0.8
+RHYTHMIC = 0.9
+MAX_LAG = 60
+WINDOW, HOP, FIRST = 40, 10, 10          # window length, hop, first step analysed (chaos steps)
+PERIOD_TOL = 0.15                        # relative agreement of the lag / m with the spectral period
 # A body at rest still moves by the rounding of its integrator (x, y ranges of 1e-11 to 1e-9 m in
-# the Fig. 7 grid's resting runs); that residue has an autocorrelation of its own and is no
-# rhythm, so a window whose pooled standard deviation is below MOTION_FLOOR (in the units of xy,
-# metres) counts as motionless.
+# the Fig. 7 grid's resting runs); that residue recurs in its own way and is no rhythm, so a block
+# whose pooled standard deviation is below MOTION_FLOOR (metres) counts as motionless.
 MOTION_FLOOR = 1e-6
 
 
-def pooled_autocorrelation(w, max_lag):
-    """w (..., axes, T) -> autocorrelation at lags 0..max_lag (..., max_lag + 1), pooled over the
-    axes: sum of the axes' autocovariances (biased: lag k's products summed and divided by T)
-    divided by the sum of their variances. NaN where the motion is below MOTION_FLOOR (a constant
-    window included) or a value is not finite."""
-    v = w - w.mean(axis=-1, keepdims=True)
-    T = v.shape[-1]
-    cov = np.stack([(v[..., : T - k] * v[..., k:]).sum(axis=-1) / T for k in range(max_lag + 1)], axis=-1)
-    var = cov[..., 0].sum(axis=-1)
-    var = np.where(var < MOTION_FLOOR ** 2, np.nan, var)
+def _prefix(series):
+    """Prefix sums (..., T + 1) of series (..., T), for sums over any block in O(1)."""
+    return np.concatenate([np.zeros(series.shape[:-1] + (1,)), np.cumsum(series, axis=-1)], axis=-1)
+
+
+def _block_sums(prefix, starts, length):
+    """Sums over [s, s + length) for each s of starts (..., W) from prefix sums; NaN where the
+    block leaves the series."""
+    T = prefix.shape[-1] - 1
+    if T < length:
+        return np.full(prefix.shape[:-1] + (len(starts),), np.nan)
+    ok = (starts >= 0) & (starts + length <= T)
+    s = np.clip(starts, 0, T - length)
+    return np.where(ok, prefix[..., s + length] - prefix[..., s], np.nan)
+
+
+def lag_scores(xy, starts, length, max_lag=MAX_LAG):
+    """Scores (..., W, max_lag + 1) of lags 0..max_lag for the blocks [s, s + length) of xy
+    (..., T, 2), the better of the forward and backward comparison; NaN where neither fits in the
+    run or the block does not move (lags 0 and 1 are NaN: a period is at least 2 steps)."""
+    xy = np.asarray(xy, np.float64)
+    T, L = xy.shape[-2], length
+    px, py, psq = _prefix(xy[..., 0]), _prefix(xy[..., 1]), _prefix((xy * xy).sum(axis=-1))
+
+    def sq_and_var(block_starts):     # sum of |p|^2 and the pooled variance of the blocks
+        sq = _block_sums(psq, block_starts, L)
+        mx, my = _block_sums(px, block_starts, L) / L, _block_sums(py, block_starts, L) / L
+        return sq, sq / L - mx * mx - my * my
+
+    own, var_a = sq_and_var(starts)
+    moving = var_a >= MOTION_FLOOR ** 2
+    d = {1: np.full(xy.shape[:-2] + (len(starts), max_lag), np.nan)}
+    d[-1] = d[1].copy()
+    for k in range(1, min(max_lag, T - 1) + 1):          # longer lags do not fit in the run
+        pprod = _prefix((xy[..., : T - k, :] * xy[..., k:, :]).sum(axis=-1))     # p(t) . p(t + k)
+        for direction in (1, -1):
+            other, var_b = sq_and_var(starts + direction * k)
+            cross = _block_sums(pprod, starts if direction == 1 else starts - k, L)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                d[direction][..., k - 1] = (own + other - 2.0 * cross) / L / (var_a + var_b)
+    best = []
+    for direction in (1, -1):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cmnd = d[direction] * np.arange(1, max_lag + 1) / np.cumsum(d[direction], axis=-1)
+            best.append(1.0 - np.fmax(d[direction], cmnd))          # NaN-safe max: both must be small
+    scores = np.full(xy.shape[:-2] + (len(starts), max_lag + 1), np.nan)
+    scores[..., 1:] = np.fmax(best[0], best[1])
+    scores[..., :2] = np.nan
+    return np.where(moving[..., None], scores, np.nan)
+
+
+def _spectral_period(blocks, max_lag):
+    """Period (in steps) of the largest peak of the pooled periodogram of blocks (..., L, 2),
+    periods in [2, max_lag]; Hann window, zero padding, a parabola through the peak (log power)."""
+    L = blocks.shape[-2]
+    n_fft = 256                     # with the parabola, periods to well under 1 %
+    c = blocks - blocks.mean(axis=-2, keepdims=True)
+    power = (np.abs(np.fft.rfft(c * np.hanning(L)[:, None], n=n_fft, axis=-2)) ** 2).sum(axis=-1)
+    freq = np.fft.rfftfreq(n_fft)
+    allowed = (freq >= 1.0 / max_lag) & (freq <= 0.5)
+    power = np.where(allowed, power, 0.0)
+    i = np.clip(np.argmax(power, axis=-1), 1, n_fft // 2 - 1)
+    lp = np.log(np.maximum(power, 1e-300))
+    y0, y1, y2 = (np.take_along_axis(lp, (i + o)[..., None], axis=-1)[..., 0] for o in (-1, 0, 1))
     with np.errstate(invalid="ignore", divide="ignore"):
-        return cov.sum(axis=-2) / var[..., None]
+        off = np.clip(0.5 * (y0 - y2) / (y0 - 2 * y1 + y2), -0.5, 0.5)
+    f = (i + np.nan_to_num(off)) / n_fft
+    return 1.0 / np.maximum(f, 1.0 / max_lag)
 
 
-def first_peak(ac):
-    """ac (..., lags) from pooled_autocorrelation -> (height, lag) of the largest value at lags
-    >= 2 that follow the first lag with ac <= 0 (the lag is the dominant period), at least 0.
-    Height 0 and lag 0 where ac does not cross zero (drift); NaN and lag 0 where ac is NaN (no
-    motion)."""
-    lags = np.arange(ac.shape[-1])
-    crossed = np.cumsum(np.nan_to_num(ac, nan=1.0) <= 0, axis=-1) > 0
-    allowed = crossed & (lags >= 2)
-    masked = np.where(allowed & np.isfinite(ac), ac, -np.inf)
-    lag = np.argmax(masked, axis=-1)
-    height = np.take_along_axis(masked, lag[..., None], axis=-1)[..., 0]
-    none = ~np.isfinite(height)
-    height = np.where(none, 0.0, np.maximum(height, 0.0))   # a peak below zero is no oscillation
-    lag = np.where(none, 0, lag)
-    still = np.isnan(ac[..., 0])
-    return np.where(still, np.nan, height), np.where(still, 0, lag)
+def best_lag(scores, threshold=RHYTHMIC):
+    """(rhythmicity, lag) from lag_scores (..., K + 1): the best score (at least 0; NaN where the
+    block does not move), and the first lag that is a local best scoring >= threshold, refined by
+    a parabola (NaN where none)."""
+    r = np.nanmax(np.where(np.isnan(scores), -np.inf, scores), axis=-1)
+    r = np.where(np.isfinite(r), np.maximum(r, 0.0), np.nan)     # 0: no recurrence at any lag
+    K = scores.shape[-1] - 1
+    s = np.nan_to_num(scores, nan=-np.inf)
+    left = np.concatenate([np.full(s.shape[:-1] + (1,), -np.inf), s[..., :-1]], axis=-1)
+    right = np.concatenate([s[..., 1:], np.full(s.shape[:-1] + (1,), -np.inf)], axis=-1)
+    peak = (s >= threshold) & (s >= left) & (s >= right)
+    has = peak.any(axis=-1)
+    k = np.argmax(peak, axis=-1)
+    y0, y1, y2 = (np.take_along_axis(s, np.clip(k + o, 0, K)[..., None], axis=-1)[..., 0] for o in (-1, 0, 1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        off = 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2)
+    off = np.where(np.isfinite(off), np.clip(off, -0.5, 0.5), 0.0)
+    return r, np.where(has, k + off, np.nan)
 
 
-def rhythm_peak(xy, start=150, stop=None, max_lag=60):
-    """(rhythmicity, dominant period in chaos steps) of (x, y) in steps [start, stop):
-    xy (..., n_steps, 2) -> two (...,) arrays; NaN and 0 where the window is too short for lag 2."""
-    w = np.moveaxis(np.asarray(xy, dtype=np.float64)[..., start:stop, :], -1, -2)  # (..., 2, T)
-    max_lag = min(max_lag, w.shape[-1] - 2)
+def period_from_lag(lag, blocks, max_lag=MAX_LAG):
+    """The period of a block whose motion recurs at `lag` (..., may be NaN): lag / m, m the
+    nearest whole number of the block's spectral periods in the lag when that agrees within
+    PERIOD_TOL, else 1. The spectrum is taken only where there is a lag."""
+    lag = np.asarray(lag, np.float64)
+    period = lag.copy()
+    has = np.isfinite(lag)
+    if has.any():
+        p_spec = _spectral_period(blocks[has], max_lag)
+        m = np.maximum(np.round(lag[has] / p_spec), 1.0)
+        agree = np.abs(lag[has] / m - p_spec) <= PERIOD_TOL * p_spec
+        period[has] = np.where(agree, lag[has] / m, lag[has])
+    return period
+
+
+def window_starts(n_steps, window=WINDOW, hop=HOP, first=FIRST):
+    return np.arange(first, n_steps - window + 1, hop)
+
+
+def rhythm_windows(xy, window=WINDOW, hop=HOP, first=FIRST, max_lag=MAX_LAG, threshold=RHYTHMIC):
+    """Per window of a run, xy (..., n_steps, 2): (starts (W,), rhythmicity (..., W), period in
+    chaos steps (..., W), NaN where not rhythmic)."""
+    xy = np.asarray(xy, np.float64)
+    starts = window_starts(xy.shape[-2], window, hop, first)
+    scores = lag_scores(xy, starts, window, max_lag)
+    r, lag = best_lag(scores, threshold)
+    blocks = xy[..., starts[:, None] + np.arange(window), :]       # (..., W, window, 2)
+    period = period_from_lag(lag, blocks, max_lag)
+    return starts, r, np.where(r >= threshold, period, np.nan)
+
+
+def rhythm_peak(xy, start=150, stop=None, max_lag=MAX_LAG):
+    """(rhythmicity, period in chaos steps) of the motion in steps [start, stop) taken as one
+    block, compared with itself at lags up to max_lag within the stretch: xy (..., n_steps, 2) ->
+    two (...,) arrays; NaN where the stretch is too short (fewer than 2 lags) or does not move."""
+    w = np.asarray(xy, np.float64)[..., start:stop, :]
+    T = w.shape[-2]
+    max_lag = min(max_lag, T // 2)
     if max_lag < 2:
-        return np.full(w.shape[:-2], np.nan), np.zeros(w.shape[:-2], int)
-    return first_peak(pooled_autocorrelation(w, max_lag))
+        nan = np.full(w.shape[:-2], np.nan)
+        return nan, nan
+    length = T - max_lag                      # every lag compares `length` steps with their shift
+    scores = lag_scores(w, np.array([0]), length, max_lag)[..., 0, :]
+    r, lag = best_lag(scores)
+    period = period_from_lag(lag, w[..., :length, :], max_lag)
+    return r, np.where(r >= RHYTHMIC, period, np.nan)
 
 
-def rhythmicity(xy, start=150, stop=None, max_lag=60):
-    """Rhythmicity of (x, y) in steps [start, stop): xy (..., n_steps, 2) -> (...,) in [0, 1]
-    (0: no oscillation); NaN where the window is constant (no motion) or non-finite."""
+def rhythmicity(xy, start=150, stop=None, max_lag=MAX_LAG):
+    """Rhythmicity of (x, y) in steps [start, stop): xy (..., n_steps, 2) -> (...,), at most 1
+    (>= RHYTHMIC: rhythmic); NaN where the stretch does not move or is too short."""
     return rhythm_peak(xy, start, stop, max_lag)[0]
 
 
-def sliding_rhythmicity(xy, window=40, hop=10, start=10, max_lag=20):
-    """Rhythmicity of (x, y) in windows [t, t + window) for t = start, start + hop, ...
-    Returns (starts, values)."""
-    n = np.asarray(xy).shape[-2]
-    starts = np.arange(start, n - window + 1, hop)
-    vals = np.stack([rhythmicity(xy, t, t + window, max_lag) for t in starts], axis=-1)
-    return starts, vals
-
-
 def rhythm_onset(xy, threshold=RHYTHMIC, **window_args):
-    """First chaos step from which every sliding window is rhythmic to the end of the run, or -1.
+    """First chaos step from which every window is rhythmic to the end of the run, or -1.
     For one run: xy (n_steps, 2)."""
-    starts, vals = sliding_rhythmicity(xy, **window_args)
-    ok = np.nan_to_num(vals, nan=0.0) > threshold
-    if not ok[-1]:
+    starts, r, _ = rhythm_windows(xy, threshold=threshold, **window_args)
+    ok = np.nan_to_num(r, nan=0.0) >= threshold
+    if not len(ok) or not ok[-1]:
         return -1
     last_bad = np.flatnonzero(~ok)
     return int(starts[0] if len(last_bad) == 0 else starts[last_bad[-1] + 1])

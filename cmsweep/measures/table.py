@@ -5,8 +5,13 @@ holds besides the parameters.
   lyap_true                                          tangent-space exponent of the full system
   true_ordered                                       lyap_true <= order.DELTA
   order_class, order_onset_s                         Table 2 class by the stated rule (order.py)
-  rhythmicity                                        of (x, y) over steps 150.. (rhythm.py;
-                                                     the second half for runs under 300 steps)
+  n_patterns, n_switches, mean_dwell_s               the rhythmic stretches: distinct patterns,
+                                                     changes of pattern, mean duration (s)
+  period_steps, axis_deg, rotation                   the main pattern: period (chaos steps), axis
+                                                     of swing (degrees), sense of turning (+1, -1;
+                                                     0 for a swing); NaN / 0 without rhythm
+  rhythmicity, rhythm_period_steps                   of (x, y) over steps 150.. (rhythm.py; the
+                                                     second half for runs under 300 steps)
   still                                              the body is at rest over those steps: x and
                                                      y move less than motion.STILL peak to peak
   n_clusters                                         element clusters at the end (clusters.py)
@@ -20,15 +25,17 @@ import numpy as np
 from cmsweep.measures import locomotion
 from cmsweep.measures.clusters import count_clusters
 from cmsweep.measures.motion import STILL
-from cmsweep.measures.order import DELTA, classify_batch, paper_measure
-from cmsweep.measures.rhythm import rhythmicity
+from cmsweep.measures.order import DELTA, describe_batch, paper_measure, run_patterns
+from cmsweep.measures.rhythm import rhythm_peak
 
 # The measures need windows of 40 steps and >= 33 samples for k = 30 neighbours after the first
 # 10 steps; below this the analysis is not meaningful and a sweep refuses to run.
 MIN_STEPS = 60
 
+ORDER_COLUMNS = ("order_class", "order_onset_s", "n_patterns", "n_switches", "mean_dwell_s", "period_steps",
+                 "axis_deg", "rotation")
 COLUMNS = ("lyap_x", "lyap_y", "lyap_max", "lyap_singular", "ordered", "lyap_true", "true_ordered",
-           "order_class", "order_onset_s", "rhythmicity", "still", "n_clusters", "diverged")
+           *ORDER_COLUMNS, "rhythmicity", "rhythm_period_steps", "still", "n_clusters", "diverged")
 
 
 def is_mobile(body):
@@ -49,6 +56,27 @@ def columns(body):
     return cols
 
 
+def is_still(xy):
+    """At rest over the late steps (those of `rhythmicity`): x and y move less than STILL peak to
+    peak. Class C by the rule (no rhythm), but a fixed point, not chaos: this tells them apart."""
+    late = min(150, xy.shape[-2] // 2)
+    return np.ptp(xy[..., late:, :], axis=-2).max(axis=-1) < STILL
+
+
+def judge(xy, tc):
+    """The order of one trace xy (n_steps, 2), as `python -m cmsweep classify` prints it: the class
+    and the columns of instances.parquet that describe it, and its patterns."""
+    xy = np.asarray(xy, np.float64)
+    if not np.isfinite(xy).all():
+        raise ValueError("the trace has non-finite values")
+    d = {k: v[0].item() for k, v in describe_batch(xy[None], tc).items()}
+    pats = run_patterns(xy[None])[0]
+    return {"class": d.pop("order_class"), "still": bool(is_still(xy)), "onset_s": d.pop("order_onset_s"),
+            "period_steps": d.pop("period_steps"), "switches": d.pop("n_switches"), **d,
+            "patterns": [{"start_s": p.start * tc, "end_s": p.end * tc, "period_steps": p.period,
+                          "axis_deg": p.axis, "rotation": p.sense, "amplitude": p.amplitude} for p in pats]}
+
+
 def analyse(trace, tc, body=None):
     """trace: a batched Trace (NumPy). Returns a dict of (B,) arrays, one per entry of
     columns(body) (COLUMNS when no body is given)."""
@@ -63,12 +91,11 @@ def analyse(trace, tc, body=None):
     lam = np.broadcast_to(np.asarray(trace.lyap_true, np.float64), bad.shape)
     out["lyap_true"] = np.where(bad, np.nan, lam)
     out["true_ordered"] = out["lyap_true"] <= DELTA
-    cls, onset = classify_batch(np.where(bad[:, None, None], np.nan, xy), tc)
-    out["order_class"], out["order_onset_s"] = cls, onset
+    out |= describe_batch(np.where(bad[:, None, None], np.nan, xy), tc)
     late = min(150, xy.shape[1] // 2)     # the late window of rhythm.py, shortened for short runs
-    out["rhythmicity"] = np.where(bad, np.nan, rhythmicity(clean, late))
-    # at rest: class C by the rule (no rhythm), but a fixed point, not chaos; this column tells them apart
-    out["still"] = ~bad & (np.ptp(clean[:, late:], axis=1).max(axis=-1) < STILL)
+    r, period = rhythm_peak(clean, late)
+    out["rhythmicity"], out["rhythm_period_steps"] = np.where(bad, np.nan, r), np.where(bad, np.nan, period)
+    out["still"] = ~bad & is_still(clean)
     out["n_clusters"] = np.array([count_clusters(u) if not b else -1 for u, b in zip(trace.u_out, bad)])
     out["diverged"] = bad
     if body is not None and is_mobile(body):

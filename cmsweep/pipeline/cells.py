@@ -19,6 +19,10 @@ def cell_table(instances):
                   p_singular=("lyap_singular", "mean"), mean_rhythmicity=("rhythmicity", "mean"),
                   p_still=("still", "mean"),
                   mean_clusters=("n_clusters", "mean")).reset_index()
+    if "n_switches" in instances:         # the patterns of Table 2's rule (measures.order)
+        pat = g.agg(mean_switches=("n_switches", "mean"), mean_period_steps=("period_steps", "mean"),
+                    mean_dwell_s=("mean_dwell_s", "mean"))
+        cells = cells.merge(pat.reset_index(), on=keys)
     classes = list(CLASS_SCORE)
     for c in classes:
         cells[f"frac_{c}"] = g["order_class"].apply(lambda s, c=c: float((s == c).mean())).to_numpy()
@@ -35,9 +39,10 @@ def cell_table(instances):
     return cells
 
 
-def rank_correlation(cells):
-    """Spearman rank correlation between p_ordered and the mean class score over cells."""
+def rank_correlation(cells, column="p_ordered"):
+    """Spearman rank correlation over cells between `column` (p_ordered: the paper's measure;
+    p_true_ordered: the whole system's exponent) and the mean class score."""
     if len(cells) < 3:
         return float("nan")
-    r = cells[["p_ordered", "class_score"]].rank().corr().iloc[0, 1]
+    r = cells[[column, "class_score"]].rank().corr().iloc[0, 1]
     return float(r)

@@ -28,3 +28,39 @@ def read_series(path, column=None):
     if x.size == 0 or not 0 <= col < x.shape[1]:
         raise InputError(f"{path} has no column {col + 1}")
     return x[:, col]
+
+
+def read_xy(path, columns="x,y"):
+    """The (x, y) trace (n_steps, 2) of a file and the chaos period its metadata gives (or None):
+    a parquet file (a `run` trace: columns x, y, metadata tc), a CSV file with a header, or a text
+    file of numbers (columns by number, 1 = first)."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise InputError(f"cannot read {path}: no such file")
+    names = [c.strip() for c in str(columns).split(",")]
+    if len(names) != 2:
+        raise InputError(f"--columns {columns!r}: expected two columns, e.g. x,y")
+    tc = None
+    if path.suffix in (".parquet", ".csv"):
+        import pandas as pd
+        try:
+            df = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
+        except Exception as e:                      # pyarrow or the CSV parser: a damaged or foreign file
+            raise InputError(f"cannot read {path}: {str(e).splitlines()[0]}") from None
+        missing = [c for c in names if c not in df.columns]
+        if missing:
+            raise InputError(f"{path} has no column(s) {', '.join(missing)}; it has {', '.join(map(str, df.columns))}")
+        xy = df[names].to_numpy(dtype=float)
+        if path.suffix == ".parquet":
+            from cmsweep.pipeline.output import read_metadata
+            try:
+                tc = read_metadata(path).get("tc")
+            except (KeyError, TypeError, ValueError):
+                tc = None
+    else:
+        if not all(c.isdigit() for c in names):
+            raise InputError(f"--columns for a text file are column numbers (1 = first), not {columns!r}")
+        xy = np.stack([read_series(path, c) for c in names], axis=-1)
+    if len(xy) == 0:
+        raise InputError(f"{path} holds no rows")
+    return xy, tc

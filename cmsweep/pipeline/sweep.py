@@ -185,7 +185,8 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
     from cmsweep.reports.plots import fig7_maps
     fig7_maps(cells, sweep, out / "fig7.png")
     summary = {"instances": len(instances), "wall_s": time.time() - t_start, "compute_s": compute_s,
-               "rank_corr_p_ordered_vs_class": rank_correlation(cells)} | timing
+               "rank_corr_p_ordered_vs_class": rank_correlation(cells),
+               "rank_corr_p_true_ordered_vs_class": rank_correlation(cells, "p_true_ordered")} | timing
     _write_json(out / "run.json", {"config": config, "versions": versions(), "summary": summary})
     return instances, cells, summary
 

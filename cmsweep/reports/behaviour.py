@@ -3,7 +3,7 @@
 Per run (310 chaos steps): rhythmicity of (x, y) early (steps 10-110) and late (150-310), the
 onset step of lasting rhythm (cmsweep.measures.rhythm.rhythm_onset), the number of element clusters at
 the end, and (with --measures) the orderliness class, the paper's time-series Lyapunov verdict
-and the tangent-space exponent of the whole system. Rhythmic: rhythmicity > rhythm.RHYTHMIC.
+and the tangent-space exponent of the whole system. Rhythmic: rhythmicity >= rhythm.RHYTHMIC.
 """
 
 import numpy as np
@@ -43,10 +43,10 @@ def summarise(runs):
     late = np.array([rhythmicity(t.xy, 150) for t in runs])
     onset = np.array([rhythm_onset(t.xy) for t in runs])
     clusters = np.array([count_clusters(t.u_out) for t in runs])
-    r_late = late > RHYTHMIC
+    r_late = late >= RHYTHMIC
     return {
         "n": len(runs),
-        "rhythmic_early": int((early > RHYTHMIC).sum()),
+        "rhythmic_early": int((early >= RHYTHMIC).sum()),
         "rhythmic_late": int(r_late.sum()),
         "median_onset": float(np.median(onset[onset >= 0])) if (onset >= 0).any() else float("nan"),
         "median_r_early": float(np.median(early)),

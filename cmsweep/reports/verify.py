@@ -7,7 +7,7 @@ Three checks per instance:
   horizon    closed loop from the same initial u: the number of chaos steps before the (x, y)
              traces first differ by more than `xy_tol` (chaos separates float32 from float64);
   stats      over the whole run (steps >= 10): range of x and y, mean |x|, mean |y|, and the
-             dominant period (the lag of the autocorrelation peak).
+             dominant period (measures.rhythm, rounded to whole chaos steps; 0 without rhythm).
 Once chaos has separated the two traces, one run may settle into a rhythm a few steps before the
 other, so single-run statistics are shown but judged per case over its seeds: the seed means of
 range and mean |x|, |y| within STAT_RTOL, and the most common dominant period equal.
@@ -64,6 +64,7 @@ class Agreement:
 def run_statistics(xy, skip=10):
     w = xy[skip:]
     r, period = (v.item() for v in rhythm_peak(xy, skip))
+    period = int(round(period)) if np.isfinite(period) else 0      # whole steps, so a mode exists
     return {"range_x": float(np.ptp(w[:, 0])), "range_y": float(np.ptp(w[:, 1])),
             "mean_abs_x": float(np.mean(np.abs(w[:, 0]))), "mean_abs_y": float(np.mean(np.abs(w[:, 1]))),
             "rhythmicity": r, "period": period}
