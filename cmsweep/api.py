@@ -37,19 +37,21 @@ def make_sweep(spec=None, **options):
     return sweep_from(spec, options, "fig7", table.MIN_STEPS)
 
 
-def grid(spec=None, out=None, *, backend="auto", chunk=None, overwrite=False, quiet=True, **options):
+def grid(spec=None, out=None, *, backend="auto", chunk=None, overwrite=False, quiet=True, traces=True, **options):
     """Run (or resume) a sweep and return its instances as a DataFrame, one row per instance.
 
     spec: a sweep spec file (sweeps/NAME.toml) or None; options: grid's flags with underscores
     (a="1.3:1.8", eps="0:0.5", eps1, eps2, g_u, ..., ics=10, seed=0, rule, sensor, model, steps,
     tc, tangent, preset, name), overriding the spec. out: the output directory (instances.parquet,
-    cells.parquet, fig7.png, run.json); None runs in a temporary directory that is removed after."""
+    cells.parquet, traces.parquet unless traces=False, fig7.png, explore.html, run.json); None runs
+    in a temporary directory that is removed after."""
     sweep = make_sweep(spec, **options)
     from cmsweep.pipeline.sweep import run_sweep
     if out is None:
         with tempfile.TemporaryDirectory(prefix="cmsweep-") as tmp:
-            return run_sweep(sweep, pathlib.Path(tmp) / sweep.name, backend, chunk, overwrite, quiet)[0]
-    return run_sweep(sweep, sweep_dir(out, sweep), backend, chunk, overwrite, quiet)[0]
+            return run_sweep(sweep, pathlib.Path(tmp) / sweep.name, backend, chunk, overwrite, quiet,
+                             traces=traces)[0]
+    return run_sweep(sweep, sweep_dir(out, sweep), backend, chunk, overwrite, quiet, traces=traces)[0]
 
 
 def analyse(trace, body):

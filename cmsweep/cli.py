@@ -67,13 +67,16 @@ def _add_grid(sub):
                        description="A sweep: every cell of the grid times --ics initial conditions, in chunks "
                                    "written as they finish; the same command resumes an interrupted sweep.",
                        epilog="Writes OUT/instances.parquet (one row per instance), OUT/cells.parquet (one row "
-                              "per cell), OUT/fig7.png and OUT/run.json.")
+                              "per cell), OUT/traces.parquet (each instance's trace), OUT/fig7.png, OUT/explore.html "
+                              "(the interactive explorer) and OUT/run.json.")
     p.add_argument("--spec", help="sweep spec TOML (sweeps/NAME.toml); flags override it")
     _experiment_flags(p, grid_syntax=True)
     p.add_argument("--ics", type=int, help="initial conditions per cell (default 10)")
     p.add_argument("--seed", type=int, help="IC k of every cell uses seed + k (default 0)")
     p.add_argument("--no-tangent", dest="tangent", action="store_const", const=False,
                    help="skip the whole system's exponent (faster)")
+    p.add_argument("--no-traces", dest="traces", action="store_false",
+                   help="keep no traces.parquet (the explorer then shows maps and tables, no plots)")
     p.add_argument("--backend", default="auto", help=BACKEND_HELP + "; auto (default): mjx on a GPU, else mujoco")
     p.add_argument("--chunk", type=int, help="instances per chunk (default: 32768 per GPU, 256 on a CPU)")
     p.add_argument("--out", help="output directory (default results/NAME)")
@@ -86,6 +89,16 @@ def _add_grid(sub):
     p.add_argument("--coordinator", help="HOST:PORT of process 0, for jax.distributed without a cluster manager")
     p.add_argument("--num-processes", type=int)
     p.add_argument("--process-id", type=int)
+
+
+def _add_explore(sub):
+    p = sub.add_parser("explore", help="(re)build a sweep's interactive explorer, DIR/explore.html",
+                       description="One self-contained page from a sweep directory's parquet files: the maps, "
+                                   "and for a clicked cell its instances, trajectories and cluster plots "
+                                   "(docs/explorer.md). It opens from disk, offline.")
+    p.add_argument("dir", help="a grid output directory (instances.parquet; cells.parquet and traces.parquet "
+                               "where present)")
+    p.add_argument("--out", help="output .html file (default DIR/explore.html)")
 
 
 def _add_reproduce(sub):
@@ -191,8 +204,8 @@ def parser():
     p = _Parser(prog="python -m cmsweep", description=__doc__.split("\n\n")[0], epilog=EXAMPLES,
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
-    for add in (_add_run, _add_grid, _add_reproduce, _add_render, _add_verify, _add_behaviour, _add_bench, _add_lyap,
-                _add_classify, _add_itinerancy):
+    for add in (_add_run, _add_grid, _add_explore, _add_reproduce, _add_render, _add_verify, _add_behaviour,
+                _add_bench, _add_lyap, _add_classify, _add_itinerancy):
         add(sub)
     _add_coupled_map(sub, "gcm", "eq. (2)")
     _add_coupled_map(sub, "cml", "eq. (1)")
@@ -225,15 +238,34 @@ def _cmd_grid(args):
     sweep = make_sweep(args.spec, **_experiment_options(args, SPEC_KEYS))
     out = sweep_dir(args.out, sweep)
     distributed.start(args.distributed, args.coordinator, args.num_processes, args.process_id)
-    _, cells, summary = run_sweep(sweep, out, args.backend, args.chunk, args.overwrite, args.quiet)
+    _, cells, summary = run_sweep(sweep, out, args.backend, args.chunk, args.overwrite, args.quiet,
+                                  traces=args.traces)
     if cells is None:
         print(f"process {summary['process']}: computed its {summary['instances']} instances in "
               f"{summary['wall_s']:.1f} s; process 0 merges into {out}")
         return 0
     print(f"wrote {out}/instances.parquet ({summary['instances']} instances), cells.parquet "
-          f"({len(cells)} cells), fig7.png; {summary['wall_s']:.1f} s (compile {summary['compile_s']:.1f}, "
+          f"({len(cells)} cells), {'traces.parquet, ' if args.traces else ''}fig7.png, explore.html; "
+          f"{summary['wall_s']:.1f} s (compile {summary['compile_s']:.1f}, "
           f"simulate {summary['simulate_s']:.1f}, analyse {summary['analyse_s']:.1f}); rank correlation of "
           f"p_ordered with the class per cell: {summary['rank_corr_p_ordered_vs_class']:.2f}")
+    return 0
+
+
+def _cmd_explore(args):
+    import pathlib
+
+    from cmsweep.pipeline.output import check_writable
+    from cmsweep.reports.explorer import write_explorer
+
+    directory = pathlib.Path(args.dir)
+    if not directory.is_dir():
+        raise InputError(f"{directory} is not a directory (give a grid's output directory)")
+    out = check_writable(args.out) if args.out else None
+    path, info = write_explorer(directory, path=out)
+    print(f"wrote {path} ({info['cells']} cells, {info['instances']} instances, "
+          f"{'traces of ' + str(info['traced']) if info['traced'] else 'no traces'}; "
+          f"{path.stat().st_size / 1e6:.1f} MB)")
     return 0
 
 
@@ -393,8 +425,8 @@ def _cmd_coupled_map(args):
     return 0
 
 
-COMMANDS = {"run": _cmd_run, "grid": _cmd_grid, "reproduce": _cmd_reproduce, "render": _cmd_render,
-            "verify": _cmd_verify, "behaviour": _cmd_behaviour, "bench": _cmd_bench, "lyap": _cmd_lyap,
+COMMANDS = {"run": _cmd_run, "grid": _cmd_grid, "explore": _cmd_explore, "reproduce": _cmd_reproduce,
+            "render": _cmd_render, "verify": _cmd_verify, "behaviour": _cmd_behaviour, "bench": _cmd_bench, "lyap": _cmd_lyap,
             "classify": _cmd_classify, "itinerancy": _cmd_itinerancy, "gcm": _cmd_coupled_map, "cml": _cmd_coupled_map}
 
 

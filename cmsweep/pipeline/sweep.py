@@ -1,16 +1,21 @@
 """Running a sweep: chunks of the batched rollout plus batched analysis, written atomically as
-they finish, resumable, merged into instances.parquet, cells.parquet and fig7.png.
+they finish, resumable, merged into instances.parquet, cells.parquet, traces.parquet, fig7.png
+and explore.html.
 
 Layout of an output directory:
   run.json             configuration, package versions, and (when finished) timings and summary
   chunks/chunk-NNNNN.parquet   one per chunk, written atomically when the chunk is done
+  chunks/traces-NNNNN.parquet  the chunk's traces, written just before it (unless traces=False)
   instances.parquet    one row per instance (parameters, ic, seed, every measure)
   cells.parquet        one row per parameter cell (probabilities, class distribution, means)
+  traces.parquet       one row per instance: (x, y) per step, u_out at the end (pipeline/traces.py)
   fig7.png             the two maps of Fig. 7
+  explore.html         the interactive explorer of the maps and runs (reports/explorer.py)
 Re-running the same command computes only the chunks that are missing or damaged: a chunk file
 is kept only if it reads, its metadata is this configuration's and this chunk's, and its rows
-are this chunk's instances. A different configuration in the same directory is refused unless
-overwrite is set.
+are this chunk's instances (and, when traces are kept, so does its traces file). A different
+configuration in the same directory is refused unless overwrite is set; whether traces are kept
+is not part of the configuration (the rows are the same).
 
 Several processes (jax.distributed, e.g. one per node of a cluster, all seeing the same
 filesystem) run one sweep with the same command: process p of n computes chunks i with
@@ -35,6 +40,7 @@ from cmsweep.errors import InputError
 from cmsweep.experiments.spec import Sweep, instance_count
 from cmsweep.measures.table import analyse
 from cmsweep.model.body import load_body
+from cmsweep.pipeline import traces as trace_files
 from cmsweep.pipeline.cells import cell_table, rank_correlation
 from cmsweep.pipeline.output import read_metadata, write_json, write_parquet
 from cmsweep.pipeline.progress import Progress
@@ -97,6 +103,27 @@ class Chunks:
     def rows_of(self, i):
         return self.rows[self.span(i)]
 
+    def traces_path(self, i):
+        return self.dir / f"traces-{i:05d}.parquet"
+
+    def read_traces(self, i):
+        """Chunk i's traces table, checked like read(): DamagedChunk if it is missing, does not
+        read, or is not this chunk's (metadata, cell and ic in order)."""
+        if not self.traces_path(i).exists():
+            raise DamagedChunk("its traces file is missing")
+        try:
+            tab, meta = trace_files.read_table(self.traces_path(i))
+        except (pa.ArrowException, OSError, ValueError, KeyError) as err:
+            first = str(err).splitlines()[0] if str(err) else repr(err)
+            raise DamagedChunk(f"its traces file cannot be read: {first}") from None
+        if meta.get("config") != self.config or meta.get("chunk") != i:
+            raise DamagedChunk("its traces file is not this sweep's chunk")
+        expected = self.rows_of(i)
+        for col in ("cell", "ic"):
+            if col not in tab.column_names or tab.column(col).to_pylist() != [r[col] for r in expected]:
+                raise DamagedChunk(f"its traces' {col} column is not this chunk's")
+        return tab
+
     def metadata(self, i):
         return {"chunk": i, "config": self.config}
 
@@ -125,10 +152,11 @@ class Chunks:
 
 
 def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, quiet=False,
-              process=None, wait_timeout_s=7 * 24 * 3600.0):
+              process=None, wait_timeout_s=7 * 24 * 3600.0, traces=True):
     """Run (or resume) a sweep into directory out. process = (index, count) shares the chunks
     between processes (default: jax.distributed's); only process 0 merges and returns the
-    tables, the others return (None, None, summary of their share)."""
+    tables, the others return (None, None, summary of their share). traces: keep every
+    instance's trace in traces.parquet (False: none, and an older traces.parquet is removed)."""
     out = pathlib.Path(out)
     rank, n_proc = process or process_share()
     if n_proc > 1 and overwrite:
@@ -149,12 +177,22 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
     chunks = Chunks(out / "chunks", config, rows, chunk)
     mine = range(rank, len(chunks), n_proc)
     tables = {}                                # chunk -> its table as read from disk, for the merge
+    untraced = []                              # chunks of an earlier run without traces
     for i in mine:
         if chunks.path(i).exists():
             try:
                 tables[i] = chunks.read(i)
+                if traces and not chunks.traces_path(i).exists():
+                    del tables[i]
+                    untraced.append(i)
+                elif traces:
+                    chunks.read_traces(i)
             except DamagedChunk as err:
+                tables.pop(i, None)
                 print(f"cmsweep: warning: chunk {i} is damaged ({err}); recomputing it", file=sys.stderr)
+    if untraced:
+        print(f"cmsweep: warning: {len(untraced)} chunk(s) on disk have no traces (a run with --no-traces?); "
+              f"recomputing them", file=sys.stderr)
     share = sum(len(chunks.rows_of(i)) for i in mine)
     progress = Progress(share, sum(len(t) for t in tables.values()), quiet)
     t_start, compute_s = time.time(), 0.0
@@ -171,6 +209,9 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
         timing["analyse_s"] += time.time() - t_sim
         timing["compile_s"] += compile_s
         timing["simulate_s"] += t_sim - t - compile_s
+        if traces:       # before the chunk file: a chunk on disk always has its traces
+            tab = trace_files.table(chunks.rows_of(i), trace)
+            trace_files.write(tab, chunks.traces_path(i), trace_files.metadata(tab, **chunks.metadata(i)))
         write_parquet(df, chunks.path(i), chunks.metadata(i))
         compute_s += time.time() - t
         progress.update(len(df))
@@ -184,10 +225,15 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
     write_parquet(cells, out / "cells.parquet", {"config": config})
     from cmsweep.reports.plots import fig7_maps
     fig7_maps(cells, sweep, out / "fig7.png")
+    trace_table = _merge_traces(chunks, out, config) if traces else None
+    if not traces:
+        (out / "traces.parquet").unlink(missing_ok=True)
     summary = {"instances": len(instances), "wall_s": time.time() - t_start, "compute_s": compute_s,
                "rank_corr_p_ordered_vs_class": rank_correlation(cells),
                "rank_corr_p_true_ordered_vs_class": rank_correlation(cells, "p_true_ordered")} | timing
     _write_json(out / "run.json", {"config": config, "versions": versions(), "summary": summary})
+    from cmsweep.reports.explorer import write_explorer
+    write_explorer(out, instances, cells, trace_table, config)
     return instances, cells, summary
 
 
@@ -241,6 +287,23 @@ def merge(sweep, out, config, parts):
     return df
 
 
+def _merge_traces(chunks, out, config):
+    """traces.parquet from the chunks' traces files (in chunk order) and the merged table, or
+    None, with a warning, if one of them is missing or damaged (a process of a distributed
+    sweep run without traces)."""
+    parts = []
+    for i in range(len(chunks)):
+        try:
+            parts.append(chunks.read_traces(i))
+        except DamagedChunk as err:
+            print(f"cmsweep: warning: traces.parquet not written: chunk {i}: {err}", file=sys.stderr)
+            (out / "traces.parquet").unlink(missing_ok=True)
+            return None
+    tab = pa.concat_tables(parts).replace_schema_metadata(None)
+    trace_files.write(tab, out / "traces.parquet", trace_files.metadata(tab, config=config))
+    return tab
+
+
 def _prepare_dir(out, config, overwrite):
     out.mkdir(parents=True, exist_ok=True)
     run_json = out / "run.json"
@@ -250,7 +313,7 @@ def _prepare_dir(out, config, overwrite):
             if not overwrite:
                 raise InputError(f"{out} holds a different sweep; use --overwrite to replace it or choose another --out")
             shutil.rmtree(out / "chunks", ignore_errors=True)
-            for f in ("instances.parquet", "cells.parquet", "fig7.png"):
+            for f in ("instances.parquet", "cells.parquet", "traces.parquet", "fig7.png", "explore.html"):
                 (out / f).unlink(missing_ok=True)
     (out / "chunks").mkdir(exist_ok=True)
     _write_json(run_json, {"config": config, "versions": versions()})
