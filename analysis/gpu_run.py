@@ -23,11 +23,10 @@ a call stopped at its limit still returns what finished. Items:
              claims not saved there yet), in a child process with the time left; tarred to DIR
   elements   24 and 48 fibres, batched MuJoCo C at 4096 and MJX at 26,010
   cost       XLA's cost analysis of one physics step (bench.step_cost)
-  multiproc  a small grid by two jax.distributed processes, each on a GPU of its own
-             (CUDA_VISIBLE_DEVICES), into one directory, against the one-process run (the
-             multi-process path on GPUs): equal tables? Needs two GPUs: JAX maps processes to
-             GPUs one-to-one, and two processes sharing one H200 had written nothing after 266 s
-             (analysis/determinism/multiproc_one_gpu_h200.txt)
+  multiproc  a small grid through a local Ray cluster (`--ray local`: each chunk a task on a GPU
+             of its own) against the one-process run: equal tables? (The jax.distributed path
+             this replaces wrote nothing in 266 s with two processes on one H200:
+             analysis/determinism/multiproc_one_gpu_h200.txt)
   tuning     the muscle joint at 26,010 and the insect at 32 in child processes, one per setting
              of TUNING (XLA flags, MJX's sparse Jacobian): rate, and the largest |x, y| difference from the default run
              after one chaos step
@@ -174,37 +173,22 @@ def main():
         return r
 
     def multiproc():
-        import socket
-        with socket.socket() as sock:
-            sock.bind(("localhost", 0))
-            port = sock.getsockname()[1]
         grid_args = ["--preset", "fig7", "--a", "1.5:1.6:0.01" if not small else "1.5,1.6", "--eps", "0:0.5:0.1",
                      "--ics", "2", "--steps", "310" if not small else "60", "--backend", "mjx", "--chunk", "32", "--quiet"]
         base = f"/tmp/gpu_run_multiproc_{os.getpid()}"
         os.makedirs(base)
         cmd = [sys.executable, "-m", "cmsweep", "grid", *grid_args]
-        n_gpu = sum(d.platform == "gpu" for d in jax.local_devices())
-        if n_gpu == 1:
-            raise RuntimeError("needs two GPUs: jax.distributed processes cannot share one")
-        visible = os.environ.get("CUDA_VISIBLE_DEVICES", ",".join(map(str, range(n_gpu)))).split(",")
-        envs = [os.environ | ({"CUDA_VISIBLE_DEVICES": visible[i]} if n_gpu else {}) for i in (0, 1)]
         t = time.time()
-        logs = [open(f"{out}/multiproc_{i}.log", "w") for i in (0, 1)]
-        procs = [subprocess.Popen(cmd + ["--out", f"{base}/two", "--coordinator", f"localhost:{port}",
-                                         "--num-processes", "2", "--process-id", str(i)], stdout=logs[i],
-                                  stderr=subprocess.STDOUT, env=envs[i]) for i in (1, 0)]
-        try:
-            codes = [p.wait(timeout=max(left() - 60, 1)) for p in procs]
-        finally:
-            for p in procs:                    # a hung pair must not hold the GPU for the next items
-                p.kill()
-        two_s = time.time() - t
+        with open(f"{out}/multiproc_ray.log", "w") as log:
+            ray = subprocess.run(cmd + ["--ray", "local", "--out", f"{base}/ray"], stdout=log, stderr=subprocess.STDOUT,
+                                 timeout=max(left() - 60, 1))
+        ray_s = time.time() - t
         t = time.time()
         one = subprocess.run(cmd + ["--out", f"{base}/one"], capture_output=True, text=True)
         one_s = time.time() - t
-        ok = codes == [0, 0] and one.returncode == 0
-        notes["multiproc"] = {"return_codes": codes + [one.returncode], "two_processes_s": two_s, "one_process_s": one_s,
-                              "compare": compare_grids(f"{base}/two", f"{base}/one") if ok else None}
+        ok = ray.returncode == 0 and one.returncode == 0
+        notes["multiproc"] = {"return_codes": [ray.returncode, one.returncode], "ray_s": ray_s, "one_process_s": one_s,
+                              "compare": compare_grids(f"{base}/ray", f"{base}/one") if ok else None}
         print("MULTIPROC", notes["multiproc"], flush=True)
 
     def multigpu():

@@ -83,12 +83,17 @@ def _add_grid(sub):
     p.add_argument("--overwrite", action="store_true", help="replace a different sweep in --out")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.add_argument("--deterministic", action="store_true", help=DETERMINISTIC_HELP)
-    p.add_argument("--distributed", action="store_true",
-                   help="jax.distributed.initialize() from the cluster environment (SLURM, ...); "
-                        "every process runs the same command and takes its share of the chunks")
-    p.add_argument("--coordinator", help="HOST:PORT of process 0, for jax.distributed without a cluster manager")
-    p.add_argument("--num-processes", type=int)
-    p.add_argument("--process-id", type=int)
+    _ray_flags(p, "the chunks", "each chunk a task: one GPU for mjx on a cluster with GPUs, --ray-cpus cores "
+                                "otherwise; failed tasks are retried, finished chunks kept")
+
+
+def _ray_flags(p, what, how):
+    p.add_argument("--ray", metavar="ADDRESS",
+                   help=f"compute {what} on the Ray cluster at ADDRESS (HOST:PORT of its head, 'auto': the one "
+                        f"`ray start` started here, 'local': start one on this machine), {how}; needs "
+                        f"pip install -e \".[ray]\" and, on several machines, a shared filesystem for --out")
+    p.add_argument("--ray-cpus", type=int, metavar="N",
+                   help="cores per CPU task under --ray (the mujoco backend's threads; default 4, at most a node's)")
 
 
 def _add_explore(sub):
@@ -112,6 +117,9 @@ def _add_reproduce(sub):
                    help="recompute claims already saved in DIR (default: keep them)")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--deterministic", action="store_true", help=DETERMINISTIC_HELP)
+    p.add_argument("--ray", metavar="ADDRESS",
+                   help="run the claims on the Ray cluster at ADDRESS (as grid's --ray), one task each: "
+                        "a GPU for mjx on a cluster with GPUs, else a core")
 
 
 def _add_render(sub):
@@ -232,18 +240,19 @@ def _cmd_run(args):
 def _cmd_grid(args):
     from cmsweep.api import make_sweep, sweep_dir
     from cmsweep.experiments.spec import SPEC_KEYS
-    from cmsweep.pipeline import distributed
+    from cmsweep.pipeline.ray_tasks import TaskFailed
     from cmsweep.pipeline.sweep import run_sweep
 
+    if args.ray_cpus is not None and args.ray is None:
+        raise InputError("--ray-cpus goes with --ray")
     sweep = make_sweep(args.spec, **_experiment_options(args, SPEC_KEYS))
     out = sweep_dir(args.out, sweep)
-    distributed.start(args.distributed, args.coordinator, args.num_processes, args.process_id)
-    _, cells, summary = run_sweep(sweep, out, args.backend, args.chunk, args.overwrite, args.quiet,
-                                  traces=args.traces)
-    if cells is None:
-        print(f"process {summary['process']}: computed its {summary['instances']} instances in "
-              f"{summary['wall_s']:.1f} s; process 0 merges into {out}")
-        return 0
+    try:
+        _, cells, summary = run_sweep(sweep, out, args.backend, args.chunk, args.overwrite, args.quiet,
+                                      traces=args.traces, ray=args.ray, ray_cpus=args.ray_cpus)
+    except TaskFailed as err:
+        print(f"cmsweep: error: {err}; finished chunks are kept, the same command resumes", file=sys.stderr)
+        return 1
     print(f"wrote {out}/instances.parquet ({summary['instances']} instances), cells.parquet "
           f"({len(cells)} cells), {'traces.parquet, ' if args.traces else ''}fig7.png, explore.html; "
           f"{summary['wall_s']:.1f} s (compile {summary['compile_s']:.1f}, "
@@ -278,7 +287,13 @@ def _cmd_reproduce(args):
     if unknown:
         raise InputError(f"unknown claim(s) {', '.join(unknown)}; expected {', '.join(c.key for c in CLAIMS)}")
     backend = resolve_backend(args.backend)
-    for claim, share, measured, _ in run_reproduce(args.out, args.quick, backend, claims, args.overwrite):
+    from cmsweep.pipeline.ray_tasks import TaskFailed
+    try:
+        results = run_reproduce(args.out, args.quick, backend, claims, args.overwrite, ray=args.ray)
+    except TaskFailed as err:
+        print(f"cmsweep: error: {err}; finished claims are kept, the same command resumes", file=sys.stderr)
+        return 1
+    for claim, share, measured, _ in results:
         print(f"{claim.key:<10} {verdict(share):<15} {measured}")
     print(f"wrote {args.out}/report.md")
     return 0

@@ -1,5 +1,5 @@
-"""Atomic writes: a reader sees a whole file or none, and two writers of one path (the processes
-of a distributed sweep all write run.json) do not break each other."""
+"""Atomic writes: a reader sees a whole file or none, and two writers of one path (two drivers
+started on one output directory, say) do not break each other."""
 
 import json
 

@@ -1,14 +1,11 @@
 """Resuming a sweep checks the chunk files it finds: a damaged one is recomputed with a warning,
 the others are kept, and the merged files equal those of an undamaged run."""
 
-import os
 import shutil
-import time
 
 import pandas as pd
 import pytest
 
-from cmsweep.errors import InputError
 from cmsweep.experiments.spec import resolve
 from cmsweep.pipeline.output import read_metadata, write_parquet
 from cmsweep.pipeline.sweep import run_sweep
@@ -20,8 +17,7 @@ CHUNK = 2
 
 
 def _run(out, **kw):
-    return run_sweep(resolve({}, FLAGS), out, "mujoco", CHUNK, quiet=kw.pop("quiet", True),
-                     process=kw.pop("process", (0, 1)), **kw)
+    return run_sweep(resolve({}, FLAGS), out, "mujoco", CHUNK, quiet=kw.pop("quiet", True), **kw)
 
 
 @pytest.fixture(scope="module")
@@ -107,36 +103,3 @@ def test_each_kind_of_damage_is_recomputed(undamaged, tmp_path, capsys, damage, 
     _assert_merged_equal(out, undamaged)
 
 
-def test_process_0_does_not_merge_a_damaged_chunk_of_another_process(undamaged, tmp_path, capsys):
-    """Process 0 of 2 computes chunks 0 and 2; chunk 1 is process 1's. A damaged chunk 1 is
-    waited for (its process recomputes it) and, if it stays damaged, named in a one-line error."""
-    out = tmp_path / "shared"
-    chunks = _copy(undamaged, out)
-    _truncate(_chunk(chunks, 1))
-    with pytest.raises(InputError) as err:
-        _run(out, process=(0, 2), wait_timeout_s=0.5)
-    message = str(err.value)
-    assert "\n" not in message and message.endswith(f"damaged: {_chunk(chunks, 1)}")
-    warning = capsys.readouterr().err
-    assert warning.startswith("cmsweep: warning: chunk 1 is damaged (cannot be read: ")
-    assert warning.endswith("); waiting for process 1 to recompute it\n") and warning.count("\n") == 1
-    assert not (out / "instances.parquet").exists()
-
-
-def test_process_0_merges_once_the_other_process_rewrote_its_damaged_chunk(undamaged, tmp_path, capsys,
-                                                                           monkeypatch):
-    out = tmp_path / "shared"
-    chunks = _copy(undamaged, out)
-    _truncate(_chunk(chunks, 1))
-    real_sleep = time.sleep
-
-    def sleep_while_process_1_recomputes(seconds):   # it writes as write_parquet does: renamed into place
-        tmp = chunks / ".chunk-00001.parquet.tmp"
-        shutil.copy(_chunk(undamaged / "chunks", 1), tmp)
-        os.replace(tmp, _chunk(chunks, 1))
-        real_sleep(0)
-
-    monkeypatch.setattr(time, "sleep", sleep_while_process_1_recomputes)
-    _run(out, process=(0, 2), wait_timeout_s=60)
-    assert "chunk 1 is damaged" in capsys.readouterr().err       # seen, waited for, then taken
-    _assert_merged_equal(out, undamaged)

@@ -28,8 +28,8 @@ def check_writable(path):
 
 def write_atomic(path, write):
     """Call write(tmp) on a temp file of its own beside path, then rename it to path: a reader
-    sees the whole file or none, and processes writing the same path at once (the processes of
-    one distributed sweep all write run.json) cannot move each other's temp file away."""
+    sees the whole file or none, and processes writing the same path at once (a Ray task and its
+    retry on another node) cannot move each other's temp file away."""
     path = pathlib.Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)

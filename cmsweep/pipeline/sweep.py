@@ -17,14 +17,15 @@ are this chunk's instances (and, when traces are kept, so does its traces file).
 configuration in the same directory is refused unless overwrite is set; whether traces are kept
 is not part of the configuration (the rows are the same).
 
-Several processes (jax.distributed, e.g. one per node of a cluster, all seeing the same
-filesystem) run one sweep with the same command: process p of n computes chunks i with
-i % n == p, and process 0 waits for every chunk file, then merges. The merged files equal a
-one-process run's: the chunks and their contents do not depend on who computed them.
+On a Ray cluster (ray: pipeline.ray_tasks) every missing chunk is a task that computes it and
+writes its files into the shared directory, as this process would; the driver then reads and
+checks them like a resumed run's and merges. The merged files equal a one-process run's: the
+chunks and their contents do not depend on who computed them.
 """
 
 import dataclasses
 import json
+import os
 import pathlib
 import shutil
 import sys
@@ -70,11 +71,6 @@ def default_chunk(backend, platform=None, n_devices=None):
     if backend == "mjx" and platform != "cpu":
         return GPU_CHUNK_PER_DEVICE * (n_devices or jax.local_device_count())
     return CPU_CHUNK
-
-
-def process_share():
-    """(index, count) of this process among the jax.distributed processes ((0, 1) without)."""
-    return jax.process_index(), jax.process_count()
 
 
 class DamagedChunk(Exception):
@@ -151,21 +147,43 @@ class Chunks:
         return df
 
 
-def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, quiet=False,
-              process=None, wait_timeout_s=7 * 24 * 3600.0, traces=True):
-    """Run (or resume) a sweep into directory out. process = (index, count) shares the chunks
-    between processes (default: jax.distributed's); only process 0 merges and returns the
-    tables, the others return (None, None, summary of their share). traces: keep every
-    instance's trace in traces.parquet (False: none, and an older traces.parquet is removed)."""
+def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, quiet=False, traces=True,
+              ray=None, ray_cpus=None):
+    """Run (or resume) a sweep into directory out: (instances, cells, summary). traces: keep
+    every instance's trace in traces.parquet (False: none, and an older traces.parquet is
+    removed). ray: the address of a Ray cluster (pipeline.ray_tasks.connect) to compute the
+    chunks on, one task each, with ray_cpus cores per CPU task; None: in this process."""
+    if ray is None:
+        return _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces)
+    from cmsweep.pipeline import ray_tasks
+    with ray_tasks.connect(ray):
+        return _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=True, ray_cpus=ray_cpus)
+
+
+def _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=False, ray_cpus=None):
     out = pathlib.Path(out)
-    rank, n_proc = process or process_share()
-    if n_proc > 1 and overwrite:
-        raise InputError("--overwrite with several processes would race; clear the output directory first")
-    backend = resolve_backend(backend)
+    if cluster:
+        from cmsweep.pipeline import ray_tasks
+        n_gpus = ray_tasks.cluster_gpus()
+        backend = ("mjx" if n_gpus else "mujoco") if backend == "auto" else resolve_backend(backend)
+        if backend == "mjx" and n_gpus:
+            resources, nthread = {"num_gpus": 1, "num_cpus": 1}, None
+        else:
+            nthread = ray_tasks.cores_per_task(ray_cpus)
+            resources = {"num_cpus": nthread}
+    else:
+        backend = resolve_backend(backend)
     body = load_body(sweep.setup.model, sweep.setup.tc)
     if sweep.setup.sensor not in body.sensors:
         raise InputError(f"model {sweep.setup.model} has no sensor {sweep.setup.sensor!r}")
-    chunk = int(chunk or _stored_chunk(out) or min(default_chunk(backend), instance_count(sweep)))
+    n = instance_count(sweep)
+    if cluster and backend == "mjx" and n_gpus:    # one chunk per GPU at least, as many as fit
+        default = min(GPU_CHUNK_PER_DEVICE, -(-n // n_gpus))
+    elif cluster:
+        default = min(CPU_CHUNK, n)
+    else:
+        default = min(default_chunk(backend), n)
+    chunk = int(chunk or _stored_chunk(out) or default)
     if chunk < 1:
         raise InputError("--chunk must be at least 1")
     config = sweep.config() | {"backend": backend, "chunk": chunk}
@@ -173,54 +191,32 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
         config["deterministic_ops"] = True
     _prepare_dir(out, config, overwrite)
 
-    rows, params = sweep.instances(body.n_elements)
+    rows, _ = sweep.instances(body.n_elements)
     chunks = Chunks(out / "chunks", config, rows, chunk)
-    mine = range(rank, len(chunks), n_proc)
-    tables = {}                                # chunk -> its table as read from disk, for the merge
-    untraced = []                              # chunks of an earlier run without traces
-    for i in mine:
-        if chunks.path(i).exists():
-            try:
-                tables[i] = chunks.read(i)
-                if traces and not chunks.traces_path(i).exists():
-                    del tables[i]
-                    untraced.append(i)
-                elif traces:
-                    chunks.read_traces(i)
-            except DamagedChunk as err:
-                tables.pop(i, None)
-                print(f"cmsweep: warning: chunk {i} is damaged ({err}); recomputing it", file=sys.stderr)
-    if untraced:
-        print(f"cmsweep: warning: {len(untraced)} chunk(s) on disk have no traces (a run with --no-traces?); "
-              f"recomputing them", file=sys.stderr)
-    share = sum(len(chunks.rows_of(i)) for i in mine)
-    progress = Progress(share, sum(len(t) for t in tables.values()), quiet)
-    t_start, compute_s = time.time(), 0.0
-    timing = {"compile_s": 0.0, "simulate_s": 0.0, "analyse_s": 0.0}   # this process, this call
-    for i in mine:
-        if i in tables:
-            continue
-        t = time.time()
-        trace, compile_s = _simulate_chunk(sweep, body, backend, params[chunks.span(i)], chunk)
-        t_sim = time.time()
-        df = pd.DataFrame(chunks.rows_of(i))
-        for k, v in analyse(trace, body.tc, body).items():
-            df[k] = v
-        timing["analyse_s"] += time.time() - t_sim
-        timing["compile_s"] += compile_s
-        timing["simulate_s"] += t_sim - t - compile_s
-        if traces:       # before the chunk file: a chunk on disk always has its traces
-            tab = trace_files.table(chunks.rows_of(i), trace)
-            trace_files.write(tab, chunks.traces_path(i), trace_files.metadata(tab, **chunks.metadata(i)))
-        write_parquet(df, chunks.path(i), chunks.metadata(i))
-        compute_s += time.time() - t
-        progress.update(len(df))
+    tables = _valid_chunks(chunks, traces)
+    todo = [i for i in range(len(chunks)) if i not in tables]
+    progress = Progress(len(rows), sum(len(t) for t in tables.values()), quiet)
+    t_start = time.time()
+    timing = {"compile_s": 0.0, "simulate_s": 0.0, "analyse_s": 0.0, "compute_s": 0.0}   # this call's chunks
+    if cluster:
+        job = ChunkJob(sweep, config, chunks.dir.resolve(), traces, nthread)   # the tasks' cwd is not ours
+        done = ray_tasks.map_tasks(job, todo, resources, name=lambda i: f"chunk {i}")
+    else:
+        job = ChunkJob(sweep, config, chunks.dir, traces)
+        done = ((i, job(i)) for i in todo)
+    for i, stats in done:
+        for k in timing:
+            timing[k] += stats[k]
+        progress.update(stats["instances"])
     progress.close()
-    if rank != 0:
-        return None, None, {"instances": share, "wall_s": time.time() - t_start, "compute_s": compute_s,
-                            "process": rank} | timing
+    for i in todo:                     # as written (by this process or a task), checked as on a resume
+        try:
+            tables[i] = chunks.read(i)
+        except DamagedChunk as err:
+            raise InputError(f"{chunks.path(i)} is damaged just after it was written ({err}); "
+                             f"the same command recomputes it") from None
 
-    instances = merge(sweep, out, config, _gather(chunks, tables, n_proc, 1.0, wait_timeout_s))
+    instances = merge(sweep, out, config, [tables[i] for i in range(len(chunks))])
     cells = cell_table(instances)
     write_parquet(cells, out / "cells.parquet", {"config": config})
     from cmsweep.reports.plots import fig7_maps
@@ -228,51 +224,102 @@ def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, qu
     trace_table = _merge_traces(chunks, out, config) if traces else None
     if not traces:
         (out / "traces.parquet").unlink(missing_ok=True)
-    summary = {"instances": len(instances), "wall_s": time.time() - t_start, "compute_s": compute_s,
+    summary = {"instances": len(instances), "wall_s": time.time() - t_start, "chunks_computed": len(todo),
                "rank_corr_p_ordered_vs_class": rank_correlation(cells),
                "rank_corr_p_true_ordered_vs_class": rank_correlation(cells, "p_true_ordered")} | timing
+    if cluster:
+        summary["ray_tasks"] = len(todo)
     _write_json(out / "run.json", {"config": config, "versions": versions(), "summary": summary})
     from cmsweep.reports.explorer import write_explorer
     write_explorer(out, instances, cells, trace_table, config)
     return instances, cells, summary
 
 
-def _simulate_chunk(sweep, body, backend, params, chunk):
+def _valid_chunks(chunks, traces):
+    """{chunk: its table} of the chunk files on disk that pass the resume checks (Chunks.read,
+    and read_traces when traces are kept); a damaged one is left out with a warning."""
+    tables, untraced = {}, []
+    for i in range(len(chunks)):
+        if not chunks.path(i).exists():
+            continue
+        try:
+            df = chunks.read(i)
+            if traces and not chunks.traces_path(i).exists():
+                untraced.append(i)
+                continue
+            if traces:
+                chunks.read_traces(i)
+            tables[i] = df
+        except DamagedChunk as err:
+            print(f"cmsweep: warning: chunk {i} is damaged ({err}); recomputing it", file=sys.stderr)
+    if untraced:
+        print(f"cmsweep: warning: {len(untraced)} chunk(s) on disk have no traces (a run with --no-traces?); "
+              f"recomputing them", file=sys.stderr)
+    return tables
+
+
+@dataclasses.dataclass(frozen=True)
+class ChunkJob:
+    """Computing chunk i of a sweep and writing its files (traces first, then the chunk file,
+    each atomically): job(i) -> its timings. Pickles small (the sweep, not its rows), so that a
+    Ray task gets it as its function; the body, rows and parameters are made once per process.
+    nthread: the mujoco backend's threads (default all cores)."""
+
+    sweep: Sweep
+    config: dict
+    dir: pathlib.Path
+    traces: bool = True
+    nthread: int | None = None
+
+    def __getstate__(self):
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    def __setstate__(self, state):
+        for k, v in state.items():
+            object.__setattr__(self, k, v)
+
+    def _setup(self):
+        if "_made" not in self.__dict__:
+            body = load_body(self.sweep.setup.model, self.sweep.setup.tc)
+            rows, params = self.sweep.instances(body.n_elements)
+            object.__setattr__(self, "_made", (body, Chunks(self.dir, self.config, rows, self.config["chunk"]), params))
+        return self.__dict__["_made"]
+
+    def __call__(self, i):
+        body, chunks, params = self._setup()
+        _test_fault(i)
+        t = time.time()
+        trace, compile_s = _simulate_chunk(self.sweep, body, self.config["backend"], params[chunks.span(i)],
+                                           chunks.size, self.nthread)
+        t_sim = time.time()
+        df = pd.DataFrame(chunks.rows_of(i))
+        for k, v in analyse(trace, body.tc, body).items():
+            df[k] = v
+        t_an = time.time()
+        if self.traces:       # before the chunk file: a chunk on disk always has its traces
+            tab = trace_files.table(chunks.rows_of(i), trace)
+            trace_files.write(tab, chunks.traces_path(i), trace_files.metadata(tab, **chunks.metadata(i)))
+        write_parquet(df, chunks.path(i), chunks.metadata(i))
+        return {"instances": len(df), "compile_s": compile_s, "simulate_s": t_sim - t - compile_s,
+                "analyse_s": t_an - t_sim, "compute_s": time.time() - t}
+
+
+def _test_fault(i):
+    """A test hook: CMSWEEP_TEST_FAIL_CHUNK=i makes computing chunk i fail once, the first time
+    (until the file CMSWEEP_TEST_FAIL_MARKER exists; it is created then)."""
+    fail, marker = os.environ.get("CMSWEEP_TEST_FAIL_CHUNK"), os.environ.get("CMSWEEP_TEST_FAIL_MARKER")
+    if fail is not None and marker and int(fail) == i and not os.path.exists(marker):
+        pathlib.Path(marker).touch()
+        raise RuntimeError(f"injected fault in chunk {i} (CMSWEEP_TEST_FAIL_CHUNK)")
+
+
+def _simulate_chunk(sweep, body, backend, params, chunk, nthread=None):
     """(traces of one chunk, seconds spent compiling for it). On mjx the chunk is padded to
     `chunk` instances so that every call has the same shapes and compiles once."""
     timings = {}
-    trace = simulate(body, sweep.setup, params, backend, sweep.tangent, pad_to=chunk, timings=timings)
+    trace = simulate(body, sweep.setup, params, backend, sweep.tangent, pad_to=chunk, timings=timings,
+                     nthread=nthread)
     return trace, timings["compile_s"]
-
-
-def _gather(chunks, tables, n_proc, poll_s, timeout_s):
-    """Every chunk's table in order, for process 0's merge: those in `tables`, the others read
-    (and checked) as their files appear. A damaged chunk of another process is waited for like a
-    missing one: its process recomputes a damaged file of an earlier run when it gets to it. One
-    of this process's own was written just now, so a damaged or missing one fails at once."""
-    t0, damaged = time.time(), set()
-    while True:
-        for i in range(len(chunks)):
-            own = i % n_proc == 0
-            if i in tables or not (own or chunks.path(i).exists()):
-                continue
-            try:
-                tables[i] = chunks.read(i)
-            except DamagedChunk as err:
-                if own:
-                    raise InputError(f"{chunks.path(i)} is damaged ({err}); the same command recomputes it") from None
-                if i not in damaged:
-                    print(f"cmsweep: warning: chunk {i} is damaged ({err}); waiting for process "
-                          f"{i % n_proc} to recompute it", file=sys.stderr)
-                damaged.add(i)
-        pending = [i for i in range(len(chunks)) if i not in tables]
-        if not pending:
-            return [tables[i] for i in range(len(chunks))]
-        if time.time() - t0 > timeout_s:
-            still_damaged = [str(chunks.path(i)) for i in pending if i in damaged]
-            raise InputError(f"gave up after {timeout_s:.0f} s waiting for {len(pending)} chunk(s) of the "
-                             f"other processes" + (f"; damaged: {', '.join(still_damaged)}" if still_damaged else ""))
-        time.sleep(poll_s)
 
 
 def merge(sweep, out, config, parts):
@@ -289,8 +336,7 @@ def merge(sweep, out, config, parts):
 
 def _merge_traces(chunks, out, config):
     """traces.parquet from the chunks' traces files (in chunk order) and the merged table, or
-    None, with a warning, if one of them is missing or damaged (a process of a distributed
-    sweep run without traces)."""
+    None, with a warning, if one of them is missing or damaged."""
     parts = []
     for i in range(len(chunks)):
         try:

@@ -6,6 +6,7 @@ finishes (DIR/claims/KEY.json and its figure), so an interrupted run resumes wit
 still missing. Why the claims that fail do so is in docs/reproduction.md, which the report links.
 """
 
+import dataclasses
 import json
 import os
 import pathlib
@@ -81,30 +82,55 @@ def _figure(claim, body, runs, path):
         trajectory_and_clusters(runs[0].xy, runs[0].u_out, title + ", IC 0", path)
 
 
-def run_reproduce(out, quick=False, backend="reference", claims=None, overwrite=False):
+def run_reproduce(out, quick=False, backend="reference", claims=None, overwrite=False, ray=None):
     """claims: keys of CLAIMS to run (default all); backend: one of cmsweep.engine.BACKENDS or
     "auto". Each claim's result is saved as it finishes, so an interrupted run resumes with the
     claims still missing, and a run of a few claims updates their rows; the report lists every
     claim saved in DIR for this backend and number of ICs. overwrite: recompute the selected
-    claims. Returns (claim, share, measured, figure) for the selected claims saved in DIR."""
+    claims. ray: the address of a Ray cluster (pipeline.ray_tasks) to run the claims on, one
+    task each (a GPU for mjx on a cluster with GPUs, else a core), saving into DIR (a shared
+    filesystem) as here. Returns (claim, share, measured, figure) for the selected claims saved in DIR."""
     backend = resolve_backend(backend)
     out = pathlib.Path(out)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     (out / "claims").mkdir(exist_ok=True)
     n_ics = 8 if quick else 32
-    for claim in [c for c in CLAIMS if claims is None or c.key in claims]:
-        if not overwrite and _stored(out, claim, backend, n_ics):
-            continue
-        body, runs, share, measured = run_claim(claim, n_ics, backend)
-        fig = out / "figures" / f"{claim.key}.png"
-        _figure(claim, body, runs, fig)
-        saved = {"backend": backend, "device": _device(backend), "n_ics": n_ics, "share": share,
-                 "measured": measured, "figure": str(fig.relative_to(out))}
-        write_json(out / "claims" / f"{claim.key}.json", saved, indent=1)   # a claim is saved whole or not at all
+    todo = [c.key for c in CLAIMS if (claims is None or c.key in claims)
+            and (overwrite or not _stored(out, c, backend, n_ics))]
+    job = ClaimJob(str(out.resolve()), n_ics, backend)   # a Ray task's cwd is not ours
+    if ray is None:
+        for key in todo:
+            job(key)
+    else:
+        from cmsweep.pipeline import ray_tasks
+        with ray_tasks.connect(ray):
+            gpu = backend == "mjx" and ray_tasks.cluster_gpus()
+            for _ in ray_tasks.map_tasks(job, todo, {"num_gpus": 1} if gpu else {"num_cpus": 1},
+                                         name=lambda key: f"claim {key}"):
+                pass
     done = [(c, _stored(out, c, backend, n_ics)) for c in CLAIMS]
     rows = [(c, s["share"], s["measured"], s["figure"]) for c, s in done if s]
     (out / "report.md").write_text(_report(out, backend, n_ics, done, rows))
     return [r for r in rows if claims is None or r[0].key in claims]
+
+
+@dataclasses.dataclass(frozen=True)
+class ClaimJob:
+    """Running, judging and saving one claim into DIR: job(key). A Ray task's function too."""
+
+    out: str
+    n_ics: int
+    backend: str
+
+    def __call__(self, key):
+        out = pathlib.Path(self.out)
+        claim = next(c for c in CLAIMS if c.key == key)
+        body, runs, share, measured = run_claim(claim, self.n_ics, self.backend)
+        fig = out / "figures" / f"{claim.key}.png"
+        _figure(claim, body, runs, fig)
+        saved = {"backend": self.backend, "device": _device(self.backend), "n_ics": self.n_ics, "share": share,
+                 "measured": measured, "figure": str(fig.relative_to(out))}
+        write_json(out / "claims" / f"{claim.key}.json", saved, indent=1)   # a claim is saved whole or not at all
 
 
 def _report(out, backend, n_ics, done, rows):
