@@ -66,3 +66,84 @@ def test_tangent_twins_with_contacts_leave_the_instances_alone():
     np.testing.assert_array_equal(twins.xy, plain.xy)
     np.testing.assert_array_equal(twins.contact, plain.contact)
     assert plain.contact.sum() > 0 and np.isfinite(twins.lyap_true).all()
+
+
+def _bits(x):
+    return np.ascontiguousarray(x, np.float64).view(np.uint64)
+
+
+def test_normalize4_is_mju_normalize4_to_the_bit(rng):
+    """The twins' quaternions are renormalised vectorised over the lanes; every row equals
+    MuJoCo's own mju_normalize4, also at its two thresholds (a norm below mjMINVAL, a norm within
+    mjMINVAL of 1)."""
+    import mujoco
+
+    from cmsweep.engine.mujoco_batch import normalize4
+
+    unit = rng.normal(size=(2000, 4))
+    unit /= np.linalg.norm(unit, axis=1, keepdims=True)
+    q = np.concatenate([unit + s * rng.normal(size=unit.shape) for s in (0, 1e-16, 1e-15, 1e-12, 1e-8, 1e-2, 3)]
+                       + [rng.normal(size=(200, 4)) * 1e-16, np.zeros((1, 4)), [[np.nan, 0, 0, 1], [np.inf, 0, 0, 1]]])
+    want = q.copy()
+    for row in want:
+        mujoco.mju_normalize4(row)
+    np.testing.assert_array_equal(_bits(normalize4(q)), _bits(want))
+
+
+def test_twins_are_renormalised_like_mj_normalizeQuat(rng):
+    """set_twins on a ball joint (the muscle joint) and a free joint (the insect): the twin lanes
+    equal, to the bit, the original lane-by-lane mj_normalizeQuat of the moved states."""
+    import mujoco
+
+    from cmsweep.engine.mujoco_batch import BatchPhysics
+
+    for name in ("muscle_joint", "insect"):
+        phys = BatchPhysics(load_body(name), nthread=1)
+        try:
+            s = phys.initial_state(8)
+            s.x[:4, phys.phys] += rng.normal(size=(4, phys.phys.stop - phys.phys.start)) * 0.1
+            dz = rng.normal(size=(4, phys.phys.stop - phys.phys.start)) * 1e-8
+            want = s.x[:4].copy()
+            want[:, phys.phys] += dz
+            for row in want:
+                mujoco.mj_normalizeQuat(phys.model, row[phys.phys][: phys.model.nq])
+            phys.set_twins(s, 4, dz)
+            assert phys.quats                                     # the body has a quaternion to renormalise
+            np.testing.assert_array_equal(_bits(s.x[4:]), _bits(want))
+        finally:
+            phys.close()
+
+
+def test_results_do_not_depend_on_the_thread_count():
+    """One thread (mujoco.rollout on the calling thread) and two (its pool) give the same bits:
+    every lane starts its period from its own full state with no solver warm start."""
+    for name, steps in (("fig4", 15), ("fig14", 6)):
+        e = PRESETS[name]
+        body = load_body(e.model)
+        setup = Setup(body.name, e.rule, e.sensor, steps)
+        plist = [preset_params(name, s, body) for s in range(3)]
+        one, two = (simulate(body, setup, plist, "mujoco", tangent=True, nthread=k) for k in (1, 2))
+        for field in ("xy", "u_out", "lyap_true"):
+            np.testing.assert_array_equal(_bits(getattr(one, field)), _bits(getattr(two, field)))
+        np.testing.assert_array_equal(one.contact, two.contact)
+
+
+def test_the_open_loop_bench_replays_the_closed_loops_physics():
+    """bench's open-loop rows (mujoco-open) replay the controls the closed loop applied: one
+    mujoco.rollout call per chaos period ends in the closed loop's states to the bit, so the two
+    rows time the same physics (here through the obstacle's mocap event at 3 s); the recorded
+    start of each period is the state the closed loop had there."""
+    from cmsweep.reports.bench import record_controls, replay_open_loop
+
+    for name, steps in (("fig4", 10), ("fig12", 18)):
+        e = PRESETS[name]
+        body = load_body(e.model)
+        setup = Setup(body.name, e.rule, e.sensor, steps)
+        controls, starts, final = record_controls(body, setup, [preset_params(name, s, body) for s in range(3)], 2)
+        assert controls.shape[:2] == starts.shape[:2] == (3, steps)
+        _, replayed = replay_open_loop(body, setup, controls, starts, nthread=2)
+        np.testing.assert_array_equal(_bits(replayed), _bits(final))
+        _, one_period = replay_open_loop(body, setup, controls[:, 4:5], starts[:, 4:5], nthread=2)
+        np.testing.assert_array_equal(_bits(one_period), _bits(starts[:, 5]))
+        seconds, _ = replay_open_loop(body, setup, controls, starts, nthread=2, segment=4)
+        assert seconds > 0

@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
+from cmsweep.engine import compile_cache
 from cmsweep.engine import mjx_physics as physics
 from cmsweep.engine._mjx import mjx
 from cmsweep.engine.loop import TANGENT_SKIP, chaos_step
@@ -145,9 +146,13 @@ _EXECUTABLES = {}
 
 
 def _executable(fn, key, *args):
-    """(executable, its device memory in bytes, seconds spent compiling it now: 0.0 when cached)."""
+    """(executable, its device memory in bytes, seconds spent compiling it now: 0.0 when cached in
+    this process). The XLA compile inside `.compile()` goes through JAX's persistent cache, set up
+    here before the first one (engine.compile_cache), so another process finds it on disk; tracing
+    and lowering are counted in the seconds too and are not cached."""
     if key in _EXECUTABLES:
         return *_EXECUTABLES[key], 0.0
+    compile_cache.enable()
     t = time.perf_counter()
     exe = fn.lower(*args).compile()
     _EXECUTABLES[key] = exe, _memory_bytes(exe)

@@ -16,6 +16,12 @@ servo target and leg locks (goal.py), and scripted events' mocap positions (the 
 is ctrl then mocap_pos). The state passed between chaos periods has no solver warm start, so
 with contacts the solver starts cold each period (its result agrees to the solver tolerance).
 The order of a chaos step and the twin trajectories of tangent=True are engine.loop's.
+
+Speed (docs/performance.md#the-batched-mujoco-c-loop): one thread pool (mujoco.rollout.Rollout)
+serves every chaos period of a run, the rollout's inputs and outputs are buffers allocated once
+and called with skip_checks, the model carries only the sensors the setup reads, and the twins'
+quaternions are renormalised vectorised over the lanes (bitwise mju_normalize4); none of this
+changes a result.
 """
 
 import dataclasses
@@ -40,13 +46,15 @@ def has_contacts(model):
 
 
 @functools.lru_cache(maxsize=None)
-def sensing_model(body):
-    """The body's model (compiled again from its MJCF file) plus sensors: per element force, per
-    element length, the global COM (3), and for bodies with contacts the deepest contact
-    (found, dist) of all contacts."""
+def sensing_model(body, quantities=_QUANTITIES):
+    """The body's model (compiled again from its MJCF file) plus sensors: per element each of
+    `quantities` (actuator force, length), the global COM (3), and for bodies with contacts the
+    deepest contact (found, dist) of all contacts. MuJoCo computes every sensor at every physics
+    step, so the closed loop asks only for the quantity its setup reads (sensors do not change the
+    dynamics; fewer make the step faster, docs/performance.md)."""
     spec = mujoco.MjSpec.from_file(body.mjcf_path)
     names = [mujoco.mj_id2name(body.mj_model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in body.actuator_ids]
-    for kind in _QUANTITIES:
+    for kind in quantities:
         for name in names:
             s = spec.add_sensor()
             s.type, s.objtype, s.objname = _SENSOR[kind], mujoco.mjtObj.mjOBJ_ACTUATOR, name
@@ -84,19 +92,24 @@ class BatchState:
 
 class BatchPhysics:
     """The loop's physics adapter (engine.loop) for a batch of MuJoCo C states: one chaos period
-    of every lane is one mujoco.rollout call on `nthread` threads."""
+    of every lane is one mujoco.rollout call on `nthread` threads. Holds a thread pool from
+    initial_state on: `close()` it (run_batch does)."""
 
     xp = np
+    CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS
 
-    def __init__(self, body, nthread=None):
+    def __init__(self, body, nthread=None, quantities=_QUANTITIES):
         self.body = body
-        self.model = model = sensing_model(body)
+        self.quantities = tuple(quantities)
+        self.model = model = sensing_model(body, self.quantities)
         self.nthread = nthread or os.cpu_count() or 1
         self.phys = _physical(model)
         self.qpos_of = slice(self.phys.start, self.phys.start + model.nq)
+        self.quats = _quaternion_columns(model)
         self.touching = has_contacts(model)
-        N = body.n_elements
-        self.com, self.found, self.depth = 2 * N, 2 * N + 3, 2 * N + 4   # sensing_model's layout after the 2N per-element values
+        self.pool = None
+        k = len(self.quantities) * body.n_elements      # sensing_model's layout after the per-element values
+        self.com, self.found, self.depth = k, k + 3, k + 4
 
     @staticmethod
     def update(rule, u, s, a, eps1, eps2):
@@ -104,16 +117,30 @@ class BatchPhysics:
 
     def initial_state(self, lanes):
         model, body = self.model, self.body
+        self.close()
         self.datas = [mujoco.MjData(model) for _ in range(min(self.nthread, lanes))]
+        # as mujoco.rollout.rollout: a pool of len(datas) threads, none (the calling thread) for one
+        self.pool = mujoco.rollout.Rollout(nthread=len(self.datas) if len(self.datas) > 1 else 0)
+        self.models = [model] * lanes
+        nstate, nstep = mujoco.mj_stateSize(model, STATE), body.substeps
+        self.control_buf = np.empty((lanes, nstep, mujoco.mj_stateSize(model, self.CONTROL_SPEC)))
+        self.state_buf = np.empty((lanes, nstep, nstate))
+        self.sensor_buf = np.empty((lanes, nstep, model.nsensordata))
         d0 = mujoco.MjData(model)
         mujoco.mj_forward(model, d0)
-        state0 = np.empty(mujoco.mj_stateSize(model, STATE))
+        state0 = np.empty(nstate)
         mujoco.mj_getState(model, d0, state0, STATE)
         self.t0 = state0[0]
         control = np.zeros((lanes, 1, model.nu + 3 * model.nmocap))
         control[:, 0, model.nu:] = np.asarray(d0.mocap_pos).ravel()      # mocap bodies stay until an event
         xy = np.tile(d0.xipos[body.global_body_id, :2] - body.global_origin, (lanes, 1))
         return BatchState(np.tile(state0, (lanes, 1)), control, np.zeros((lanes, model.nsensordata)), xy)
+
+    def close(self):
+        """Stop the thread pool (a later initial_state starts another)."""
+        if self.pool is not None:
+            self.pool.close()
+            self.pool = None
 
     def global_xy(self, s):
         return s.xy
@@ -137,9 +164,14 @@ class BatchPhysics:
 
     def hold(self, s, ctrl):
         s.control[:, 0, self.body.actuator_ids] = ctrl
-        states, sens = mujoco.rollout.rollout(self.model, self.datas, s.x, s.control, nstep=self.body.substeps,
-                                              control_spec=mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS)
-        s.x, s.reading, s.periods = states[:, -1], sens[:, -1], s.periods + 1
+        self.control_buf[:] = s.control                  # the period's control at every substep
+        x = np.ascontiguousarray(s.x)
+        # skip_checks: every array is C-contiguous float64 of the shapes mujoco.rollout checks
+        self.pool.rollout(self.models, self.datas, x, self.control_buf, control_spec=self.CONTROL_SPEC,
+                          skip_checks=True, nstep=self.body.substeps, state=self.state_buf,
+                          sensordata=self.sensor_buf)
+        sens = self.sensor_buf
+        s.x, s.reading, s.periods = self.state_buf[:, -1].copy(), sens[:, -1].copy(), s.periods + 1
         s.xy = s.reading[:, self.com: self.com + 2] - self.body.global_origin
         if self.touching:                # physics steps of this period with a penetrating contact
             contact = ((sens[:, :, self.found] > 0) & (sens[:, :, self.depth] < 0)).sum(axis=1)
@@ -148,7 +180,7 @@ class BatchPhysics:
         return s, contact
 
     def actuator_quantity(self, s, quantity):
-        k, N = _QUANTITIES.index(quantity), self.body.n_elements
+        k, N = self.quantities.index(quantity), self.body.n_elements
         return s.reading[:, k * N:(k + 1) * N]
 
     def unstable(self, s):
@@ -159,14 +191,50 @@ class BatchPhysics:
         return s.x[:, self.phys]
 
     def set_twins(self, s, n, dz):
-        """Lanes n.. become lanes ..n moved by dz in (qpos, qvel, act), quaternions kept unit length."""
+        """Lanes n.. become lanes ..n moved by dz in (qpos, qvel, act), quaternions kept unit length
+        (mj_normalizeQuat of every twin, done on all twins at once)."""
         s.x[n:] = s.x[:n]
         s.x[n:, self.phys] += dz
-        for i in range(n):
-            mujoco.mj_normalizeQuat(self.model, s.x[n + i, self.phys][: self.model.nq])
+        for q in self.quats:
+            cols = slice(self.phys.start + q, self.phys.start + q + 4)
+            s.x[n:, cols] = normalize4(s.x[n:, cols])
         return s
+
+
+def _quaternion_columns(model):
+    """Offsets in qpos of the unit quaternions that mj_normalizeQuat renormalises (ball joints,
+    and the rotation of free joints), in its order."""
+    cols = []
+    for j in range(model.njnt):
+        if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_BALL:
+            cols.append(int(model.jnt_qposadr[j]))
+        elif model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+            cols.append(int(model.jnt_qposadr[j]) + 3)
+    return tuple(cols)
+
+
+def normalize4(q):
+    """mju_normalize4 on each row of q (..., 4), bit for bit: the same operations in the same
+    order (sum of squares left to right, one reciprocal, four products); a norm below mjMINVAL
+    gives (1, 0, 0, 0), one within mjMINVAL of 1 leaves the row as it is."""
+    q = np.array(q, np.float64)
+    with np.errstate(all="ignore"):            # a diverged lane (inf, nan) stays as C leaves it, silently
+        norm = np.sqrt(q[..., 0] * q[..., 0] + q[..., 1] * q[..., 1] + q[..., 2] * q[..., 2] + q[..., 3] * q[..., 3])
+        tiny, scale = norm < mujoco.mjMINVAL, np.abs(norm - 1) > mujoco.mjMINVAL
+        out = np.where((scale & ~tiny)[..., None], q * (1 / norm)[..., None], q)
+    out[tiny] = (1.0, 0.0, 0.0, 0.0)
+    return out
+
+
+def setup_quantities(body, setup):
+    """The actuator quantities the closed loop of `setup` reads: its sensor's."""
+    return (body.sensors[setup.sensor].quantity,)
 
 
 def run_batch(body, setup, params_list, tangent=False, nthread=None):
     """All instances of params_list at once; returns a batched Trace (NumPy, float64)."""
-    return run_lanes(BatchPhysics(body, nthread), body, setup, params_list, tangent)
+    phys = BatchPhysics(body, nthread, setup_quantities(body, setup))
+    try:
+        return run_lanes(phys, body, setup, params_list, tangent)
+    finally:
+        phys.close()

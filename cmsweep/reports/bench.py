@@ -11,17 +11,25 @@ Workloads (each timed after a warm-up call that compiles; compile time reported 
   reference    the reference backend (MuJoCo C mj_step + NumPy float64), one instance at a time, one core
   mujoco       the CPU baseline: the same closed loop with mujoco.rollout on all cores and the
                chaos update vectorised in NumPy (cmsweep.engine.mujoco_batch); the ratio column divides by it
+  mujoco-open  open-loop mujoco.rollout on the same model, batch and cores as the mujoco rows, beside
+               them (the muscle joint's unless mujoco is skipped, the insect's unless insect is): the
+               controls the closed loop applied, recorded in an untimed run, replayed (a) one call
+               per chaos period (nstep = substeps, the state fed back: the closed loop's physics to
+               the bit, without the chaos update) and (b) one call per SEGMENT periods, each from
+               the recorded state, with no outputs (MuJoCo's own rate); the lines under the table
+               give closed loop / open loop per core
 Memory: `call MiB` is the device memory one compiled rollout call needs (XLA's memory analysis),
 `peak MiB` the device's peak so far in this process (so it carries over from earlier rows).
 The table goes to stdout and, with --out, to CSV and JSON.
 """
 
 import json
+import os
 import time
 
 import numpy as np
 
-from cmsweep.engine import determinism
+from cmsweep.engine import compile_cache, determinism
 
 
 def _device(all_local=False):
@@ -100,9 +108,10 @@ def _workload(preset, tangent=False, n_elements=None):
 def bench_numpy(backend, n_instances, n_steps=310, preset="fig7", model=None):
     """A row for a NumPy backend: "reference" (instances one after another on one core; the row
     is per instance) or "mujoco" (all n_instances in one batch on all cores)."""
-    import os
+    import dataclasses
 
     from cmsweep.engine import simulate
+    from cmsweep.engine.mujoco_batch import sensing_model, setup_quantities
     from cmsweep.model.body import load_body
     from cmsweep.model.params import Setup
     from cmsweep.experiments.presets import PRESETS
@@ -111,13 +120,104 @@ def bench_numpy(backend, n_instances, n_steps=310, preset="fig7", model=None):
     body = load_body(model or e.model)
     setup = Setup(body.name, e.rule, e.sensor, n_steps)
     plist = [e.params(s, body.n_elements) for s in range(n_instances)]
-    wall = _timed(lambda: simulate(body, setup, plist, backend))
     one = backend == "reference"
+    # the mujoco backend's model with sensors is compiled once per body (MuJoCo's compiler): its
+    # compile column, outside the timed run as the MJX rows' compile is
+    compile_s = 0.0 if one else _timed(lambda: sensing_model(body, setup_quantities(body, setup)))
+    simulate(body, dataclasses.replace(setup, n_steps=2), plist, backend)     # warm-up, untimed
+    wall = _timed(lambda: simulate(body, setup, plist, backend))
     return [{"workload": _workload(preset, n_elements=body.n_elements if model else None),
              "backend": "reference (1 core)" if one else f"mujoco ({os.cpu_count()} cores)", "device": "cpu",
-             "batch": 1 if one else n_instances, "wall_s": wall / n_instances if one else wall, "compile_s": 0.0,
+             "batch": 1 if one else n_instances, "wall_s": wall / n_instances if one else wall, "compile_s": compile_s,
              "rate": n_instances * n_steps * body.substeps / wall, "unit": "instance-steps/s",
-             "peak_mem_mib": float("nan")}]
+             "peak_mem_mib": float("nan"), "threads": 1 if one else os.cpu_count()}]
+
+
+SEGMENT = 40      # chaos periods per call of the long-call open-loop row
+
+
+def record_controls(body, setup, plist, nthread=None):
+    """The closed loop of the `mujoco` backend (engine.mujoco_batch) run once with what every
+    chaos period started from recorded: (controls (lanes, periods, ncontrol), FULLPHYSICS states
+    at the start of each period (lanes, periods, nstate), final states (lanes, nstate))."""
+    from cmsweep.engine.loop import run_lanes
+    from cmsweep.engine.mujoco_batch import BatchPhysics, setup_quantities
+
+    class Recording(BatchPhysics):
+        def hold(self, s, ctrl):
+            starts.append(s.x.copy())
+            s, contact = super().hold(s, ctrl)
+            controls.append(self.control_buf[:, 0].copy())
+            self.final = s.x
+            return s, contact
+
+    controls, starts = [], []
+    phys = Recording(body, nthread, setup_quantities(body, setup))
+    try:
+        run_lanes(phys, body, setup, plist)
+    finally:
+        phys.close()
+    return np.stack(controls, axis=1), np.stack(starts, axis=1), phys.final
+
+
+def replay_open_loop(body, setup, controls, starts, nthread=None, segment=None):
+    """Open-loop mujoco.rollout of a recorded closed loop (record_controls) on the adapter's model
+    (with the sensors of `setup`), buffers and thread pool; returns (seconds, final states).
+    segment None: one call per chaos period of nstep = substeps from the first recorded start,
+    its last state the next call's start, as the closed loop's hold (the same physics to the bit).
+    segment k: one call per k periods (controls repeated over their substeps), each from the
+    recorded state where it starts, no state or sensor output, the solver's warm start carried
+    between periods inside a call; only the calls are timed; final states None."""
+    from cmsweep.engine.mujoco_batch import BatchPhysics, setup_quantities
+
+    phys = BatchPhysics(body, nthread, setup_quantities(body, setup))
+    lanes, periods = controls.shape[:2]
+    phys.initial_state(lanes)                        # the pool and the buffers
+    x = np.ascontiguousarray(starts[:, 0])
+    n = body.substeps
+    try:
+        if segment:
+            seconds = 0.0
+            for k in range(0, periods, segment):
+                x = np.ascontiguousarray(starts[:, k])
+                ctrl = np.ascontiguousarray(np.repeat(controls[:, k: k + segment], n, axis=1))
+                t = time.perf_counter()
+                phys.pool.rollout(phys.models, phys.datas, x, ctrl, control_spec=phys.CONTROL_SPEC,
+                                  skip_checks=True, nstep=ctrl.shape[1])
+                seconds += time.perf_counter() - t
+            return seconds, None
+        t = time.perf_counter()
+        for k in range(periods):
+            phys.control_buf[:] = controls[:, k: k + 1]
+            phys.pool.rollout(phys.models, phys.datas, x, phys.control_buf, control_spec=phys.CONTROL_SPEC,
+                              skip_checks=True, nstep=n, state=phys.state_buf, sensordata=phys.sensor_buf)
+            x = phys.state_buf[:, -1].copy()
+        return time.perf_counter() - t, x
+    finally:
+        phys.close()
+
+
+def bench_open_loop(n_instances, n_steps=310, preset="fig7", model=None):
+    """The two open-loop rows (module docstring, mujoco-open) for the batch of the `mujoco` row."""
+    from cmsweep.model.body import load_body
+    from cmsweep.model.params import Setup
+    from cmsweep.experiments.presets import PRESETS
+
+    e = PRESETS[preset]
+    body = load_body(model or e.model)
+    setup = Setup(body.name, e.rule, e.sensor, n_steps)
+    plist = [e.params(s, body.n_elements) for s in range(n_instances)]
+    nthread = os.cpu_count()
+    controls, starts, _ = record_controls(body, setup, plist, nthread)
+    rows = []
+    for segment in (None, SEGMENT):
+        wall, _ = replay_open_loop(body, setup, controls, starts, nthread, segment)
+        how = f"calls of {min(segment, n_steps) * body.substeps} steps" if segment else "per period"
+        rows.append({"workload": _workload(preset, n_elements=body.n_elements if model else None),
+                     "backend": f"open loop, {how} ({nthread} cores)", "device": "cpu", "batch": n_instances,
+                     "wall_s": wall, "compile_s": 0.0, "rate": n_instances * n_steps * body.substeps / wall,
+                     "unit": "instance-steps/s", "peak_mem_mib": float("nan"), "threads": nthread})
+    return rows
 
 
 def step_cost(batch=4096):
@@ -156,24 +256,37 @@ def _timed(fn):
     return time.perf_counter() - t
 
 
+def _closed_loop(rows, workload):
+    """The `mujoco` (closed-loop) row of a workload family, or None."""
+    return next((b for b in rows if b["backend"].startswith("mujoco (") and b["workload"] == workload), None)
+
+
 def format_table(rows):
-    """The table; the ratio column divides by the mujoco row of the same workload family."""
+    """The table; the ratio column divides by the mujoco row of the same workload family; a line
+    per family with open-loop rows gives closed loop / open loop per core."""
     def base_of(r):
-        family = r["workload"].split("+")[0]
-        return next((b["rate"] for b in rows if b["backend"].startswith("mujoco") and b["workload"] == family), None)
-    head = f"{'workload':<14} {'backend':<20} {'device':<26} {'batch':>6} {'rate':>12} {'unit':<17} " \
+        base = _closed_loop(rows, r["workload"].split("+")[0])
+        return base["rate"] if base else None
+    head = f"{'workload':<14} {'backend':<40} {'device':<26} {'batch':>6} {'rate':>12} {'unit':<17} " \
            f"{'wall s':>8} {'compile s':>9} {'call MiB':>9} {'peak MiB':>9} {'x mujoco':>11}"
     lines = [head]
     for r in rows:
         base = base_of(r)
         ratio = r["rate"] / base if base and r["unit"] == "instance-steps/s" else float("nan")
-        lines.append(f"{r['workload']:<14} {r['backend']:<20} {r['device'][:26]:<26} {r['batch']:>6} "
+        lines.append(f"{r['workload']:<14} {r['backend']:<40} {r['device'][:26]:<26} {r['batch']:>6} "
                      f"{r['rate']:>12.4g} {r['unit']:<17} {r['wall_s']:>8.3f} {r['compile_s']:>9.1f} "
                      f"{r.get('call_mem_mib', float('nan')):>9.0f} {r['peak_mem_mib']:>9.0f} {ratio:>8.2f}")
+    def per_core(row):
+        return row["rate"] / row["threads"]
+    for r in rows:
+        closed = _closed_loop(rows, r["workload"])
+        if r["backend"].startswith("open loop") and closed and closed["batch"] == r["batch"]:
+            lines.append(f"{r['workload']}: closed loop / {r['backend']}, per core: "
+                         f"{per_core(closed):.4g} / {per_core(r):.4g} = {per_core(closed) / per_core(r):.2f}")
     return "\n".join(lines)
 
 
-WORKLOADS = ("reference", "mujoco", "rollout", "tangent", "elements", "lyap", "insect")
+WORKLOADS = ("reference", "mujoco", "mujoco-open", "rollout", "tangent", "elements", "lyap", "insect")
 FIBRE_MODELS = ("muscle_joint_24", "muscle_joint_48")   # cost against the number of elements
 
 
@@ -195,11 +308,15 @@ def run_bench(quick, out=None, steps=None, sizes=None, skip=()):
     sizes = list(sizes or default_sizes)
     n_steps, insect_steps = steps or 310, steps or 353
     want = [w for w in WORKLOADS if w not in skip]
+    cache = compile_cache.enable()          # the MJX rows' compile seconds depend on what it holds
+    cached = len(os.listdir(cache)) if cache else 0
     rows = []
     if "reference" in want:
         rows += bench_numpy("reference", 4, n_steps)
     if "mujoco" in want:
         rows += bench_numpy("mujoco", 64 if quick else 1024, n_steps)
+    if "mujoco-open" in want and "mujoco" in want:      # beside the mujoco row, for its ratio
+        rows += bench_open_loop(64 if quick else 1024, n_steps)
     if "rollout" in want:
         rows += bench_rollout(sizes, n_steps)
     if "tangent" in want:
@@ -215,6 +332,8 @@ def run_bench(quick, out=None, steps=None, sizes=None, skip=()):
         insect = ([1024] if quick else [256, 1024, 4096]) if gpu else [4]
         rows += bench_numpy("reference", 2, insect_steps, "fig14")
         rows += bench_numpy("mujoco", 64 if quick or not gpu else 1024, insect_steps, "fig14")
+        if "mujoco-open" in want:
+            rows += bench_open_loop(64 if quick or not gpu else 1024, insect_steps, "fig14")
         rows += bench_rollout(insect, insect_steps, preset="fig14")
     table = format_table(rows)
     cost = step_cost(4096 if gpu else 64)
@@ -222,6 +341,8 @@ def run_bench(quick, out=None, steps=None, sizes=None, skip=()):
               f"{cost['flops_per_step']:.4g} FLOP and {cost['bytes_per_step']:.4g} bytes per instance-step")
     if determinism.active():
         table += "\nXLA deterministic GPU ops: on (--deterministic)"
+    table += (f"\nJAX persistent compilation cache: {cache} ({cached} entries before this run)" if cache
+              else "\nJAX persistent compilation cache: off")
     if out:
         import pandas as pd
         pd.DataFrame(rows).to_csv(f"{out}.csv", index=False)

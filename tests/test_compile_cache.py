@@ -1,0 +1,87 @@
+"""The persistent compilation cache (engine.compile_cache): a second process running the same MJX
+sweep loads the compiled rollout from disk; CMSWEEP_COMPILE_CACHE moves or disables the cache."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+# A process that runs `grid` with JAX's compilation-cache events counted and prints them: hits
+# (executables loaded from the cache), writes (executables compiled and written) and the compile
+# seconds the hits saved, as JAX reports them, with the sweep's compile_s.
+GRID = """
+import json, sys
+import jax.monitoring
+events, saved = [], []
+jax.monitoring.register_event_listener(lambda name, **kw: events.append(name))
+jax.monitoring.register_event_duration_secs_listener(
+    lambda name, secs, **kw: saved.append(secs) if name == "/jax/compilation_cache/compile_time_saved_sec" else None)
+from cmsweep.cli import main
+out = sys.argv[1]
+assert main(["grid", "--a", "1.5", "--eps", "0.1", "--ics", "2", "--steps", "60", "--backend", "mjx",
+             "--no-tangent", "--quiet", "--out", out]) == 0
+print(json.dumps({"hits": events.count("/jax/compilation_cache/cache_hits"),
+                  "writes": events.count("/jax/compilation_cache/cache_misses"), "saved_s": sum(saved),
+                  "compile_s": json.load(open(out + "/run.json"))["summary"]["compile_s"]}))
+"""
+
+
+def _env(**values):
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("CMSWEEP_COMPILE_CACHE", "JAX_COMPILATION_CACHE"))}
+    return env | {"JAX_PLATFORMS": "cpu"} | values
+
+
+def _grid(tmp_path, name, env):
+    out = subprocess.run([sys.executable, "-c", GRID, str(tmp_path / name)], capture_output=True, text=True,
+                         env=env, cwd=tmp_path, timeout=300)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _entries(path):
+    return sorted(p.name for p in path.iterdir()) if path.exists() else []
+
+
+def test_a_second_process_loads_the_compiled_sweep(tmp_path):
+    cache = tmp_path / "cache"
+    env = _env(CMSWEEP_COMPILE_CACHE=str(cache))
+    first = _grid(tmp_path, "first", env)
+    written = _entries(cache)
+    assert first["hits"] == 0 and first["writes"] >= 1 and len(written) == first["writes"]
+    second = _grid(tmp_path, "second", env)
+    # every executable the first process wrote is loaded, none is compiled again
+    assert second["hits"] >= first["writes"] and second["writes"] == 0, second
+    assert _entries(cache) == written
+    # JAX's own count of the compile seconds skipped (recorded by the first process); the sweep's
+    # compile_s itself is a timing, left to docs/performance.md#compilation-cache
+    assert second["saved_s"] >= 1.0
+
+
+ENABLE = "from cmsweep.engine import compile_cache as c; import jax; print(c.enable(), jax.config.jax_enable_compilation_cache)"
+
+
+@pytest.mark.parametrize("value, expect", [
+    (None, "{xdg}/cmsweep/jax True"),        # the default: the per-user cache directory
+    ("{tmp}/elsewhere", "{tmp}/elsewhere True"),
+    ("off", "None False"),
+    ("OFF", "None False"),
+])
+def test_the_variable_moves_or_disables_the_cache(tmp_path, value, expect):
+    xdg = tmp_path / "xdg"
+    extra = {} if value is None else {"CMSWEEP_COMPILE_CACHE": value.format(tmp=tmp_path)}
+    out = subprocess.run([sys.executable, "-c", ENABLE], capture_output=True, text=True, timeout=120,
+                         env=_env(XDG_CACHE_HOME=str(xdg), **extra))
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == expect.format(xdg=xdg, tmp=tmp_path)
+
+
+def test_an_unwritable_cache_is_one_warning_not_a_failure(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    out = subprocess.run([sys.executable, "-c", ENABLE], capture_output=True, text=True, timeout=120,
+                         env=_env(CMSWEEP_COMPILE_CACHE=str(blocker / "jax")))
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split()[0] == "None"
+    assert out.stderr.count("\n") == 1 and "compilation cache off" in out.stderr
