@@ -379,10 +379,9 @@ def _cmd_lyap(args):
 
 
 def _cmd_classify(args):
-    import json
-
     from cmsweep.measures.table import judge
     from cmsweep.pipeline.series_file import read_xy
+    from cmsweep.reports.classify import as_json, as_text
 
     xy, tc = read_xy(args.file, args.columns)
     tc = args.tc or tc or 0.21
@@ -391,23 +390,7 @@ def _cmd_classify(args):
     if not np.isfinite(xy).all():
         raise InputError(f"{args.file}: the trace has non-finite values (a diverged run?)")
     result = judge(xy, tc)
-    if args.json:                               # JSON has no NaN: an undefined value is null
-        def plain(v):
-            if isinstance(v, dict):
-                return {k: plain(x) for k, x in v.items()}
-            if isinstance(v, list):
-                return [plain(x) for x in v]
-            return None if isinstance(v, float) and np.isnan(v) else v
-        print(json.dumps(plain(result)))
-        return 0
-    onset = "" if np.isnan(result["onset_s"]) else f", order from {result['onset_s']:.1f} s"
-    period = "" if np.isnan(result["period_steps"]) else f", period {result['period_steps']:.2f} chaos steps"
-    print(f"class {result['class']}{' (still)' if result['still'] else ''}{onset}{period}; "
-          f"{result['n_patterns']} pattern(s), {result['switches']} switch(es)")
-    for p in result["patterns"]:
-        shape = f"axis {p['axis_deg']:.0f} deg" if p["rotation"] == 0 else ("anticlockwise" if p["rotation"] > 0 else "clockwise")
-        print(f"  {p['start_s']:7.1f}-{p['end_s']:7.1f} s  period {p['period_steps']:6.2f}  {shape}  "
-              f"amplitude {p['amplitude']:.3g} m")
+    print(as_json(result) if args.json else as_text(result))
     return 0
 
 
