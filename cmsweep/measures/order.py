@@ -118,86 +118,156 @@ class Pattern:
         return self.end - self.start
 
 
+@dataclasses.dataclass(frozen=True)
+class Stretches:
+    """The patterns of a batch of runs as arrays (B, S), run b's first count[b] entries valid (in
+    order of time), the rest padding; the fields of Pattern."""
+
+    count: np.ndarray        # (B,) int
+    start: np.ndarray
+    end: np.ndarray
+    to_end: np.ndarray
+    period: np.ndarray
+    axis: np.ndarray
+    sense: np.ndarray
+    amplitude: np.ndarray
+
+    @property
+    def steps(self):
+        return self.end - self.start
+
+    def at(self, j):
+        """Stretch j of every run, as one pattern whose fields are (B,) arrays."""
+        return dataclasses.replace(self, **{k: getattr(self, k)[:, j] for k in _FIELDS})
+
+    def lists(self):
+        """One list of Pattern per run."""
+        cols = [getattr(self, k).tolist() for k in _FIELDS]
+        return [[Pattern(*(c[b][j] for c in cols)) for j in range(n)] for b, n in enumerate(self.count.tolist())]
+
+
+_FIELDS = ("start", "end", "to_end", "period", "axis", "sense", "amplitude")
+
+
 def angle_between(d1, d2):
-    """Difference of two axis directions (degrees mod 180), in [0, 90]."""
-    d = abs(d1 - d2) % 180.0
-    return min(d, 180.0 - d)
+    """Difference of two axis directions (degrees mod 180), in [0, 90]; arrays elementwise."""
+    d = np.abs(d1 - d2) % 180.0
+    return np.minimum(d, 180.0 - d)
 
 
 def same_pattern(p, q, rule=None):
-    """Whether two patterns (Pattern, or one window's features as a Pattern) are the same."""
+    """Whether two patterns are the same: Pattern objects (a bool), or batches of patterns whose
+    fields are arrays (an array, elementwise)."""
     rule = rule or RULE
-    if abs(p.period - q.period) > rule.period_match * max(p.period, q.period):
-        return False
-    if p.sense != q.sense:
-        return False
-    if p.sense == 0 and angle_between(p.axis, q.axis) >= rule.angle_tol:
-        return False
-    lo, hi = sorted((p.amplitude, q.amplitude))
-    return hi <= rule.amp_ratio * max(lo, 1e-12)
+    period = ~(np.abs(p.period - q.period) > rule.period_match * np.maximum(p.period, q.period))
+    swing = ~((p.sense == 0) & (angle_between(p.axis, q.axis) >= rule.angle_tol))
+    amplitude = np.maximum(p.amplitude, q.amplitude) <= rule.amp_ratio * np.maximum(np.minimum(p.amplitude, q.amplitude), 1e-12)
+    same = period & (p.sense == q.sense) & swing & amplitude
+    return bool(same) if np.ndim(same) == 0 else same
 
 
-def _window_pattern(f, i, end, round_):
-    rotating = f.roundness[i] > round_
-    return Pattern(int(f.starts[i]), end, False, float(f.period[i]), float("nan") if rotating else float(f.axis[i]),
-                   int(f.sense[i]) if rotating else 0, float(f.amplitude[i]))
+def _median(values, mask, n):
+    """Median over the masked entries of the last axis (n of them, n > 0 where used), as
+    np.median computes it: the middle value, or the mean of the two middle values."""
+    s = np.sort(np.where(mask, values, np.inf), axis=-1)
+    lo = np.take_along_axis(s, np.maximum((n - 1) // 2, 0)[..., None], axis=-1)[..., 0]
+    hi = np.take_along_axis(s, np.maximum(n // 2, 0)[..., None], axis=-1)[..., 0]
+    with np.errstate(invalid="ignore"):
+        return np.where(n % 2 == 1, lo, (lo + hi) / 2)
 
 
-def _summary(f, idx, start, end, to_end, round_):
-    """The Pattern of windows idx, spanning chaos steps [start, end)."""
-    rotating = np.median(f.roundness[idx]) > round_
-    doubled = np.radians(2.0 * f.axis[idx])          # axes are mod 180: average the doubled angles
-    axis = float(np.degrees(np.arctan2(np.sin(doubled).mean(), np.cos(doubled).mean())) / 2.0 % 180.0)
-    sense = int(np.sign(np.sum(f.sense[idx]))) if rotating else 0
-    return Pattern(int(start), int(end), bool(to_end), float(np.median(f.period[idx])),
-                   float("nan") if rotating else axis, sense, float(np.median(f.amplitude[idx])))
+def _mean(values, mask, n):
+    """Mean over the masked entries of the last axis, to the bit as np.mean of those entries
+    alone: np.mean's pairwise summation depends on the count, so entries of one count are
+    averaged together, each as a row of their own."""
+    order = np.argsort(~mask, axis=-1, kind="stable")             # the masked entries first, in order
+    packed = np.take_along_axis(values, order, axis=-1)
+    out = np.full(n.shape, np.nan)
+    for k in np.unique(n[n > 0]):
+        rows = n == k
+        out[rows] = packed[rows][..., :k].mean(axis=-1)
+    return out
+
+
+def stretches(f, rule=None, window=WINDOW):
+    """The rhythmic stretches of a batch of runs from their WindowFeatures f (arrays (B, W)): a
+    stretch spans its windows, from the first one's start to the last one's end. Consecutive
+    rhythmic windows of the pattern of a group's first window form a group; a group joins the
+    previous stretch when at most rule.max_gap steps of disorder part them and its first window's
+    pattern is that stretch's first one. One pass over the windows, all runs at once."""
+    rule = rule or RULE
+    B, W = f.period.shape
+    ends = f.starts + window
+    rhythmic = np.isfinite(f.period)
+    rotating = f.roundness > rule.round_
+    here = Pattern(None, None, None, f.period, np.where(rotating, np.nan, f.axis),
+                   np.where(rotating, f.sense, 0.0), f.amplitude)
+    window_pattern = lambda i: Pattern(None, None, None, *(getattr(here, k)[:, i] for k in _FIELDS[3:]))
+    label = np.full((B, W), -1)                  # stretch of each rhythmic window
+    n = np.zeros(B, int)
+    last_end = np.zeros(B, int)                  # end of the last rhythmic window so far
+    group = stretch = None                       # first windows' patterns of the current group, stretch
+    for i in range(W):
+        r, p = rhythmic[:, i], window_pattern(i)
+        if group is None:
+            new = r
+            joins = np.zeros(B, bool)
+        else:
+            new = r & ~(rhythmic[:, i - 1] & same_pattern(group, p, rule))
+            joins = new & (n > 0) & (f.starts[i] - last_end <= rule.max_gap) & same_pattern(stretch, p, rule)
+        fresh = new & ~joins
+        pick = lambda mask, old: p if old is None else Pattern(
+            None, None, None, *(np.where(mask, getattr(p, k), getattr(old, k)) for k in _FIELDS[3:]))
+        group, stretch = pick(new, group), pick(fresh, stretch)
+        n += fresh
+        label[:, i] = np.where(r, n - 1, -1)
+        last_end = np.where(r, ends[i], last_end)
+    S = max(int(n.max(initial=0)), 1)
+    member = label[:, None, :] == np.arange(S)[None, :, None]   # (B, S, W)
+    k = member.sum(axis=-1)
+    first = np.argmax(member, axis=-1)
+    last = W - 1 - np.argmax(member[..., ::-1], axis=-1)
+    start, end = f.starts[first], ends[last]
+    keep = (np.arange(S) < n[:, None]) & (end - start >= rule.min_stretch)
+    rot = _median(f.roundness[:, None, :], member, k) > rule.round_
+    doubled = np.broadcast_to(np.radians(2.0 * f.axis)[:, None, :], member.shape)   # axes are mod 180:
+    axis = np.degrees(np.arctan2(_mean(np.sin(doubled), member, k),                  # average the doubled
+                                 _mean(np.cos(doubled), member, k))) / 2.0 % 180.0   # angles
+    sense = np.where(rot, np.sign(np.where(member, f.sense[:, None, :], 0.0).sum(axis=-1)), 0.0)
+    fields = dict(start=start, end=end, to_end=last == W - 1, period=_median(f.period[:, None, :], member, k),
+                  axis=np.where(rot, np.nan, axis), sense=sense.astype(int),
+                  amplitude=_median(f.amplitude[:, None, :], member, k))
+    order = np.argsort(~keep, axis=-1, kind="stable")           # drop glimpses, keep the order
+    count = keep.sum(axis=-1)
+    valid = np.arange(S) < count[:, None]                       # padding 0: no arithmetic on inf
+    return Stretches(count, **{k_: np.where(valid, np.take_along_axis(v, order, axis=-1), 0).astype(v.dtype)
+                               for k_, v in fields.items()})
 
 
 def patterns(f, rule=None, window=WINDOW):
-    """The rhythmic stretches of one run from its WindowFeatures f (arrays (W,)): a stretch spans
-    its windows, from the first one's start to the last one's end."""
-    rule = rule or RULE
-    W = len(f.starts)
-    ends = f.starts + window
-    rhythmic = np.isfinite(f.period)
-    groups = []                                   # [first window, last window, reference Pattern]
-    for i in range(W):
-        if not rhythmic[i]:
-            continue
-        here = _window_pattern(f, i, int(ends[i]), rule.round_)
-        if groups and groups[-1][1] == i - 1 and same_pattern(groups[-1][2], here, rule):
-            groups[-1][1] = i
-        else:
-            groups.append([i, i, here])
-    merged = []                                   # bridge short gaps between stretches of one pattern
-    for g in groups:
-        if merged and f.starts[g[0]] - ends[merged[-1][1]] <= rule.max_gap and same_pattern(merged[-1][2], g[2], rule):
-            merged[-1][1] = g[1]
-        else:
-            merged.append(list(g))
-    out = []
-    for first, last, _ in merged:
-        start, end = int(f.starts[first]), int(ends[last])
-        if end - start >= rule.min_stretch:
-            idx = np.flatnonzero(rhythmic[first:last + 1]) + first
-            out.append(_summary(f, idx, start, end, last == W - 1, rule.round_))
-    return out
+    """The rhythmic stretches of one run from its WindowFeatures f (arrays (W,)): a list of Pattern."""
+    one = WindowFeatures(f.starts, *(np.asarray(getattr(f, k))[None] for k in _FEATURES))
+    return stretches(one, rule, window).lists()[0]
 
 
 def order_of(pats, tc, rule=None):
     """(class, onset in s, number of switches) of a run from its patterns."""
-    rule = rule or RULE
-    switches = sum(not same_pattern(p, q, rule) for p, q in zip(pats, pats[1:]))
-    if not pats:
-        return "C", float("nan"), 0
-    if len(pats) == 1 and pats[0].to_end and pats[0].steps >= rule.min_lasting:
-        return "A", pats[0].start * tc, 0
-    return "B", pats[0].start * tc, switches
+    d = _describe(_as_stretches(pats), tc, rule)
+    return str(d["order_class"][0]), float(d["order_onset_s"][0]), int(d["n_switches"][0])
+
+
+def _as_stretches(pats):
+    S = max(len(pats), 1)
+    types = dict(start=int, end=int, to_end=bool, period=np.float64, axis=np.float64, sense=int, amplitude=np.float64)
+    return Stretches(np.array([len(pats)]), **{k: np.array([[getattr(p, k) for p in pats] + [0] * (S - len(pats))], t)
+                                               for k, t in types.items()})
+
+
+_FEATURES = ("rhythmicity", "period", "axis", "roundness", "sense", "amplitude")
 
 
 def _instance(f, b):
-    return WindowFeatures(f.starts, *(getattr(f, k)[b] for k in ("rhythmicity", "period", "axis", "roundness",
-                                                                  "sense", "amplitude")))
+    return WindowFeatures(f.starts, *(getattr(f, k)[b] for k in _FEATURES))
 
 
 def classify(xy, tc, rule=None):
@@ -206,40 +276,58 @@ def classify(xy, tc, rule=None):
     return str(cls[0]), float(onset[0])
 
 
-def run_patterns(xy, rule=None):
-    """The patterns of each run of a batch xy (B, n_steps, 2): a list of lists of Pattern (an
-    empty list where a run is not finite)."""
+def batch_stretches(xy, rule=None):
+    """The Stretches of each run of a batch xy (B, n_steps, 2); none where a run is not finite
+    or shorter than one window."""
     xy = np.asarray(xy, np.float64)
     finite = np.isfinite(xy).all(axis=(1, 2))
     if xy.shape[1] < WINDOW + FIRST:          # shorter than one window: no rhythm can be seen
-        return [[] for _ in range(len(xy))]
-    f = window_features(np.where(finite[:, None, None], xy, 0.0), rule)
-    return [patterns(_instance(f, b), rule) if finite[b] else [] for b in range(len(xy))]
+        z = np.zeros((len(xy), 1))
+        return Stretches(np.zeros(len(xy), int), z.astype(int), z.astype(int), z.astype(bool), z, z, z.astype(int), z)
+    s = stretches(window_features(np.where(finite[:, None, None], xy, 0.0), rule), rule)
+    return dataclasses.replace(s, count=np.where(finite, s.count, 0))
+
+
+def run_patterns(xy, rule=None):
+    """The patterns of each run of a batch xy (B, n_steps, 2): a list of lists of Pattern (an
+    empty list where a run is not finite)."""
+    return batch_stretches(xy, rule).lists()
+
+
+def _describe(s, tc, rule=None):
+    """describe_batch's columns from Stretches."""
+    rule = rule or RULE
+    B, S = s.start.shape
+    valid = np.arange(S) < s.count[:, None]
+    changes = np.zeros(B, int)
+    distinct = np.zeros((B, S), bool)            # the first stretch of each distinct pattern
+    for j in range(S):
+        pj = s.at(j)
+        if j:
+            changes += valid[:, j] & ~same_pattern(s.at(j - 1), pj, rule)
+        seen = np.zeros(B, bool)
+        for i in range(j):
+            seen |= distinct[:, i] & same_pattern(pj, s.at(i), rule)
+        distinct[:, j] = valid[:, j] & ~seen
+    steps = np.where(valid, s.steps, -1)
+    main = np.argmax(steps, axis=-1)[:, None]                   # the first longest stretch
+    has = s.count > 0
+    lasting = (s.count == 1) & s.to_end[:, 0] & (s.steps[:, 0] >= rule.min_lasting)
+    cls = np.where(~has, "C", np.where(lasting, "A", "B"))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dwell = np.where(valid, s.steps, 0).sum(axis=-1).astype(np.float64) / s.count * tc
+    take = lambda v: np.take_along_axis(v, main, axis=-1)[:, 0]
+    return {"order_class": cls, "order_onset_s": np.where(has, s.start[:, 0] * tc, np.nan),
+            "n_patterns": distinct.sum(axis=-1).astype(np.int64), "n_switches": np.where(lasting, 0, changes).astype(np.int64),
+            "mean_dwell_s": np.where(has, dwell, np.nan), "period_steps": np.where(has, take(s.period), np.nan),
+            "axis_deg": np.where(has, take(s.axis), np.nan), "rotation": np.where(has, take(s.sense), 0).astype(np.int64)}
 
 
 def describe_batch(xy, tc, rule=None):
     """Table 2 and the patterns of a batch xy (B, n_steps, 2) as columns (B,): order_class,
     order_onset_s, n_patterns (distinct), n_switches, mean_dwell_s, and period_steps, axis_deg,
     rotation of the main pattern (the longest stretch: for an A run its only one)."""
-    cols = {k: [] for k in ("order_class", "order_onset_s", "n_patterns", "n_switches", "mean_dwell_s",
-                            "period_steps", "axis_deg", "rotation")}
-    for pats in run_patterns(xy, rule):
-        cls, onset, switches = order_of(pats, tc, rule)
-        distinct = []
-        for p in pats:
-            if not any(same_pattern(p, q, rule) for q in distinct):
-                distinct.append(p)
-        main = max(pats, key=lambda p: p.steps) if pats else None
-        cols["order_class"].append(cls)
-        cols["order_onset_s"].append(onset)
-        cols["n_patterns"].append(len(distinct))
-        cols["n_switches"].append(switches)
-        cols["mean_dwell_s"].append(np.mean([p.steps for p in pats]) * tc if pats else np.nan)
-        cols["period_steps"].append(main.period if main else np.nan)
-        cols["axis_deg"].append(main.axis if main else np.nan)
-        cols["rotation"].append(main.sense if main else 0)
-    return {k: np.array(v, dtype=np.int64 if k in ("n_patterns", "n_switches", "rotation") else None)
-            for k, v in cols.items()}
+    return _describe(batch_stretches(xy, rule), tc, rule)
 
 
 def classify_batch(xy, tc, rule=None):

@@ -34,6 +34,9 @@ Everything is vectorised over any leading batch axes (NumPy, float64).
 """
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from cmsweep.measures.batch import map_runs
 
 RHYTHMIC = 0.9
 MAX_LAG = 60
@@ -51,14 +54,13 @@ def _prefix(series):
 
 
 def _block_sums(prefix, starts, length):
-    """Sums over [s, s + length) for each s of starts (..., W) from prefix sums; NaN where the
-    block leaves the series."""
+    """Sums over [s, s + length) for each s of starts (any shape) from prefix sums (B, T + 1);
+    NaN where the block leaves the series."""
     T = prefix.shape[-1] - 1
-    if T < length:
-        return np.full(prefix.shape[:-1] + (len(starts),), np.nan)
     ok = (starts >= 0) & (starts + length <= T)
-    s = np.clip(starts, 0, T - length)
-    return np.where(ok, prefix[..., s + length] - prefix[..., s], np.nan)
+    s = np.clip(starts, 0, max(T - length, 0))
+    e = np.clip(s + length, 0, T)
+    return np.where(ok, prefix[:, e] - prefix[:, s], np.nan)
 
 
 def lag_scores(xy, starts, length, max_lag=MAX_LAG):
@@ -66,8 +68,18 @@ def lag_scores(xy, starts, length, max_lag=MAX_LAG):
     (..., T, 2), the better of the forward and backward comparison; NaN where neither fits in the
     run or the block does not move (lags 0 and 1 are NaN: a period is at least 2 steps)."""
     xy = np.asarray(xy, np.float64)
-    T, L = xy.shape[-2], length
-    px, py, psq = _prefix(xy[..., 0]), _prefix(xy[..., 1]), _prefix((xy * xy).sum(axis=-1))
+    flat = xy.reshape(-1, *xy.shape[-2:])
+    (scores,) = map_runs(lambda c: (_lag_scores(c, np.asarray(starts), length, max_lag),), [flat],
+                         [((len(starts), max_lag + 1), np.float64)])
+    return scores.reshape(xy.shape[:-2] + scores.shape[1:])
+
+
+def _lag_scores(xy, starts, L, max_lag):
+    """lag_scores of a chunk of runs xy (b, T, 2), all lags at once."""
+    b, T = xy.shape[:2]
+    K = min(max_lag, T - 1)                              # longer lags do not fit in the run
+    x, y = xy[..., 0], xy[..., 1]
+    px, py, psq = _prefix(x), _prefix(y), _prefix(x * x + y * y)
 
     def sq_and_var(block_starts):     # sum of |p|^2 and the pooled variance of the blocks
         sq = _block_sums(psq, block_starts, L)
@@ -76,22 +88,29 @@ def lag_scores(xy, starts, length, max_lag=MAX_LAG):
 
     own, var_a = sq_and_var(starts)
     moving = var_a >= MOTION_FLOOR ** 2
-    d = {1: np.full(xy.shape[:-2] + (len(starts), max_lag), np.nan)}
-    d[-1] = d[1].copy()
-    for k in range(1, min(max_lag, T - 1) + 1):          # longer lags do not fit in the run
-        pprod = _prefix((xy[..., : T - k, :] * xy[..., k:, :]).sum(axis=-1))     # p(t) . p(t + k)
+    scores = np.full((b, len(starts), max_lag + 1), np.nan)
+    if K >= 1:
+        # p(t) . p(t + k) for every lag k = 1..K, (b, T, K), zero past the run's end (t >= T - k):
+        # the prefix sums up to T - k, the only ones a block of lag k reads, are those of the
+        # products of that lag alone
+        lags = np.arange(1, K + 1)
+        ahead = lambda v: sliding_window_view(np.concatenate([v, np.zeros((b, K))], axis=1), K + 1, axis=1)[:, :T, 1:]
+        prods = np.cumsum(x[:, :, None] * ahead(x) + y[:, :, None] * ahead(y), axis=1)
+        pprod = np.concatenate([np.zeros((b, 1, K)), prods], axis=1)            # (b, T + 1, K)
+        best = []
         for direction in (1, -1):
-            other, var_b = sq_and_var(starts + direction * k)
-            cross = _block_sums(pprod, starts if direction == 1 else starts - k, L)
+            other, var_b = sq_and_var(starts[:, None] + direction * lags)         # (b, W, K)
+            first = starts[:, None] - (lags if direction == -1 else 0)            # of the products
+            ok = (first >= 0) & (first + L <= T - lags)
+            s = np.clip(first, 0, T)
+            e = np.clip(first + L, 0, T)
+            cross = np.where(ok, pprod[:, e, lags - 1] - pprod[:, s, lags - 1], np.nan)
             with np.errstate(invalid="ignore", divide="ignore"):
-                d[direction][..., k - 1] = (own + other - 2.0 * cross) / L / (var_a + var_b)
-    best = []
-    for direction in (1, -1):
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cmnd = d[direction] * np.arange(1, max_lag + 1) / np.cumsum(d[direction], axis=-1)
-            best.append(1.0 - np.fmax(d[direction], cmnd))          # NaN-safe max: both must be small
-    scores = np.full(xy.shape[:-2] + (len(starts), max_lag + 1), np.nan)
-    scores[..., 1:] = np.fmax(best[0], best[1])
+                d = np.full((b, len(starts), max_lag), np.nan)
+                d[..., :K] = (own[..., None] + other - 2.0 * cross) / L / (var_a[..., None] + var_b)
+                cmnd = d * np.arange(1, max_lag + 1) / np.cumsum(d, axis=-1)
+                best.append(1.0 - np.fmax(d, cmnd))          # NaN-safe max: both must be small
+        scores[..., 1:] = np.fmax(best[0], best[1])
     scores[..., :2] = np.nan
     return np.where(moving[..., None], scores, np.nan)
 
