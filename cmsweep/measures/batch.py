@@ -1,19 +1,21 @@
 """Running a per-run NumPy function over a large batch: in chunks, on all cores.
 
 The measures are elementwise over runs, so a batch can be cut into chunks of runs and each chunk
-computed on its own: the chunks keep the temporaries of a chunk in the cores' caches, and since
-NumPy releases the GIL inside its loops, threads over chunks use every core. Each run's numbers
-come from the same operations whatever the chunk, so the result does not depend on the chunk
-size or the number of threads.
+computed on its own: a chunk's temporaries stay in the cores' caches, and since NumPy releases
+the GIL inside its loops, threads over chunks use every core. Each run's numbers come from the
+same operations whatever the chunk, so the result does not depend on the chunk size or the
+number of threads.
 """
 
 import concurrent.futures
 import os
+import threading
 
 import numpy as np
 
 CHUNK = 64            # runs per chunk: the lag products of 64 runs (310 x 60 each) fit in L2
 _POOL = None
+_INSIDE = threading.local()     # set in the pool's threads: a nested map_runs runs in its caller
 
 
 def threads():
@@ -30,22 +32,38 @@ def _pool(n):
     return _POOL
 
 
-def map_runs(fn, arrays, out_shapes, chunk=CHUNK):
-    """fn(*chunk_arrays) -> tuple of arrays whose first axis is the chunk's runs, over the
-    leading axis of every array of `arrays` (all of one length B). out_shapes: the per-run shape
-    and dtype of each output, [(shape, dtype), ...]. Returns the outputs for the whole batch."""
+def map_runs(fn, arrays, chunk=CHUNK):
+    """fn(*chunk_arrays) -> a dict or tuple of arrays whose first axis is the chunk's runs, over
+    the leading axis of every array of `arrays` (all of one length B); the chunks' results
+    joined in order, of the same structure."""
     B = len(arrays[0])
-    outs = [np.empty((B, *shape), dtype) for shape, dtype in out_shapes]
+    spans = range(0, max(B, 1), chunk)
 
     def one(s):
-        for o, r in zip(outs, fn(*(a[s:s + chunk] for a in arrays))):
-            o[s:s + chunk] = r
+        _INSIDE.on = True
+        try:
+            return fn(*(a[s:s + chunk] for a in arrays))
+        finally:
+            _INSIDE.on = False
 
-    spans = range(0, B, chunk)
     n = min(threads(), len(spans))
-    if n <= 1:
-        for s in spans:
-            one(s)
+    if n <= 1 or getattr(_INSIDE, "on", False) or B <= chunk:
+        parts = [fn(*(a[s:s + chunk] for a in arrays)) for s in spans]
     else:
-        list(_pool(n).map(one, spans))        # list(): re-raises a chunk's exception here
-    return outs
+        parts = list(_pool(n).map(one, spans))
+    if len(parts) == 1:
+        return parts[0]
+    if isinstance(parts[0], dict):
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    return tuple(np.concatenate(c) for c in zip(*parts))
+
+
+def row_sums(values, n):
+    """values[b, :n[b]].sum() for every row b of values (B, T), to the bit as NumPy sums that
+    row prefix alone: its pairwise summation depends on the count, so rows of one count are
+    summed together, each as a row of its own."""
+    out = np.zeros(len(values))
+    for k in np.unique(n):
+        rows = n == k
+        out[rows] = values[rows, :k].sum(axis=-1)
+    return out

@@ -10,23 +10,40 @@ partially ordered (few- and many-cluster states depending on the initial conditi
 
 import numpy as np
 
+from cmsweep.measures.batch import map_runs
 from cmsweep.model import chaos_np
+
 
 def count_clusters(u_out, last=50, tol=1e-3):
     """Number of groups of elements whose u_out over the last `last` steps agree within tol.
 
-    u_out: (n_steps, N). Elements are grouped by single linkage on the max-abs difference of
-    their recent trajectories: N clusters means no synchronisation, 1 means all in step.
+    u_out: (n_steps, N), or a batch (..., n_steps, N) (then an array of counts). Elements are
+    grouped by single linkage on the max-abs difference of their recent trajectories: N clusters
+    means no synchronisation, 1 means all in step.
     """
-    traj = np.asarray(u_out, dtype=np.float64)[-last:].T  # (N, last)
-    n = traj.shape[0]
-    dist = np.abs(traj[:, None, :] - traj[None, :, :]).max(axis=-1)
-    label = np.arange(n)
-    for i in range(n):          # union-find by relabelling: N is small (12-48)
-        for j in range(i + 1, n):
-            if dist[i, j] <= tol and label[i] != label[j]:
-                label[label == label[j]] = label[i]
-    return len(np.unique(label))
+    u = np.asarray(u_out, dtype=np.float64)
+    flat = u.reshape(-1, *u.shape[-2:])
+    (counts,) = map_runs(lambda c: (_count(c, last, tol),), [flat])
+    return int(counts[0]) if u.ndim == 2 else counts.reshape(u.shape[:-2])
+
+
+def _count(u, last, tol):
+    traj = u[:, -last:]                                                      # (b, last, N)
+    dist = np.abs(traj[:, :, :, None] - traj[:, :, None, :]).max(axis=1)    # (b, N, N)
+    return components(dist <= tol)[1]
+
+
+def components(linked):
+    """Connected components of graphs given by boolean adjacency (b, N, N) (each node linked to
+    itself): (labels (b, N), the smallest node of each node's component; counts (b,))."""
+    b, n = linked.shape[:2]
+    linked = linked | np.eye(n, dtype=bool)
+    label = np.broadcast_to(np.arange(n), (b, n))
+    while True:                 # each node takes its neighbours' smallest label, to a fixed point
+        new = np.where(linked, label[:, None, :], n).min(axis=-1)
+        if np.array_equal(new, label):
+            return label, (label == np.arange(n)).sum(axis=-1)
+        label = new
 
 
 def iterate(kind, a, eps, n, seed, steps=2000, last=50, init=(0.0, 1.0)):

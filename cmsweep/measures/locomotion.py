@@ -22,6 +22,9 @@ within the goal radius, and path efficiency (distance gained / path length until
 
 import numpy as np
 
+from cmsweep.measures.batch import row_sums
+from cmsweep.measures.clusters import components
+
 LAG = 5               # chaos steps between the positions whose difference is a "direction of motion"
 WINDOW = 30           # chaos steps (5.1 s at Tc = 0.17 s) of the onset windows
 HOP = 5
@@ -67,23 +70,27 @@ def locomotion_onset(speed, stability, starts, tc):
     return np.where(tail[:, -1] & (end - onset >= MIN_STEADY_S), onset, np.nan)
 
 
-def leg_groups(u_out, steps=SYNC_STEPS, corr=SYNC_CORR):
-    """Groups of synchronised legs from u_out (T, N): a list of sorted index tuples, largest first.
+def leg_labels(u_out, steps=SYNC_STEPS, corr=SYNC_CORR):
+    """Synchronised legs of a batch u_out (B, T, N): each leg's group as its smallest leg (B, N).
     A leg whose output is constant over the window forms a group with the other constant legs of
     the same value (frozen together), else stands alone."""
-    x = np.asarray(u_out[-steps:], np.float64)
-    n = x.shape[1]
-    centred = x - x.mean(axis=0)
-    sd = np.sqrt((centred ** 2).mean(axis=0))
+    x = np.asarray(u_out, np.float64)[:, -steps:]
+    n = x.shape[-1]
+    centred = x - x.mean(axis=1, keepdims=True)
+    sd = np.sqrt((centred ** 2).mean(axis=1))
     moving = sd > 1e-9
-    with np.errstate(invalid="ignore", divide="ignore"):
-        c = (centred.T @ centred) / len(x) / np.outer(sd, sd)   # runs shorter than steps too
-    linked = np.where(np.outer(moving, moving), c >= corr, False)
+    with np.errstate(invalid="ignore", divide="ignore"):     # runs shorter than steps too
+        c = (centred.transpose(0, 2, 1) @ centred) / x.shape[1] / (sd[:, :, None] * sd[:, None, :])
+    both = moving[:, :, None] & moving[:, None, :]
+    linked = np.where(both, c >= corr, False)
     still = ~moving
-    linked |= np.outer(still, still) & (np.abs(x[-1][:, None] - x[-1][None, :]) < 1e-6)
-    label = np.arange(n)
-    for _ in range(n):                     # transitive closure by label propagation
-        label = np.array([label[linked[i] | (np.arange(n) == i)].min() for i in range(n)])
+    linked |= still[:, :, None] & still[:, None, :] & (np.abs(x[:, -1, :, None] - x[:, -1, None, :]) < 1e-6)
+    return components(linked)[0]
+
+
+def leg_groups(u_out, steps=SYNC_STEPS, corr=SYNC_CORR):
+    """Groups of synchronised legs from u_out (T, N): a list of sorted index tuples, largest first."""
+    label = leg_labels(np.asarray(u_out)[None], steps, corr)[0]
     groups = [tuple(np.flatnonzero(label == g)) for g in np.unique(label)]
     return sorted(groups, key=lambda g: (-len(g), g))
 
@@ -103,9 +110,11 @@ def analyse_locomotion(xy, u_out, tc, bad):
         out["locomotion_onset_s"] = locomotion_onset(speed, stability, starts, tc)
     else:
         out["locomotion_onset_s"] = np.full(len(xy), np.nan)
-    groups = [leg_groups(u) if not b else [] for u, b in zip(u_out, bad)]
-    out["n_leg_groups"] = np.array([len(g) if g else -1 for g in groups])
-    out["largest_leg_group"] = np.array([len(g[0]) if g else -1 for g in groups])
+    label = leg_labels(u_out)
+    n = label.shape[1]
+    sizes = (label[:, :, None] == np.arange(n)).sum(axis=1)                 # (B, N): legs per group
+    out["n_leg_groups"] = np.where(bad, -1, (sizes > 0).sum(axis=1))
+    out["largest_leg_group"] = np.where(bad, -1, sizes.max(axis=1))
     return out
 
 
@@ -118,7 +127,7 @@ def analyse_goal(goal, xy, tc):
     first = np.argmax(inside, axis=1)
     end = np.where(reached, first, xy.shape[1] - 1)
     step_len = np.linalg.norm(np.diff(xy, axis=1), axis=-1)
-    path = np.array([step_len[i, :end[i]].sum() for i in range(len(xy))])
+    path = row_sums(step_len, end)
     gained = dist[:, 0] - dist[np.arange(len(xy)), end]
     with np.errstate(invalid="ignore", divide="ignore"):
         efficiency = np.where(path > 0, gained / path, np.nan)

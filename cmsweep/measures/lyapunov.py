@@ -217,15 +217,20 @@ def lyap_spec_batch(series, m=2, k=30, chunk=BATCH_CHUNK):
     """JAX, float32: series (B, T) -> (exponents (B, m) largest first, singular (B,) bool).
     A series that is singular or not finite gets NaN exponents and singular = True. Batches
     larger than `chunk` run chunk by chunk (the last padded, so one compiled shape serves all)."""
+    return lyap_spec_start(series, m, k, chunk)()
+
+
+def lyap_spec_start(series, m=2, k=30, chunk=BATCH_CHUNK):
+    """lyap_spec_batch, dispatched: returns at once (JAX computes asynchronously, on a GPU while
+    the host does other work) a function that waits for the result and returns it."""
     series = np.asarray(series, dtype=np.float32)
     _check(series.shape[-1], m, k)
     run = _batched(m, k)
     B = len(series)
     if B <= chunk:
         lam, bad = run(series)
-        return np.asarray(lam), np.asarray(bad)
+        return lambda: (np.asarray(lam), np.asarray(bad))
     padded = np.concatenate([series, np.repeat(series[-1:], (-B) % chunk, axis=0)])
     parts = [run(padded[s:s + chunk]) for s in range(0, len(padded), chunk)]   # dispatched asynchronously
-    lam = np.concatenate([np.asarray(p[0]) for p in parts])[:B]
-    bad = np.concatenate([np.asarray(p[1]) for p in parts])[:B]
-    return lam, bad
+    return lambda: (np.concatenate([np.asarray(p[0]) for p in parts])[:B],
+                    np.concatenate([np.asarray(p[1]) for p in parts])[:B])

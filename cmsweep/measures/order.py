@@ -33,7 +33,8 @@ import dataclasses
 
 import numpy as np
 
-from cmsweep.measures.lyapunov import lyap_spec_batch
+from cmsweep.measures.batch import row_sums
+from cmsweep.measures.lyapunov import lyap_spec_start
 from cmsweep.measures.rhythm import FIRST, HOP, MAX_LAG, RHYTHMIC, WINDOW, rhythm_windows
 
 DELTA = 0.02
@@ -42,14 +43,24 @@ LYAP_START, LYAP_STOP = 10, 310
 
 def paper_measure(xy, m=2, k=30, delta=DELTA, start=LYAP_START, stop=LYAP_STOP):
     """xy (B, n_steps, 2) -> dict of (B,) arrays: lyap_x, lyap_y, lyap_max, lyap_singular, ordered."""
+    return paper_measure_start(xy, m, k, delta, start, stop)()
+
+
+def paper_measure_start(xy, m=2, k=30, delta=DELTA, start=LYAP_START, stop=LYAP_STOP):
+    """paper_measure, dispatched (lyapunov.lyap_spec_start): a function that waits for it."""
     xy = np.asarray(xy)
-    lx, sx = lyap_spec_batch(xy[:, start:stop, 0], m, k)
-    ly, sy = lyap_spec_batch(xy[:, start:stop, 1], m, k)
-    lam_max = np.fmax(lx[:, 0], ly[:, 0])          # a singular series is NaN: the other one decides
+    wait_x = lyap_spec_start(xy[:, start:stop, 0], m, k)
+    wait_y = lyap_spec_start(xy[:, start:stop, 1], m, k)
     finite = np.isfinite(xy[:, start:stop]).all(axis=(1, 2))
-    ordered = finite & ((sx & sy) | (lam_max <= delta))
-    return {"lyap_x": lx[:, 0], "lyap_y": ly[:, 0], "lyap_max": lam_max,
-            "lyap_singular": (sx | sy) & finite, "ordered": ordered}
+
+    def result():
+        (lx, sx), (ly, sy) = wait_x(), wait_y()
+        lam_max = np.fmax(lx[:, 0], ly[:, 0])          # a singular series is NaN: the other one decides
+        ordered = finite & ((sx & sy) | (lam_max <= delta))
+        return {"lyap_x": lx[:, 0], "lyap_y": ly[:, 0], "lyap_max": lam_max,
+                "lyap_singular": (sx | sy) & finite, "ordered": ordered}
+
+    return result
 
 
 @dataclasses.dataclass(frozen=True)
@@ -177,16 +188,11 @@ def _median(values, mask, n):
 
 
 def _mean(values, mask, n):
-    """Mean over the masked entries of the last axis, to the bit as np.mean of those entries
-    alone: np.mean's pairwise summation depends on the count, so entries of one count are
-    averaged together, each as a row of their own."""
+    """Mean over the masked entries of the last axis, to the bit as np.mean of those entries alone."""
     order = np.argsort(~mask, axis=-1, kind="stable")             # the masked entries first, in order
     packed = np.take_along_axis(values, order, axis=-1)
-    out = np.full(n.shape, np.nan)
-    for k in np.unique(n[n > 0]):
-        rows = n == k
-        out[rows] = packed[rows][..., :k].mean(axis=-1)
-    return out
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (row_sums(packed.reshape(-1, packed.shape[-1]), n.ravel()) / n.ravel()).reshape(n.shape)
 
 
 def stretches(f, rule=None, window=WINDOW):

@@ -69,8 +69,7 @@ def lag_scores(xy, starts, length, max_lag=MAX_LAG):
     run or the block does not move (lags 0 and 1 are NaN: a period is at least 2 steps)."""
     xy = np.asarray(xy, np.float64)
     flat = xy.reshape(-1, *xy.shape[-2:])
-    (scores,) = map_runs(lambda c: (_lag_scores(c, np.asarray(starts), length, max_lag),), [flat],
-                         [((len(starts), max_lag + 1), np.float64)])
+    (scores,) = map_runs(lambda c: (_lag_scores(c, np.asarray(starts), length, max_lag),), [flat])
     return scores.reshape(xy.shape[:-2] + scores.shape[1:])
 
 
@@ -95,8 +94,11 @@ def _lag_scores(xy, starts, L, max_lag):
         # products of that lag alone
         lags = np.arange(1, K + 1)
         ahead = lambda v: sliding_window_view(np.concatenate([v, np.zeros((b, K))], axis=1), K + 1, axis=1)[:, :T, 1:]
-        prods = np.cumsum(x[:, :, None] * ahead(x) + y[:, :, None] * ahead(y), axis=1)
-        pprod = np.concatenate([np.zeros((b, 1, K)), prods], axis=1)            # (b, T + 1, K)
+        prods = np.multiply(x[:, :, None], ahead(x))
+        prods += np.multiply(y[:, :, None], ahead(y))
+        pprod = np.empty((b, T + 1, K))                                          # its prefix sums
+        pprod[:, 0] = 0.0
+        np.cumsum(prods, axis=1, out=pprod[:, 1:])
         best = []
         for direction in (1, -1):
             other, var_b = sq_and_var(starts[:, None] + direction * lags)         # (b, W, K)

@@ -23,9 +23,10 @@ bodies also locomotion.GOAL_COLUMNS; `columns(body)` lists what a body's rows ho
 import numpy as np
 
 from cmsweep.measures import locomotion
+from cmsweep.measures.batch import map_runs
 from cmsweep.measures.clusters import count_clusters
 from cmsweep.measures.motion import STILL
-from cmsweep.measures.order import DELTA, describe_batch, paper_measure, run_patterns
+from cmsweep.measures.order import DELTA, describe_batch, paper_measure_start, run_patterns
 from cmsweep.measures.rhythm import rhythm_peak
 
 # The measures need windows of 40 steps and >= 33 samples for k = 30 neighbours after the first
@@ -77,13 +78,28 @@ def judge(xy, tc):
                           "axis_deg": p.axis, "rotation": p.sense, "amplitude": p.amplitude} for p in pats]}
 
 
+def _host_columns(xy, u_out, bad, tc):
+    """The NumPy columns of a chunk of runs: classes, rhythm, rest, clusters."""
+    clean = np.where(bad[:, None, None], 0.0, xy)
+    out = describe_batch(np.where(bad[:, None, None], np.nan, xy), tc)
+    late = min(150, xy.shape[1] // 2)     # the late window of rhythm.py, shortened for short runs
+    r, period = rhythm_peak(clean, late)
+    out["rhythmicity"], out["rhythm_period_steps"] = np.where(bad, np.nan, r), np.where(bad, np.nan, period)
+    out["still"] = ~bad & is_still(clean)
+    out["n_clusters"] = np.where(bad, -1, count_clusters(u_out))
+    return out
+
+
 def analyse(trace, tc, body=None):
     """trace: a batched Trace (NumPy). Returns a dict of (B,) arrays, one per entry of
     columns(body) (COLUMNS when no body is given)."""
     xy = np.asarray(trace.xy, np.float64)
     bad = np.asarray(trace.diverged, bool) | ~np.isfinite(xy).all(axis=(1, 2))
     clean = np.where(bad[:, None, None], 0.0, xy)           # keep NaNs out of the batched estimator
-    out = paper_measure(clean)
+    lyap = paper_measure_start(clean)      # JAX, asynchronous: on a GPU alongside the host's work
+    u_out = np.asarray(trace.u_out)
+    out = map_runs(lambda *c: _host_columns(*c, tc), [xy, u_out, bad])
+    out |= lyap()
     for key in ("lyap_x", "lyap_y", "lyap_max"):
         out[key] = np.where(bad, np.nan, out[key])
     out["lyap_singular"] = out["lyap_singular"] & ~bad
@@ -91,15 +107,9 @@ def analyse(trace, tc, body=None):
     lam = np.broadcast_to(np.asarray(trace.lyap_true, np.float64), bad.shape)
     out["lyap_true"] = np.where(bad, np.nan, lam)
     out["true_ordered"] = out["lyap_true"] <= DELTA
-    out |= describe_batch(np.where(bad[:, None, None], np.nan, xy), tc)
-    late = min(150, xy.shape[1] // 2)     # the late window of rhythm.py, shortened for short runs
-    r, period = rhythm_peak(clean, late)
-    out["rhythmicity"], out["rhythm_period_steps"] = np.where(bad, np.nan, r), np.where(bad, np.nan, period)
-    out["still"] = ~bad & is_still(clean)
-    out["n_clusters"] = np.array([count_clusters(u) if not b else -1 for u, b in zip(trace.u_out, bad)])
     out["diverged"] = bad
     if body is not None and is_mobile(body):
-        out |= locomotion.analyse_locomotion(xy, np.asarray(trace.u_out), tc, bad)
+        out |= locomotion.analyse_locomotion(xy, u_out, tc, bad)
     if body is not None and body.goal is not None:
         out |= locomotion.analyse_goal(body.goal, np.where(bad[:, None, None], np.nan, xy), tc)
     return {k: out[k] for k in columns(body)}
