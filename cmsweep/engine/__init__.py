@@ -38,33 +38,40 @@ def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, 
 
     body: a Body (model.body.load_body) or None for setup.model's; setup: Setup; params: one
     Params (returns that instance's Trace) or a sequence of them (returns a Trace with a leading
-    instance axis). tangent: also the whole system's maximal exponent (lyap_true). Options of
+    instance axis), each with its own body fields (Params.body, checked here: InputError for a
+    bad name or value). tangent: also the whole system's maximal exponent (lyap_true). Options of
     one backend: pad_to (mjx: pad the batch to this many instances, so that chunks of a sweep
     share one compiled shape), on_substep (reference: called as on_substep(mjData, k) after every
     physics step of the first instance), nthread (mujoco: threads, default all cores).
     timings, if a dict, gets compile_s added (the seconds this call spent compiling)."""
+    from cmsweep.model import body_fields
     from cmsweep.model.body import load_body
+    from cmsweep.model.params import READINGS
     body = body or load_body(setup.model, setup.tc)
     single = isinstance(params, Params)
     plist = [params] if single else list(params)
     if not plist:
         raise InputError("simulate needs at least one instance")
+    if setup.reading not in READINGS:
+        raise InputError(f"unknown reading {setup.reading!r}; expected one of {', '.join(READINGS)}")
     backend = resolve_backend(backend)
+    keys = body_fields.keys(body, plist)
+    keys = keys if any(keys) else None           # None: every instance is the body as compiled
     compile_s = 0.0
     if backend == "mjx":
         import jax
         from cmsweep.engine.mjx import make_rollout
-        padded = plist + [plist[-1]] * max(0, (pad_to or 0) - len(plist))
+        pad = max(0, (pad_to or 0) - len(plist))
         run = make_rollout(body, setup, tangent)
-        trace = run(stack(padded))
+        trace = run(stack(plist + [plist[-1]] * pad), keys and keys + [keys[-1]] * pad)
         trace = jax.tree_util.tree_map(lambda x: x[: len(plist)] if x.ndim else x, trace)
         compile_s = run.compile_s
     elif backend == "mujoco":
         from cmsweep.engine.mujoco_batch import run_batch
-        trace = run_batch(body, setup, plist, tangent, nthread or os.cpu_count())
+        trace = run_batch(body, setup, plist, tangent, nthread or os.cpu_count(), keys)
     else:
         from cmsweep.engine.reference import run_reference
-        trace = run_reference(body, setup, plist, tangent, on_substep)
+        trace = run_reference(body, setup, plist, tangent, on_substep, keys)
     if timings is not None:
         timings["compile_s"] = timings.get("compile_s", 0.0) + compile_s
     return unstack_trace(trace, 0) if single else trace

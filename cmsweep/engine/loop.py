@@ -8,8 +8,10 @@ One chaos step of the paper's system (section 2, eqs (3)-(10)), whatever runs th
      frozen legs get no command (section 3.2.3, `model.goal`);
   4. the physics runs for Tc with the command held (zero-order hold), saturated to the
      actuators' control range;
-  5. every element reads its own sensor, normalised by the body description and eqs (9)-(10);
-  6. every element updates by the rule, eqs (4)-(6) (`model.chaos`).
+  5. every element reads its own sensor, normalised by the body description (per instance, where
+     a sweep changes the body: `model.body_fields`) and eqs (9)-(10);
+  6. every element updates by the rule, eqs (4)-(6) (`model.chaos`), from this reading, or, with
+     Setup.reading = "older", rules A and C from the previous step's (the loop carries it).
 The trace of step n holds the global variable after 4, the u_out of 2 and the physics substeps
 spent in contact.
 
@@ -21,7 +23,8 @@ own kind of state; each backend is one adapter plus the driver that repeats the 
 An adapter has: `xp` (the array module), `update` (the chaos rule on the element axis),
 `global_xy`, `qpos` and `time` of a state, `move_mocap`, `set_goal_controls`, `hold` (Tc of
 physics under a fixed control: (state, substeps in contact)), `actuator_quantity` (a per-actuator
-field of the state, (..., N)) and `unstable` (a non-finite or reset state). The NumPy adapters
+field of the state, (..., N)), `sensor_norm` (offset and scale of a sensor kind, (N,) or per lane)
+and `unstable` (a non-finite or reset state). The NumPy adapters
 also have `initial_state`, `physical` ((qpos, qvel, act) per lane) and `set_twins`, which
 `run_lanes` needs for the twin trajectories.
 """
@@ -42,17 +45,30 @@ TANGENT_SKIP = 10
 TWIN_DISTANCE = 1e-8
 
 
+# Rules that, with Setup.reading = "older", take the previous step's reading: eqs (4) and (6)
+# write s_{n-1}, eq. (5) s_n.
+OLDER_RULES = ("A", "C")
+
+
 @dataclasses.dataclass(frozen=True)
 class StepRecord:
     xy: object          # (..., 2) global variable after the step
     u_out: object       # (..., N) element outputs that drove the step
     contact: object     # (...,) physics substeps in contact
     unstable: object    # (...,) bool
+    s: object = None    # (..., N) this step's sensor values: the next step's s_prev
 
 
-def chaos_step(phys, body, setup, params, state, u):
+def no_reading(xp, shape):
+    """s_prev before the first step: NaN, "no earlier reading" (a scan's carry needs an array)."""
+    return xp.full(shape, xp.nan)
+
+
+def chaos_step(phys, body, setup, params, state, u, s_prev=None):
     """One chaos step (the module docstring's order). params holds a, eps1, eps2 and gains (numbers,
-    or columns over a NumPy batch). Returns (state, u_next, StepRecord)."""
+    or columns over a NumPy batch). s_prev: the previous step's sensor values (StepRecord.s), or
+    no_reading()/None at the first step, which then takes this step's; read only with
+    setup.reading = "older". Returns (state, u_next, StepRecord)."""
     g = params.gains
     xy = phys.global_xy(state)                               # where the body is as the step begins
     for ev in body.events:
@@ -65,10 +81,14 @@ def chaos_step(phys, body, setup, params, state, u):
         command = command * (1.0 - lock)
     state, contact = phys.hold(state, phys.xp.clip(command, body.ctrl_low, body.ctrl_high))
     spec = body.sensors[setup.sensor]
-    s_raw = (phys.actuator_quantity(state, spec.quantity) - spec.offset) / spec.scale
+    offset, scale = phys.sensor_norm(setup.sensor)
+    s_raw = (phys.actuator_quantity(state, spec.quantity) - offset) / scale
     s = sensor_value(s_raw, g, spec.clamp_s_in)
-    u_next = phys.update(setup.rule, u, s, params.a, params.eps1, params.eps2)
-    return state, u_next, StepRecord(phys.global_xy(state), u_out, contact, phys.unstable(state))
+    s_rule = s
+    if setup.reading == "older" and setup.rule in OLDER_RULES and s_prev is not None:
+        s_rule = phys.xp.where(phys.xp.isnan(s_prev), s, s_prev)
+    u_next = phys.update(setup.rule, u, s_rule, params.a, params.eps1, params.eps2)
+    return state, u_next, StepRecord(phys.global_xy(state), u_out, contact, phys.unstable(state), s)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,36 +115,46 @@ def run_lanes(phys, body, setup, params_list, tangent=False):
     tangent=True every instance gets a twin lane TWIN_DISTANCE away in a random direction (fixed
     seed), renormalised after every chaos step: the mean log stretch from step TANGENT_SKIP on is
     the finite-difference Benettin estimate of the whole system's maximal exponent, an
-    independent check of the MJX path's jvp exponent. Returns a batched Trace (NumPy, float64)."""
+    independent check of the MJX path's jvp exponent. With reading "older" the previous reading
+    is part of the state (it drives the next update), so the twins carry and perturb it too.
+    Returns a batched Trace (NumPy, float64)."""
     n, N = len(params_list), body.n_elements
     lanes = 2 * n if tangent else n
     params = columns(params_list, 2 if tangent else 1)
     u = np.stack([np.asarray(p.u0, np.float64) for p in params_list])
+    older = setup.reading == "older"
+    width = 2 * N if older else N               # element columns of the state: u (and s_prev)
     state = phys.initial_state(lanes)
     if tangent:
-        v = np.random.default_rng(0).normal(size=(n, phys.physical(state).shape[1] + N))
+        v = np.random.default_rng(0).normal(size=(n, phys.physical(state).shape[1] + width))
         v *= TWIN_DISTANCE / np.linalg.norm(v, axis=1, keepdims=True)
-        state = phys.set_twins(state, n, v[:, :-N])
-        u = np.concatenate([u, u + v[:, -N:]])
+        state = phys.set_twins(state, n, v[:, :-width])
+        u = np.concatenate([u, u + v[:, -width:][:, :N]])
         logs = []
+    s_prev = no_reading(np, (lanes, N)) if older else None
     xy = np.full((n, setup.n_steps, 2), np.nan)
     u_out = np.full((n, setup.n_steps, N), np.nan)
     contact = np.zeros((n, setup.n_steps), np.int32)
     first_bad = np.full(lanes, setup.n_steps)
     for step in range(setup.n_steps):
         with np.errstate(invalid="ignore", over="ignore"):     # a diverged lane is flagged, not fatal
-            state, u, rec = chaos_step(phys, body, setup, params, state, u)
+            state, u, rec = chaos_step(phys, body, setup, params, state, u, s_prev)
+        if older:
+            s_prev = np.array(rec.s)
         first_bad = np.where(rec.unstable & (first_bad == setup.n_steps), step, first_bad)
         xy[:, step], u_out[:, step], contact[:, step] = rec.xy[:n], rec.u_out[:n], rec.contact[:n]
         if tangent:
             z = phys.physical(state)
-            dz = np.concatenate([z[n:] - z[:n], u[n:] - u[:n]], axis=1)
+            elements = np.concatenate([u, s_prev], axis=1) if older else u
+            dz = np.concatenate([z[n:] - z[:n], elements[n:] - elements[:n]], axis=1)
             dist = np.linalg.norm(dz, axis=1)
             with np.errstate(divide="ignore", invalid="ignore"):
                 logs.append(np.log(dist / TWIN_DISTANCE))
             dz *= (TWIN_DISTANCE / np.maximum(dist, 1e-300))[:, None]
-            state = phys.set_twins(state, n, dz[:, :-N])
-            u[n:] = u[:n] + dz[:, -N:]
+            state = phys.set_twins(state, n, dz[:, :-width])
+            elements[n:] = elements[:n] + dz[:, -width:]
+            if older:
+                u, s_prev = elements[:, :N], elements[:, N:]
     first_bad = np.minimum(first_bad[:n], first_bad[n:]) if tangent else first_bad
     diverged = first_bad < setup.n_steps
     xy[np.arange(setup.n_steps)[None, :] >= first_bad[:, None]] = np.nan

@@ -5,6 +5,13 @@ Tc/dt physics substeps, then reading the sensors and updating the elements.
 (leading axis) with the MJX model shared. Calling it again with new values of the same shapes
 reuses the compiled code. With tangent=True the same scan also pushes a tangent vector through
 every chaos step (`tangent.benettin`), giving the system's true maximal exponent per instance.
+
+Instances with body fields (Params.body) get their own model as brax's domain randomisation does
+(DomainRandomizationVmapWrapper; mujoco_playground's randomize + tree_replace): each distinct set
+of values is built on the CPU as an MjModel with its derived constants recomputed
+(model.body_fields), put on the device, and only the mjx.Model leaves that differ from the body's
+are batched (`variation`); every other leaf stays shared (vmap's in_axes None). The instances'
+sensor normalisation is batched the same way when it differs.
 """
 
 import functools
@@ -18,9 +25,10 @@ from jax.sharding import PartitionSpec as P
 from cmsweep.engine import compile_cache
 from cmsweep.engine import mjx_physics as physics
 from cmsweep.engine._mjx import mjx
-from cmsweep.engine.loop import TANGENT_SKIP, chaos_step
+from cmsweep.engine.loop import TANGENT_SKIP, chaos_step, no_reading
 from cmsweep.engine.tangent import benettin
-from cmsweep.model import chaos
+from cmsweep.errors import InputError
+from cmsweep.model import body_fields, chaos
 from cmsweep.model.trace import Trace
 
 
@@ -51,13 +59,20 @@ def initial_data(mx):
 
 class MjxPhysics:
     """The loop's physics adapter (engine.loop) on one instance's mjx.Data, functional: every
-    stage returns a new Data. vmap makes it a batch."""
+    stage returns a new Data. vmap makes it a batch. norm: this instance's (offset, scale) of the
+    setup's sensor, or None for the body description's."""
 
     xp = jnp
     update = staticmethod(chaos.update)
 
-    def __init__(self, mx, body):
-        self.mx, self.body = mx, body
+    def __init__(self, mx, body, norm=None):
+        self.mx, self.body, self.norm = mx, body, norm
+
+    def sensor_norm(self, kind):
+        if self.norm is not None:
+            return self.norm
+        spec = self.body.sensors[kind]
+        return spec.offset, spec.scale
 
     def global_xy(self, d):
         return self.body.global_xy(d)
@@ -86,46 +101,104 @@ class MjxPhysics:
         return ~jnp.all(jnp.isfinite(d.qpos)) | ~jnp.all(jnp.isfinite(d.qvel))
 
 
-def rollout_one(body, setup, tangent, mx, params):
+def with_leaves(mx, changed, leaves):
+    """mx with its leaves number `changed` (in tree_flatten order) replaced by `leaves`."""
+    if not changed:
+        return mx
+    flat, tree = jax.tree_util.tree_flatten(mx)
+    for j, leaf in zip(changed, leaves):
+        flat[j] = leaf
+    return jax.tree_util.tree_unflatten(tree, flat)
+
+
+def rollout_one(body, setup, tangent, mx, params, varied=None, changed=()):
     """The closed loop of one instance: lax.scan of engine.loop.chaos_step. A diverging instance
-    keeps running (its NaNs stay in its own lane of the batch) and is flagged."""
-    phys = MjxPhysics(mx, body)
+    keeps running (its NaNs stay in its own lane of the batch) and is flagged. varied: this
+    instance's (model leaves, sensor norm or None) from `variation`, its leaves numbered `changed`.
+    With reading "older" the previous reading is carried, and is part of the tangent's state."""
+    leaves, norm = varied if varied is not None else ((), None)
+    mx = with_leaves(mx, changed, leaves)
+    phys = MjxPhysics(mx, body, norm)
     d0 = initial_data(mx)
     u0 = jnp.asarray(params.u0, jnp.float32)
+    s0 = no_reading(jnp, u0.shape).astype(jnp.float32)
     no_flag = jnp.array(False)
+    older = setup.reading == "older"
 
     def step(carry):
-        d, u, bad = carry
-        d, u_next, rec = chaos_step(phys, body, setup, params, d, u)
-        return (d, u_next, bad | rec.unstable), (rec.xy, rec.u_out, rec.contact)
+        d, u, s_prev, bad = carry
+        d, u_next, rec = chaos_step(phys, body, setup, params, d, u, s_prev if older else None)
+        return (d, u_next, rec.s if older else s_prev, bad | rec.unstable), (rec.xy, rec.u_out, rec.contact)
 
     if not tangent:
-        (_, _, bad), (xy, u_out, contact) = jax.lax.scan(lambda c, _: step(c), (d0, u0, no_flag), None,
-                                                         length=setup.n_steps)
+        (_, _, _, bad), (xy, u_out, contact) = jax.lax.scan(lambda c, _: step(c), (d0, u0, s0, no_flag), None,
+                                                            length=setup.n_steps)
         return Trace(xy=xy, u_out=u_out, contact=contact, diverged=bad, lyap_true=jnp.float32(jnp.nan))
 
-    def chaos_map(aux, z):   # the state z = (qpos, qvel, act, u); the rest of Data rides along in aux
-        d_prev, bad = aux
-        qpos, qvel, act, u = z
-        (d1, u1, bad1), record = step((d_prev.replace(qpos=qpos, qvel=qvel, act=act), u, bad))
-        return (d1.qpos, d1.qvel, d1.act, u1), ((d1, bad1), record)
+    def chaos_map(aux, z):   # the state z = (qpos, qvel, act, u[, s_prev]); the rest of Data rides in aux
+        d_prev, s_same, bad = aux
+        qpos, qvel, act, u = z[:4]
+        s_prev = z[4] if older else s_same
+        (d1, u1, s1, bad1), record = step((d_prev.replace(qpos=qpos, qvel=qvel, act=act), u, s_prev, bad))
+        return (d1.qpos, d1.qvel, d1.act, u1) + ((s1,) if older else ()), ((d1, s1, bad1), record)
 
-    z0 = (d0.qpos, d0.qvel, d0.act, u0)
-    lam, (_, bad), (xy, u_out, contact) = benettin(chaos_map, (d0, no_flag), z0, setup.n_steps, TANGENT_SKIP)
+    z0 = (d0.qpos, d0.qvel, d0.act, u0) + ((s0,) if older else ())
+    lam, (_, _, bad), (xy, u_out, contact) = benettin(chaos_map, (d0, s0, no_flag), z0, setup.n_steps, TANGENT_SKIP)
     return Trace(xy=xy, u_out=u_out, contact=contact, diverged=bad, lyap_true=jnp.where(bad, jnp.nan, lam))
 
 
 @functools.lru_cache(maxsize=None)
-def _compiled(body, setup, tangent):
-    batched = jax.vmap(functools.partial(rollout_one, body, setup, tangent), in_axes=(None, 0))
+def _compiled(body, setup, tangent, changed=()):
+    one = functools.partial(rollout_one, body, setup, tangent, changed=changed)
+    batched = jax.vmap(one, in_axes=(None, 0, 0))
 
-    def run(mx, batch):
+    def run(mx, batch, varied):
         # full float32 matrix products: on GPUs JAX's default lets XLA use TF32 (10-bit mantissa),
         # which put one chaos step of MJX 1.8e-4 away from MuJoCo C on an H100
         with jax.default_matmul_precision("highest"):
-            return batched(mx, batch)
+            return batched(mx, batch, varied)
 
     return jax.jit(run)
+
+
+@functools.lru_cache(maxsize=1024)
+def _model_leaves(body, key):
+    """(leaves as NumPy arrays, tree structure) of the mjx.Model of an instance's physical key."""
+    flat, tree = jax.tree_util.tree_flatten(mjx.put_model(body_fields.instance_model(body, key)))
+    return tuple(np.asarray(x) for x in flat), tree
+
+
+def _same(a, b):
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+def variation(body, kind, keys):
+    """What differs between the instances of `keys` (model.body_fields.keys): (changed: numbers of
+    the mjx.Model leaves that differ from the body's, varied: (those leaves per instance, the
+    sensor norm per instance or None when every instance has the body's)). A field that changes
+    the model's structure (a static field of mjx.Model, which selects code) is refused."""
+    base, tree = _model_leaves(body, ())
+    distinct = list(dict.fromkeys(keys))
+    index = np.array([distinct.index(k) for k in keys])
+    per = []
+    for k in distinct:
+        leaves, t = _model_leaves(body, body_fields.physical(k))
+        try:
+            same_tree = t == tree
+        except ValueError:                    # static NumPy fields that differ compare ambiguously
+            same_tree = False
+        if not same_tree:
+            raise InputError(f"body fields {dict(k)} change a static field of the MJX model; sweep them on "
+                             f"the mujoco or reference backend")
+        per.append(leaves)
+    changed = tuple(j for j in range(len(base)) if any(not _same(p[j], base[j]) for p in per))
+    leaves = tuple(np.stack([p[j] for p in per])[index] for j in changed)
+    norms = [body_fields.sensor_norm(body, kind, k) for k in distinct]
+    spec = body.sensors[kind]
+    norm = None
+    if any(not (np.array_equal(o, spec.offset) and np.array_equal(c, spec.scale)) for o, c in norms):
+        norm = tuple(np.stack([n[i] for n in norms])[index].astype(np.float32) for i in (0, 1))
+    return changed, (leaves, norm)
 
 
 def shard_over_devices(batch, devices):
@@ -160,30 +233,32 @@ def _executable(fn, key, *args):
 
 
 def make_rollout(body, setup, tangent=False, devices=None):
-    """A function batch_params -> Trace (NumPy arrays), compiled once per (body, setup, tangent)
-    and batch shape; `run.compile_s` adds up the seconds this function spent compiling.
+    """A function run(batch_params, keys=None) -> Trace (NumPy arrays), compiled once per (body,
+    setup, tangent), batch shape and set of varied model leaves; `run.compile_s` adds up the
+    seconds this function spent compiling. keys: each instance's body fields
+    (model.body_fields.keys), None for the body as compiled.
 
     The batch is split over all local devices (or `devices`), so a machine with several GPUs uses
     all of them with no change to the caller; each instance's lane is independent, so the result
     does not depend on the split beyond float32 rounding of differently fused kernels."""
     devices = list(devices or jax.local_devices())
     mx = mjx.put_model(body.mj_model)
-    fn = _compiled(body, setup, tangent)
 
-    def call(mx_, batch_):
-        shapes = tuple((x.shape, str(x.dtype)) for x in jax.tree_util.tree_leaves(batch_))
-        key = (body, setup, tangent, shapes, tuple(str(d) for d in devices))
-        exe, run.memory_bytes, seconds = _executable(fn, key, mx_, batch_)
+    def call(changed, mx_, args):
+        shapes = tuple((x.shape, str(x.dtype)) for x in jax.tree_util.tree_leaves(args))
+        key = (body, setup, tangent, changed, shapes, tuple(str(d) for d in devices))
+        exe, run.memory_bytes, seconds = _executable(_compiled(body, setup, tangent, changed), key, mx_, *args)
         run.compile_s += seconds
-        return exe(mx_, batch_)
+        return exe(mx_, *args)
 
-    def run(batch):
-        batch = jax.tree_util.tree_map(np.asarray, batch)
+    def run(batch, keys=None):
+        changed, varied = variation(body, setup.sensor, keys) if keys and any(keys) else ((), ((), None))
+        args = jax.tree_util.tree_map(np.asarray, (batch, varied))
         if len(devices) == 1:
-            out = call(jax.device_put(mx, devices[0]), jax.device_put(batch, devices[0]))
+            out = call(changed, jax.device_put(mx, devices[0]), jax.device_put(args, devices[0]))
             return jax.tree_util.tree_map(np.asarray, out)
-        sharded, pad, replicated = shard_over_devices(batch, devices)
-        out = call(jax.device_put(mx, replicated), sharded)
+        sharded, pad, replicated = shard_over_devices(args, devices)
+        out = call(changed, jax.device_put(mx, replicated), sharded)
         size = len(jax.tree_util.tree_leaves(batch)[0])
         return jax.tree_util.tree_map(lambda x: np.asarray(x)[:size] if np.ndim(x) else np.asarray(x), out)
 

@@ -33,7 +33,7 @@ import mujoco.rollout
 import numpy as np
 
 from cmsweep.engine.loop import run_lanes
-from cmsweep.model import chaos
+from cmsweep.model import body_fields, chaos
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS   # what mujoco.rollout takes and returns (no warm start)
 _SENSOR = {"actuator_force": mujoco.mjtSensor.mjSENS_ACTUATORFRC,
@@ -45,31 +45,32 @@ def has_contacts(model):
     return bool(np.any((model.geom_contype | model.geom_conaffinity) != 0))
 
 
-@functools.lru_cache(maxsize=None)
-def sensing_model(body, quantities=_QUANTITIES):
-    """The body's model (compiled again from its MJCF file) plus sensors: per element each of
-    `quantities` (actuator force, length), the global COM (3), and for bodies with contacts the
-    deepest contact (found, dist) of all contacts. MuJoCo computes every sensor at every physics
-    step, so the closed loop asks only for the quantity its setup reads (sensors do not change the
-    dynamics; fewer make the step faster, docs/performance.md)."""
-    spec = mujoco.MjSpec.from_file(body.mjcf_path)
-    names = [mujoco.mj_id2name(body.mj_model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in body.actuator_ids]
-    for kind in quantities:
-        for name in names:
-            s = spec.add_sensor()
-            s.type, s.objtype, s.objname = _SENSOR[kind], mujoco.mjtObj.mjOBJ_ACTUATOR, name
-    s = spec.add_sensor()
-    s.type, s.objtype = mujoco.mjtSensor.mjSENS_FRAMEPOS, mujoco.mjtObj.mjOBJ_BODY   # a body's COM (xipos)
-    s.objname = mujoco.mj_id2name(body.mj_model, mujoco.mjtObj.mjOBJ_BODY, body.global_body_id)
-    if has_contacts(body.mj_model):
+@functools.lru_cache(maxsize=1024)
+def sensing_model(body, quantities=_QUANTITIES, key=()):
+    """The body's model (compiled again from its MJCF file, with the body fields of `key`:
+    model.body_fields.build) plus sensors: per element each of `quantities` (actuator force,
+    length), the global COM (3), and for bodies with contacts the deepest contact (found, dist) of
+    all contacts. MuJoCo computes every sensor at every physics step, so the closed loop asks only
+    for the quantity its setup reads (sensors do not change the dynamics; fewer make the step
+    faster, docs/performance.md). The compiler's muscle length ranges (computed by simulation)
+    are replaced by the instance model's, the body's own without geometry fields."""
+
+    def add_sensors(spec):
+        names = [mujoco.mj_id2name(body.mj_model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in body.actuator_ids]
+        for kind in quantities:
+            for name in names:
+                s = spec.add_sensor()
+                s.type, s.objtype, s.objname = _SENSOR[kind], mujoco.mjtObj.mjOBJ_ACTUATOR, name
         s = spec.add_sensor()
-        s.type = mujoco.mjtSensor.mjSENS_CONTACT          # no object named: every contact
-        s.intprm[0] = (1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)) | (1 << int(mujoco.mjtConDataField.mjCONDATA_DIST))
-        s.intprm[1], s.intprm[2] = 1, 1                   # reduce to the one contact of least distance
-    model = spec.compile()
-    # the compiler recomputes muscle length ranges by simulation; keep the body's own
-    model.actuator_lengthrange[:] = body.mj_model.actuator_lengthrange
-    return model
+        s.type, s.objtype = mujoco.mjtSensor.mjSENS_FRAMEPOS, mujoco.mjtObj.mjOBJ_BODY   # a body's COM (xipos)
+        s.objname = mujoco.mj_id2name(body.mj_model, mujoco.mjtObj.mjOBJ_BODY, body.global_body_id)
+        if has_contacts(body.mj_model):
+            s = spec.add_sensor()
+            s.type = mujoco.mjtSensor.mjSENS_CONTACT          # no object named: every contact
+            s.intprm[0] = (1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)) | (1 << int(mujoco.mjtConDataField.mjCONDATA_DIST))
+            s.intprm[1], s.intprm[2] = 1, 1                   # reduce to the one contact of least distance
+
+    return body_fields.build(body, key, edit_spec=add_sensors)
 
 
 def _physical(model):
@@ -98,8 +99,8 @@ class BatchPhysics:
     xp = np
     CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS
 
-    def __init__(self, body, nthread=None, quantities=_QUANTITIES):
-        self.body = body
+    def __init__(self, body, nthread=None, quantities=_QUANTITIES, keys=None):
+        self.body, self.keys = body, keys        # keys: each instance's body fields (body_fields.keys)
         self.quantities = tuple(quantities)
         self.model = model = sensing_model(body, self.quantities)
         self.nthread = nthread or os.cpu_count() or 1
@@ -121,20 +122,27 @@ class BatchPhysics:
         self.datas = [mujoco.MjData(model) for _ in range(min(self.nthread, lanes))]
         # as mujoco.rollout.rollout: a pool of len(datas) threads, none (the calling thread) for one
         self.pool = mujoco.rollout.Rollout(nthread=len(self.datas) if len(self.datas) > 1 else 0)
-        self.models = [model] * lanes
+        keys = list(self.keys or [()] * lanes)
+        self.lane_keys = keys * (lanes // len(keys))          # twins (lanes n..) repeat their instances
+        # mujoco.rollout takes one model per lane (of one size signature): the instances' own
+        self.models = [sensing_model(body, self.quantities, body_fields.physical(k)) for k in self.lane_keys]
         nstate, nstep = mujoco.mj_stateSize(model, STATE), body.substeps
         self.control_buf = np.empty((lanes, nstep, mujoco.mj_stateSize(model, self.CONTROL_SPEC)))
         self.state_buf = np.empty((lanes, nstep, nstate))
         self.sensor_buf = np.empty((lanes, nstep, model.nsensordata))
-        d0 = mujoco.MjData(model)
-        mujoco.mj_forward(model, d0)
-        state0 = np.empty(nstate)
-        mujoco.mj_getState(model, d0, state0, STATE)
-        self.t0 = state0[0]
+        start = {}                      # per distinct instance model
+        for k, m in zip(self.lane_keys, self.models):
+            if k not in start:
+                start[k] = _start(m, body)
+        state0 = np.stack([start[k][0] for k in self.lane_keys])
+        self.t0 = state0[0, 0]
         control = np.zeros((lanes, 1, model.nu + 3 * model.nmocap))
-        control[:, 0, model.nu:] = np.asarray(d0.mocap_pos).ravel()      # mocap bodies stay until an event
-        xy = np.tile(d0.xipos[body.global_body_id, :2] - body.global_origin, (lanes, 1))
-        return BatchState(np.tile(state0, (lanes, 1)), control, np.zeros((lanes, model.nsensordata)), xy)
+        control[:, 0, model.nu:] = np.stack([start[k][1] for k in self.lane_keys])   # mocap bodies stay until an event
+        xy = np.stack([start[k][2] for k in self.lane_keys])
+        return BatchState(state0, control, np.zeros((lanes, model.nsensordata)), xy)
+
+    def sensor_norm(self, kind):
+        return body_fields.lane_norms(self.body, kind, self.lane_keys)
 
     def close(self):
         """Stop the thread pool (a later initial_state starts another)."""
@@ -201,6 +209,15 @@ class BatchPhysics:
         return s
 
 
+def _start(model, body):
+    """(FULLPHYSICS state, mocap positions, global variable) of a model at rest in its reference pose."""
+    d0 = mujoco.MjData(model)
+    mujoco.mj_forward(model, d0)
+    state0 = np.empty(mujoco.mj_stateSize(model, STATE))
+    mujoco.mj_getState(model, d0, state0, STATE)
+    return state0, np.asarray(d0.mocap_pos).ravel(), d0.xipos[body.global_body_id, :2] - body.global_origin
+
+
 def _quaternion_columns(model):
     """Offsets in qpos of the unit quaternions that mj_normalizeQuat renormalises (ball joints,
     and the rotation of free joints), in its order."""
@@ -231,9 +248,10 @@ def setup_quantities(body, setup):
     return (body.sensors[setup.sensor].quantity,)
 
 
-def run_batch(body, setup, params_list, tangent=False, nthread=None):
-    """All instances of params_list at once; returns a batched Trace (NumPy, float64)."""
-    phys = BatchPhysics(body, nthread, setup_quantities(body, setup))
+def run_batch(body, setup, params_list, tangent=False, nthread=None, keys=None):
+    """All instances of params_list at once; returns a batched Trace (NumPy, float64). keys: the
+    instances' body fields (model.body_fields.keys), None for the body as compiled."""
+    phys = BatchPhysics(body, nthread, setup_quantities(body, setup), keys)
     try:
         return run_lanes(phys, body, setup, params_list, tangent)
     finally:

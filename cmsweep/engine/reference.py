@@ -13,12 +13,13 @@ import mujoco
 import numpy as np
 
 from cmsweep.engine.loop import run_lanes
-from cmsweep.model import chaos_np
+from cmsweep.model import body_fields, chaos_np
 
 
-def new_data(body):
-    data = mujoco.MjData(body.mj_model)
-    mujoco.mj_forward(body.mj_model, data)
+def new_data(body, model=None):
+    model = body.mj_model if model is None else model
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
     return data
 
 
@@ -26,14 +27,16 @@ def in_contact(data):
     return any(data.contact[i].dist < 0 for i in range(data.ncon))
 
 
-def physics_chaos_step(body, data, ctrl, on_substep=None):
+def physics_chaos_step(body, data, ctrl, on_substep=None, model=None):
     """Hold ctrl for one chaos period (body.substeps physics steps) on CPU MuJoCo, in place.
     Returns the number of substeps that ended in contact (penetration). on_substep(data, k), if
-    given, is called after each physics step (the renderer takes frames there)."""
+    given, is called after each physics step (the renderer takes frames there). model: the
+    instance's MjModel (default the body's)."""
+    model = body.mj_model if model is None else model
     data.ctrl[body.actuator_ids] = np.clip(ctrl, body.ctrl_low, body.ctrl_high)
     touching = 0
     for k in range(body.substeps):
-        mujoco.mj_step(body.mj_model, data)
+        mujoco.mj_step(model, data)
         touching += in_contact(data)
         if on_substep is not None:
             on_substep(data, k)
@@ -52,19 +55,27 @@ class Lanes:
 
 
 class ReferencePhysics:
-    """The loop's physics adapter (engine.loop) over a list of mjData, stepped one by one."""
+    """The loop's physics adapter (engine.loop) over a list of mjData, stepped one by one. keys:
+    each instance's body fields (model.body_fields.keys; None: the body as compiled), which give
+    its lane (and its twin's) its own MjModel and sensor normalisation."""
 
     xp = np
 
-    def __init__(self, body, on_substep=None):
-        self.body, self.on_substep = body, on_substep
+    def __init__(self, body, on_substep=None, keys=None):
+        self.body, self.on_substep, self.keys = body, on_substep, keys
 
     @staticmethod
     def update(rule, u, s, a, eps1, eps2):
         return np.stack([chaos_np.update(rule, u[i], s[i], a[i, 0], eps1[i, 0], eps2[i, 0]) for i in range(len(u))])
 
     def initial_state(self, lanes):
-        return Lanes([new_data(self.body) for _ in range(lanes)], lanes)
+        keys = list(self.keys or [()] * lanes)
+        self.lane_keys = keys * (lanes // len(keys))          # twins (lanes n..) repeat their instances
+        self.models = [body_fields.instance_model(self.body, k) for k in self.lane_keys]
+        return Lanes([new_data(self.body, m) for m in self.models], lanes)
+
+    def sensor_norm(self, kind):
+        return body_fields.lane_norms(self.body, kind, self.lane_keys)
 
     def global_xy(self, s):
         return np.stack([self.body.global_xy(d) for d in s.datas])
@@ -93,7 +104,7 @@ class ReferencePhysics:
         for i, d in enumerate(s.datas):
             if i >= s.n_main:      # a twin starts from its trajectory's warm start (not part of the state)
                 d.qacc_warmstart[:] = s.datas[i - s.n_main].qacc_warmstart
-            contact[i] = physics_chaos_step(self.body, d, ctrl[i], self.on_substep if i == 0 else None)
+            contact[i] = physics_chaos_step(self.body, d, ctrl[i], self.on_substep if i == 0 else None, self.models[i])
         return s, contact
 
     def actuator_quantity(self, s, quantity):
@@ -107,9 +118,9 @@ class ReferencePhysics:
 
     def set_twins(self, s, n, dz):
         """Lanes n.. become lanes ..n moved by dz in (qpos, qvel, act), quaternions kept unit length."""
-        m = self.body.mj_model
         s.n_main = n
         for i in range(n):
+            m = self.models[n + i]
             z = np.concatenate([s.datas[i].qpos, s.datas[i].qvel, s.datas[i].act]) + dz[i]
             twin = s.datas[n + i]
             twin.qpos[:], twin.qvel[:], twin.act[:] = z[: m.nq], z[m.nq: m.nq + m.nv], z[m.nq + m.nv:]
@@ -118,8 +129,9 @@ class ReferencePhysics:
         return s
 
 
-def run_reference(body, setup, params_list, tangent=False, on_substep=None):
+def run_reference(body, setup, params_list, tangent=False, on_substep=None, keys=None):
     """Every instance of params_list, one after another; a batched Trace (NumPy, float64). With
     tangent=True, lyap_true is the twin-trajectory estimate (engine.loop). on_substep: see
-    physics_chaos_step (called for the first instance's trajectory only)."""
-    return run_lanes(ReferencePhysics(body, on_substep), body, setup, params_list, tangent)
+    physics_chaos_step (called for the first instance's trajectory only). keys: the instances'
+    body fields (ReferencePhysics)."""
+    return run_lanes(ReferencePhysics(body, on_substep, keys), body, setup, params_list, tangent)

@@ -26,6 +26,8 @@ class SensorSpec:
     offset: np.ndarray       # (N,) float64
     scale: np.ndarray        # (N,) float64
     clamp_s_in: bool         # footnote 3
+    offset_expr: object = 0.0   # the description's offset and scale (a number or "[factor *] name"),
+    scale_expr: object = 1.0    # resolved again on a body whose fields a sweep changes (body_fields)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,7 +101,7 @@ def body_sensors(name):
     return tuple(tomllib.loads((MJCF_DIR / f"{name}.toml").read_text()).get("sensors", {}))
 
 
-def _actuator_quantity(model, act_id, name):
+def actuator_quantity(model, act_id, name):
     lmin, lmax = model.actuator_lengthrange[act_id]
     values = {"lmin": lmin, "lmax": lmax, "lspan": lmax - lmin,
               "force": model.actuator_gainprm[act_id, 2]}
@@ -108,13 +110,23 @@ def _actuator_quantity(model, act_id, name):
     return values[name]
 
 
-def _resolve(model, act_ids, expr):
-    """A normalisation constant per element: a number, 'name', or 'number * name'."""
+def parse_constant(expr):
+    """A normalisation constant of a description -> (factor, quantity name or None): a number,
+    'name' (factor 1) or 'number * name'."""
     if isinstance(expr, (int, float)):
-        return np.full(len(act_ids), float(expr))
+        return float(expr), None
     factor, _, name = expr.rpartition("*")
-    factor = float(factor) if factor.strip() else 1.0
-    return np.array([factor * _actuator_quantity(model, i, name.strip()) for i in act_ids])
+    return (float(factor) if factor.strip() else 1.0), name.strip()
+
+
+def resolve_constant(model, act_ids, expr, factor=None):
+    """A normalisation constant per element from `model`; factor, if given, replaces the
+    expression's number (a sweep of body_fields' sensor.KIND.offset / .scale)."""
+    own, name = parse_constant(expr)
+    factor = own if factor is None else float(factor)
+    if name is None:
+        return np.full(len(act_ids), factor)
+    return np.array([factor * actuator_quantity(model, i, name) for i in act_ids])
 
 
 @functools.lru_cache(maxsize=None)
@@ -146,8 +158,9 @@ def load_body(name, tc=None):
     for kind, spec in desc.get("sensors", {}).items():
         if spec["quantity"] not in SENSOR_QUANTITIES:
             raise BodyError(f"{name}: sensor {kind}: quantity must be one of {SENSOR_QUANTITIES}")
-        sensors[kind] = SensorSpec(spec["quantity"], _resolve(model, act_ids, spec["offset"]),
-                                   _resolve(model, act_ids, spec["scale"]), bool(spec.get("clamp_s_in", False)))
+        sensors[kind] = SensorSpec(spec["quantity"], resolve_constant(model, act_ids, spec["offset"]),
+                                   resolve_constant(model, act_ids, spec["scale"]), bool(spec.get("clamp_s_in", False)),
+                                   spec["offset"], spec["scale"])
 
     gbody = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, desc["global"]["body"])
     if gbody < 0:

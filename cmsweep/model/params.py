@@ -1,8 +1,9 @@
 """Per-instance parameters as an explicit pytree, and the static choices that select code.
 
-`Params` holds everything that varies between instances of a batch (a, eps1, eps2, the gains and
-the initial element states); `Setup` holds what is fixed for a compiled rollout (body, rule,
-sensor kind, number of chaos steps). A batch is a `Params` whose leaves have a leading axis.
+`Params` holds everything that varies between instances of a batch (a, eps1, eps2, the gains, the
+initial element states and the body's swept fields); `Setup` holds what is fixed for a compiled
+rollout (body, rule, sensor kind, number of chaos steps, which reading the rules take). A batch is
+a `Params` whose leaves have a leading axis.
 """
 
 import dataclasses
@@ -18,11 +19,25 @@ from cmsweep.model.interface import GAIN_NAMES, Gains
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class Params:
+    """One instance. body: the body's swept fields, name -> number (model.body_fields.FIELDS:
+    {"damping": 0.2, "muscle.force": 90.0, "sensor.length.zero": 0.0, ...}); a field not named
+    keeps the body's own value, and {} (the default) is the body as compiled. Instances of one
+    call may name different fields and values:
+
+        simulate(body, setup, [Params(a, e1, e2, gains, u0, body={"damping": 0.2}),
+                               Params(a, e1, e2, gains, u0, body={"damping": 0.3, "mass_scale": 2.0})],
+                 backend)
+
+    runs each on its own model (engine.simulate builds one per distinct set of values, with the
+    derived constants recomputed, and caches it). simulate takes the body dicts out before it
+    stacks a batch, so `stack` sees only the numeric fields."""
+
     a: float
     eps1: float
     eps2: float
     gains: Gains
     u0: np.ndarray        # (N,) initial element states
+    body: dict = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -32,6 +47,13 @@ class Setup:
     sensor: str
     n_steps: int
     tc: float | None = None     # None: the body description's Tc
+    # which sensor reading rules A and C take: "same", the one rule B takes (s_n, read after the
+    # body moved under the previous command), or "older", the one before it (s_{n-1}, as eqs (4)
+    # and (6) write it; the first step, having no earlier reading, takes s_n)
+    reading: str = "same"
+
+
+READINGS = ("same", "older")
 
 
 def initial_u(seed, n):
@@ -42,6 +64,8 @@ def initial_u(seed, n):
 def check(setup, a, eps1, eps2):
     if setup.rule not in RULES:
         raise InputError(f"unknown rule {setup.rule!r}; expected one of {', '.join(RULES)}")
+    if setup.reading not in READINGS:
+        raise InputError(f"unknown reading {setup.reading!r}; expected one of {', '.join(READINGS)}")
     if not 0.0 < a <= 2.0:
         raise InputError(f"a = {a} is outside (0, 2]")
     for name, e in (("eps1", eps1), ("eps2", eps2)):
@@ -57,7 +81,9 @@ def make_params(a, eps1, eps2, gains, seed, n):
 
 def stack(params_list, dtype=np.float32):
     """Stack single-instance Params into a batch with canonical dtypes (so that every call with
-    the same batch size hits the same compiled function)."""
+    the same batch size hits the same compiled function). Their body dicts are left out (the
+    batch has body = {}): simulate applies them to per-instance models."""
+    params_list = [dataclasses.replace(p, body={}) if p.body else p for p in params_list]
     return jax.tree_util.tree_map(lambda *xs: np.stack([np.asarray(x, dtype) for x in xs]), *params_list)
 
 

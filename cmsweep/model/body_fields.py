@@ -1,0 +1,343 @@
+"""Body and interface quantities a sweep can vary per instance: the one table of them (FIELDS), and
+the per-instance MjModel and sensor normalisation a set of values gives.
+
+A set of values is a dict name -> number, `Params.body` (e.g. {"damping": 0.2,
+"sensor.length.zero": 0.0}); on the command line --body.NAME, in a spec body.NAME, as columns
+body.NAME. A field not given keeps the body's own value. Each field acts at one stage:
+
+  spec    geometry: the body's MJCF is compiled again with the value (MjSpec), so every
+          compile-time quantity, the actuator length ranges MuJoCo computes by simulating the
+          joint's range included, is what an XML with that value compiles to;
+  model   a copy of the body's compiled MjModel with the value written in, then mj_setConst
+          (body_subtreemass, dof_M0, dof/body/tendon_invweight0, actuator_acc0: MuJoCo scales an
+          auto-sized muscle F0 from actuator_acc0 at run time, so that follows too) and the
+          compiler's stat.meaninertia and stat.meanmass, which mj_setConst leaves stale (the
+          solver scales its tolerance by meaninertia). Length ranges are kept: they depend on
+          geometry only (MuJoCo's range simulation runs without passive forces and gravity; a
+          mass change moves its result by 1 ulp);
+  sensor  the description's normalisation of one sensor kind, s_raw = (q - offset) / scale,
+          resolved again from the instance's model (a length range or F0 that a field changed).
+
+What the bodies cannot express is refused (InputError): muscle.* on bodies without muscles (the
+insect's hips are torque motors), fibre.* on bodies without tendon fibres, sensor.KIND.zero on a
+sensor that is not a muscle length. Not offered: per-element values (every field sets all elements
+alike), armature, friction, contact parameters and the insect's leg geometry (its legs are an
+included file of capsules whose contacts MJX's collision set depends on).
+"""
+
+import copy
+import dataclasses
+import functools
+import math
+
+import mujoco
+import numpy as np
+
+from cmsweep.errors import InputError
+from cmsweep.model.body import resolve_constant
+
+
+@dataclasses.dataclass(frozen=True)
+class Field:
+    name: str        # KIND stands for a sensor kind of the body (tension, length, angle)
+    meaning: str
+    maps_to: str     # what it writes, in MjModel / MJCF terms
+    stage: str       # "spec", "model" or "sensor" (module docstring)
+    valid: str       # the valid range, as text
+    ok: object       # value -> bool
+
+
+def _pos(v):
+    return v > 0
+
+
+FIELDS = {f.name: f for f in (
+    Field("damping", "viscous damping of the joints the elements move (N m s/rad)",
+          "dof_damping of those joints' dofs (muscle_joint: the ball; insect: the hips)", "model", ">= 0",
+          lambda v: v >= 0),
+    Field("stiffness", "spring stiffness of those joints (N m/rad)", "jnt_stiffness of those joints", "model",
+          ">= 0", lambda v: v >= 0),
+    Field("mass_scale", "factor on every body's mass and rotational inertia (the same shapes, denser)",
+          "body_mass, body_inertia", "model", "> 0", _pos),
+    Field("inertia_scale", "factor on every body's rotational inertia, masses kept", "body_inertia", "model",
+          "> 0", _pos),
+    Field("gravity", "gravitational acceleration along -z (m/s^2; muscle_joint 0, insect 9.81)",
+          "opt.gravity = (0, 0, -g)", "model", "any", lambda v: True),
+    Field("muscle.force", "peak isometric force F0 of the element muscles (N)",
+          "actuator_gainprm[:, 2], actuator_biasprm[:, 2]", "model", "> 0", _pos),
+    Field("muscle.range_lo", "lower end of the muscles' operating range of normalised length",
+          "actuator_gainprm[:, 0], actuator_biasprm[:, 0]", "model", "> 0, < range_hi", _pos),
+    Field("muscle.range_hi", "upper end of that operating range", "actuator_gainprm[:, 1], actuator_biasprm[:, 1]",
+          "model", "> range_lo", _pos),
+    Field("muscle.lmin", "shortest normalised length with active force", "actuator_gainprm[:, 4], biasprm[:, 4]",
+          "model", "(0, 1)", lambda v: 0 < v < 1),
+    Field("muscle.lmax", "longest normalised length with active force", "actuator_gainprm[:, 5], biasprm[:, 5]",
+          "model", "> 1", lambda v: v > 1),
+    Field("muscle.vmax", "shortening velocity at which the force vanishes (optimal lengths per s)",
+          "actuator_gainprm[:, 6], biasprm[:, 6]", "model", "> 0", _pos),
+    Field("muscle.tau_act", "activation time constant (s)", "actuator_dynprm[:, 0]", "model", "> 0", _pos),
+    Field("muscle.tau_deact", "deactivation time constant (s)", "actuator_dynprm[:, 1]", "model", "> 0", _pos),
+    Field("fibre.radius", "distance of the fibres' upper attachments (each element tendon's last site) from the "
+          "joint axis (m; muscle_joint 0.145)", "site_pos x, y of those sites, azimuth kept; length ranges "
+          "recomputed", "spec", "> 0", _pos),
+    Field("fibre.height", "height of those attachments in their link's frame (m; muscle_joint 0.251)",
+          "site_pos z of those sites; length ranges recomputed", "spec", "> 0", _pos),
+    Field("sensor.KIND.offset", "the number in the description's offset of sensor KIND: the offset, or its factor "
+          "on the named quantity (1 for offset = \"lmax\")", "none (normalisation)", "sensor", "any",
+          lambda v: True),
+    Field("sensor.KIND.scale", "the number in the description's scale (-0.4 for scale = \"-0.4 * force\")",
+          "none (normalisation)", "sensor", "!= 0", lambda v: v != 0),
+    Field("sensor.KIND.zero", "where in the length range s_raw = 0: offset = zero lmax + (1 - zero) lmin. 1: lmax, "
+          "the description's, s_raw in [-1, 0]; 0: lmin, [0, 1]; 0.5: the midpoint, [-0.5, 0.5] ([-1, 1] with "
+          "scale 0.5, i.e. lspan / 2)", "none (normalisation)", "sensor", "[0, 1]", lambda v: 0 <= v <= 1),
+)}
+
+
+def template(name):
+    """The FIELDS entry of a concrete name (sensor.length.zero -> sensor.KIND.zero), or None."""
+    parts = name.split(".")
+    if len(parts) == 3 and parts[0] == "sensor":
+        name = f"sensor.KIND.{parts[2]}"
+    return FIELDS.get(name)
+
+
+def names(sensor_kinds):
+    """Every concrete field name for bodies with these sensor kinds."""
+    out = []
+    for name in FIELDS:
+        out += [name.replace("KIND", k) for k in sensor_kinds] if "KIND" in name else [name]
+    return out
+
+
+# --- what each field acts on, per body ---------------------------------------------------------
+
+@functools.lru_cache(maxsize=None)
+def _targets(body):
+    """Index arrays of a body: element joints and dofs, element muscles, upper fibre sites."""
+    m = body.mj_model
+    joints = set()
+    sites = []
+    for a in body.actuator_ids:
+        if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT:
+            joints.add(int(m.actuator_trnid[a, 0]))
+        elif m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_TENDON:
+            t = m.actuator_trnid[a, 0]
+            adr, num = m.tendon_adr[t], m.tendon_num[t]
+            wsites = [m.wrap_objid[w] for w in range(adr, adr + num) if m.wrap_type[w] == mujoco.mjtWrap.mjWRAP_SITE]
+            for s in wsites:     # the joints a fibre spans: those of the bodies its ends are on
+                joints.update(j for j in range(m.njnt) if m.jnt_bodyid[j] == m.site_bodyid[s])
+            if wsites:
+                sites.append(int(wsites[-1]))
+    joints = sorted(j for j in joints if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE)
+    ndof = {int(mujoco.mjtJoint.mjJNT_BALL): 3, int(mujoco.mjtJoint.mjJNT_HINGE): 1, int(mujoco.mjtJoint.mjJNT_SLIDE): 1}
+    dofs = [int(m.jnt_dofadr[j]) + k for j in joints for k in range(ndof[int(m.jnt_type[j])])]
+    muscles = [int(a) for a in body.actuator_ids if m.actuator_gaintype[a] == mujoco.mjtGain.mjGAIN_MUSCLE]
+    return {"joints": np.array(joints, int), "dofs": np.array(dofs, int), "muscles": np.array(muscles, int),
+            "sites": tuple(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SITE, s) for s in sites)}
+
+
+def _muscle(column, prm="both"):
+    def apply(body, m, v):
+        ids = _targets(body)["muscles"]
+        if prm == "dyn":
+            m.actuator_dynprm[ids, column] = v
+        else:        # MuJoCo's muscle writes the same curve parameters to gainprm and biasprm
+            m.actuator_gainprm[ids, column] = v
+            m.actuator_biasprm[ids, column] = v
+    return apply
+
+
+def _joints(attr):
+    def apply(body, m, v):
+        t = _targets(body)
+        if attr == "dof_damping":
+            m.dof_damping[t["dofs"]] = v
+        else:
+            m.jnt_stiffness[t["joints"]] = v
+    return apply
+
+
+def _scale_mass(body, m, v):
+    m.body_mass[:] *= v
+    m.body_inertia[:] *= v
+
+
+def _scale_inertia(body, m, v):
+    m.body_inertia[:] *= v
+
+
+def _gravity(body, m, v):
+    m.opt.gravity[:] = (0.0, 0.0, -v)
+
+
+def _fibre(coordinate):
+    def apply(body, spec, v):
+        for name in _targets(body)["sites"]:
+            site = spec.site(name)
+            x, y, z = site.pos
+            if coordinate == "radius":
+                r = math.hypot(x, y)
+                site.pos = [x * v / r, y * v / r, z]
+            else:
+                site.pos = [x, y, v]
+    return apply
+
+
+APPLY = {"damping": _joints("dof_damping"), "stiffness": _joints("jnt_stiffness"), "mass_scale": _scale_mass,
+         "inertia_scale": _scale_inertia, "gravity": _gravity, "muscle.force": _muscle(2),
+         "muscle.range_lo": _muscle(0), "muscle.range_hi": _muscle(1), "muscle.lmin": _muscle(4),
+         "muscle.lmax": _muscle(5), "muscle.vmax": _muscle(6), "muscle.tau_act": _muscle(0, "dyn"),
+         "muscle.tau_deact": _muscle(1, "dyn"), "fibre.radius": _fibre("radius"), "fibre.height": _fibre("height")}
+
+
+# --- checking a set of values ------------------------------------------------------------------
+
+def check(body, values):
+    """A validated, hashable key of a value dict: sorted (name, float) pairs. InputError (one
+    line) for an unknown name, a value out of range, or a field this body cannot express."""
+    key = []
+    for name, v in dict(values).items():
+        field = template(name)
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            raise InputError(f"body field {name}: {v!r} is not a number") from None
+        if field is None:
+            raise InputError(f"unknown body field {name!r}; fields: {', '.join(names(sorted(body.sensors)))}")
+        if not math.isfinite(v) or not field.ok(v):
+            raise InputError(f"body field {name} = {v}: outside its range ({field.valid})")
+        _applies(body, name, field)
+        key.append((name, v))
+    key = tuple(sorted(key))
+    _check_together(body, dict(key))
+    return key
+
+
+def _applies(body, name, field):
+    t = _targets(body)
+    if name.startswith("muscle.") and not len(t["muscles"]):
+        raise InputError(f"body field {name}: model {body.name} has no muscles among its elements")
+    if name.startswith("fibre.") and not t["sites"]:
+        raise InputError(f"body field {name}: model {body.name} has no tendon fibres among its elements")
+    if name in ("damping", "stiffness") and not len(t["joints"]):
+        raise InputError(f"body field {name}: model {body.name}'s elements move no joint")
+    if field.stage == "sensor":
+        kind, attr = name.split(".")[1:]
+        if kind not in body.sensors:
+            raise InputError(f"body field {name}: model {body.name} has no sensor {kind!r}; it has "
+                             f"{', '.join(body.sensors)}")
+        lr = body.mj_model.actuator_lengthrange[body.actuator_ids]
+        if attr == "zero" and (body.sensors[kind].quantity != "actuator_length" or not np.all(lr[:, 1] > lr[:, 0])):
+            raise InputError(f"body field {name}: sensor {kind} of {body.name} reads no length with a length range")
+
+
+def _check_together(body, values):
+    kinds = {n.split(".")[1] for n in values if n.startswith("sensor.")}
+    for kind in kinds:
+        if f"sensor.{kind}.zero" in values and f"sensor.{kind}.offset" in values:
+            raise InputError(f"body fields sensor.{kind}.zero and sensor.{kind}.offset both set the offset; give one")
+    muscles = _targets(body)["muscles"]
+    if len(muscles):
+        prm = body.mj_model.actuator_gainprm[muscles[0]]
+        lo, hi = values.get("muscle.range_lo", prm[0]), values.get("muscle.range_hi", prm[1])
+        if not lo < hi:
+            raise InputError(f"body fields muscle.range_lo = {lo} must be below muscle.range_hi = {hi}")
+
+
+def keys(body, params_list):
+    """The validated key of every instance's Params.body."""
+    cache = {}
+    out = []
+    for p in params_list:
+        raw = tuple(sorted(p.body.items()))
+        if raw not in cache:
+            cache[raw] = check(body, p.body) if raw else ()
+        out.append(cache[raw])
+    return out
+
+
+def physical(key):
+    """The part of a key that changes the model (spec and model stages)."""
+    return tuple((n, v) for n, v in key if template(n).stage != "sensor")
+
+
+# --- the per-instance model and normalisation --------------------------------------------------
+
+@functools.lru_cache(maxsize=1024)
+def instance_model(body, key):
+    """The body's MjModel with the values of `key` (check()) applied; the body's own model when
+    none changes it. Cached: treat it as read-only."""
+    key = physical(key)
+    return body.mj_model if not key else build(body, key)
+
+
+def build(body, key, edit_spec=None):
+    """A new MjModel of the body with `key`'s spec and model stages applied (module docstring).
+    edit_spec(spec), if given, also edits the MJCF before its compile (engine.mujoco_batch adds
+    its sensors); the length ranges are then those of instance_model, so that the edit cannot
+    move them."""
+    stages = {"spec": [], "model": []}
+    for n, v in physical(key):
+        stages[template(n).stage].append((n, v))
+    if stages["spec"] or edit_spec:
+        spec = mujoco.MjSpec.from_file(body.mjcf_path)
+        for n, v in stages["spec"]:
+            APPLY[n](body, spec, v)
+        if edit_spec:
+            edit_spec(spec)
+        try:
+            m = spec.compile()
+        except ValueError as err:
+            raise InputError(f"body fields {dict(stages['spec'])}: the model does not compile: "
+                             f"{str(err).splitlines()[0]}") from None
+        if edit_spec:
+            m.actuator_lengthrange[:] = instance_model(body, tuple(stages["spec"])).actuator_lengthrange
+    else:
+        m = copy.deepcopy(body.mj_model)
+    if stages["model"]:
+        for n, v in stages["model"]:
+            APPLY[n](body, m, v)
+        mujoco.mj_setConst(m, mujoco.MjData(m))
+        _set_statistics(m)
+    return m
+
+
+def _set_statistics(m):
+    """stat.meaninertia and stat.meanmass as MuJoCo's compiler computes them (a sum in index order,
+    then the mean: the same bits as a compile of the changed XML)."""
+    total = 0.0
+    for v in m.dof_M0:
+        total += float(v)
+    if m.nv:
+        m.stat.meaninertia = total / m.nv
+    total = 0.0
+    for v in m.body_mass[1:]:
+        total += float(v)
+    if m.nbody > 1:
+        m.stat.meanmass = total / (m.nbody - 1)
+
+
+def sensor_norm(body, kind, key):
+    """(offset, scale) of sensor `kind`, each (N,) float64, for an instance of `key`: the body's
+    own arrays when key changes neither the model nor this sensor."""
+    spec = body.sensors[kind]
+    own = {n.split(".")[2]: v for n, v in key if n.startswith(f"sensor.{kind}.")}
+    if not own and not physical(key):
+        return spec.offset, spec.scale
+    m = instance_model(body, physical(key))
+    ids = body.actuator_ids
+    if "zero" in own:
+        lmin, lmax = m.actuator_lengthrange[ids, 0], m.actuator_lengthrange[ids, 1]
+        offset = own["zero"] * lmax + (1.0 - own["zero"]) * lmin
+    else:
+        offset = resolve_constant(m, ids, spec.offset_expr, own.get("offset"))
+    return offset, resolve_constant(m, ids, spec.scale_expr, own.get("scale"))
+
+
+def lane_norms(body, kind, lane_keys):
+    """(offset, scale) per lane, (lanes, N), or the body's (N,) arrays when no lane changes them."""
+    if not any(lane_keys):
+        spec = body.sensors[kind]
+        return spec.offset, spec.scale
+    norms = {k: sensor_norm(body, kind, k) for k in set(lane_keys)}
+    return tuple(np.stack([norms[k][i] for k in lane_keys]) for i in (0, 1))

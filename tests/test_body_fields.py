@@ -1,0 +1,164 @@
+"""Body fields swept per instance (model.body_fields): a swept value runs the same as a body whose
+MJCF has that value written in, on every backend; derived constants are recomputed; what a body
+cannot express is refused in one line."""
+
+import dataclasses
+import pathlib
+
+import mujoco
+import numpy as np
+import pytest
+
+from cmsweep.engine import simulate
+from cmsweep.errors import InputError
+from cmsweep.experiments.presets import PRESETS
+from cmsweep.model import body_fields
+from cmsweep.model.body import SensorSpec, load_body, resolve_constant
+from cmsweep.model.params import Setup
+
+STEPS = 8
+XML = pathlib.Path(load_body("muscle_joint").mjcf_path).read_text()
+
+
+def baked(body, tmp_path, old, new, count=1):
+    """The body with its MJCF text edited (old -> new, `count` times) and compiled on its own, the
+    sensor normalisation resolved from that model: what a hand-written variant would be."""
+    assert XML.count(old) == count
+    path = tmp_path / "baked.xml"
+    path.write_text(XML.replace(old, new))
+    m = mujoco.MjModel.from_xml_path(str(path))
+    sensors = {k: dataclasses.replace(s, offset=resolve_constant(m, body.actuator_ids, s.offset_expr),
+                                      scale=resolve_constant(m, body.actuator_ids, s.scale_expr))
+               for k, s in body.sensors.items()}
+    return dataclasses.replace(body, mj_model=m, mjcf_path=str(path), sensors=sensors)
+
+
+def fig4(body, n=2):
+    e = PRESETS["fig4"]
+    return Setup(e.model, e.rule, e.sensor, STEPS), [e.params(s, body.n_elements) for s in range(n)]
+
+
+CASES = {   # field, value, the same value written into the MJCF
+    "damping": ("damping", 0.31, ('damping="0.24"', 'damping="0.31"', 1)),
+    "fibre.height": ("fibre.height", 0.27, ('0.251"/>', '0.27"/>', 12)),       # geometry: length ranges move
+}
+
+
+@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("backend", ["mujoco", "mjx"])
+def test_a_swept_field_runs_as_the_baked_model(body, tmp_path, case, backend):
+    name, value, edit = CASES[case]
+    other = baked(body, tmp_path, *edit)
+    setup, plist = fig4(body)
+    # instance 0 the body as compiled, instance 1 with the field: one batch, a model per lane
+    swept = simulate(body, setup, [plist[0], dataclasses.replace(plist[1], body={name: value})], backend)
+    plain = simulate(body, setup, plist[:1], backend)
+    want = simulate(other, setup, plist[1:], backend)
+    if backend == "mujoco":        # float64 MuJoCo C: the same model, the same bits
+        np.testing.assert_array_equal(swept.xy[0], plain.xy[0])
+        np.testing.assert_array_equal(swept.xy[1], want.xy[0])
+        np.testing.assert_array_equal(swept.u_out[1], want.u_out[0])
+    else:                          # other batch shapes and a batched model leaf fuse float32 ops differently
+        np.testing.assert_allclose(swept.xy[0], plain.xy[0], atol=2e-5)
+        np.testing.assert_allclose(swept.xy[1], want.xy[0], atol=2e-5)
+        np.testing.assert_allclose(swept.u_out[1], want.u_out[0], atol=2e-4)
+    assert np.abs(swept.xy[1] - plain.xy[0]).max() > 1e-3           # the field does something
+
+
+def test_reference_backend_takes_the_field_too(body, tmp_path):
+    other = baked(body, tmp_path, *CASES["damping"][2])
+    setup, plist = fig4(body, 1)
+    got = simulate(body, setup, dataclasses.replace(plist[0], body={"damping": 0.31}), "reference")
+    np.testing.assert_array_equal(got.xy, simulate(other, setup, plist[0], "reference").xy)
+
+
+def test_geometry_recomputes_length_ranges_and_the_length_sensor(body, tmp_path):
+    other = baked(body, tmp_path, *CASES["fibre.height"][2])
+    key = body_fields.check(body, {"fibre.height": 0.27})
+    m = body_fields.instance_model(body, key)
+    np.testing.assert_array_equal(m.actuator_lengthrange, other.mj_model.actuator_lengthrange)
+    assert not np.allclose(m.actuator_lengthrange, body.mj_model.actuator_lengthrange)
+    offset, scale = body_fields.sensor_norm(body, "length", key)
+    np.testing.assert_array_equal(offset, other.sensors["length"].offset)     # lmax of the new geometry
+    np.testing.assert_array_equal(scale, other.sensors["length"].scale)
+
+
+def test_mass_scale_recomputes_the_derived_constants(body, tmp_path):
+    """mass_scale 2 against the MJCF with every mass doubled (the upper link's given mass, the
+    base's density): mj_setConst's constants and the solver's mean inertia as compiled."""
+    path = tmp_path / "heavy.xml"
+    path.write_text(XML.replace('mass="0.134"', 'mass="0.268"')
+                    .replace('<geom name="base" type="cylinder"', '<geom name="base" density="2000" type="cylinder"'))
+    want = mujoco.MjModel.from_xml_path(str(path))
+    m = body_fields.instance_model(body, body_fields.check(body, {"mass_scale": 2.0}))
+    for f in ("body_mass", "body_inertia", "body_subtreemass", "dof_M0", "dof_invweight0", "body_invweight0",
+              "tendon_invweight0", "actuator_acc0"):
+        np.testing.assert_allclose(getattr(m, f), getattr(want, f), rtol=1e-13, err_msg=f)
+        assert not np.allclose(getattr(m, f), getattr(body.mj_model, f)) or f == "body_invweight0", f
+    assert m.stat.meaninertia == pytest.approx(want.stat.meaninertia, rel=1e-13)
+    assert m.stat.meanmass == pytest.approx(want.stat.meanmass, rel=1e-13)
+    assert m.stat.meaninertia != body.mj_model.stat.meaninertia       # mj_setConst alone leaves it stale
+    assert body.mj_model.body_mass[2] == 0.134                        # the body's own model untouched
+
+
+def test_mjx_batches_only_the_leaves_that_differ(body):
+    from cmsweep.engine.mjx import variation
+    keys = [(), body_fields.check(body, {"damping": 0.3}), body_fields.check(body, {"sensor.tension.scale": -0.3})]
+    changed, (leaves, norm) = variation(body, "tension", keys)
+    assert len(changed) == 1 and leaves[0].shape == (3, 3)          # dof_damping of the ball's 3 dofs
+    np.testing.assert_allclose(leaves[0][:, 0], [0.24, 0.3, 0.24], rtol=1e-7)
+    force = body.mj_model.actuator_gainprm[body.actuator_ids, 2]
+    np.testing.assert_allclose(norm[1][2], -0.3 * force, rtol=1e-6)
+    np.testing.assert_array_equal(norm[1][0], body.sensors["tension"].scale.astype(np.float32))
+
+
+def test_sensor_fields(body):
+    lr = body.mj_model.actuator_lengthrange[body.actuator_ids]
+    spec = body.sensors["length"]
+    same = body_fields.sensor_norm(body, "length", body_fields.check(body, {"sensor.length.zero": 1.0}))
+    np.testing.assert_array_equal(same[0], spec.offset)               # zero 1 is the description's lmax
+    np.testing.assert_array_equal(same[1], spec.scale)
+    off, _ = body_fields.sensor_norm(body, "length", body_fields.check(body, {"sensor.length.zero": 0.0}))
+    np.testing.assert_array_equal(off, lr[:, 0])                      # s_raw in [0, 1]
+    off, sc = body_fields.sensor_norm(body, "length", body_fields.check(body, {"sensor.length.zero": 0.5,
+                                                                              "sensor.length.scale": 0.5}))
+    np.testing.assert_allclose((lr[:, 1] - off) / sc, 1.0)           # s_raw in [-1, 1]
+    _, sc = body_fields.sensor_norm(body, "tension", body_fields.check(body, {"sensor.tension.scale": -0.4}))
+    np.testing.assert_array_equal(sc, body.sensors["tension"].scale)
+
+
+@pytest.mark.parametrize("model, values, message", [
+    ("muscle_joint", {"dampin": 0.2}, "unknown body field 'dampin'"),
+    ("muscle_joint", {"damping": -1.0}, "outside its range"),
+    ("muscle_joint", {"damping": "x"}, "is not a number"),
+    ("muscle_joint", {"muscle.range_lo": 1.2}, "must be below muscle.range_hi"),
+    ("muscle_joint", {"sensor.length.zero": 0.0, "sensor.length.offset": 1.0}, "give one"),
+    ("muscle_joint", {"sensor.angle.scale": 2.0}, "has no sensor 'angle'"),
+    ("insect", {"muscle.force": 50.0}, "has no muscles"),
+    ("insect", {"fibre.radius": 0.1}, "no tendon fibres"),
+    ("insect", {"sensor.angle.zero": 0.5}, "reads no length"),
+])
+def test_what_a_body_cannot_express_is_refused(model, values, message):
+    b = load_body(model)
+    e = PRESETS["fig14" if model == "insect" else "fig4"]
+    p = dataclasses.replace(e.params(0, b.n_elements), body=values)
+    with pytest.raises(InputError, match=message) as err:
+        simulate(b, Setup(e.model, e.rule, e.sensor, 2), [p], "mujoco")
+    assert "\n" not in str(err.value)
+
+
+def test_insect_fields_apply_to_the_hips():
+    b = load_body("insect")
+    m = body_fields.instance_model(b, body_fields.check(b, {"damping": 0.02, "stiffness": 2.0, "gravity": 5.0}))
+    hips = b.mj_model.actuator_trnid[b.actuator_ids, 0]
+    np.testing.assert_array_equal(m.jnt_stiffness[hips], 2.0)
+    np.testing.assert_array_equal(m.dof_damping[b.mj_model.jnt_dofadr[hips]], 0.02)
+    assert m.dof_damping[:6].tolist() == b.mj_model.dof_damping[:6].tolist()      # the free root untouched
+    assert m.opt.gravity.tolist() == [0.0, 0.0, -5.0]
+
+
+def test_every_field_is_documented():
+    for f in body_fields.FIELDS.values():
+        assert f.meaning and f.maps_to and f.valid and f.stage in ("spec", "model", "sensor")
+    assert set(body_fields.APPLY) == {n for n, f in body_fields.FIELDS.items() if f.stage != "sensor"}
+    assert isinstance(load_body("muscle_joint").sensors["length"], SensorSpec)
