@@ -32,11 +32,11 @@ def _pool(n):
     return _POOL
 
 
-def map_runs(fn, arrays, chunk=CHUNK):
+def map_runs(fn, arrays, chunk=None):
     """fn(*chunk_arrays) -> a dict or tuple of arrays whose first axis is the chunk's runs, over
     the leading axis of every array of `arrays` (all of one length B); the chunks' results
     joined in order, of the same structure."""
-    B = len(arrays[0])
+    B, chunk = len(arrays[0]), chunk or CHUNK
     spans = range(0, max(B, 1), chunk)
 
     def one(s):

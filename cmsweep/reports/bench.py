@@ -8,6 +8,8 @@ Workloads (each timed after a warm-up call that compiles; compile time reported 
                against the number of elements, at the largest batch size
   insect       the insect robot (contacts), Fig. 14 setup
   lyap         the batched TISEAN-style estimator on 300-point series (series/s)
+  analyse      measures.table.analyse, every column of a grid row, on a synthetic Fig. 7-like
+               batch (instances/s; reports/bench_analyse.py), and its host NumPy columns alone
   reference    the reference backend (MuJoCo C mj_step + NumPy float64), one instance at a time, one core
   mujoco       the CPU baseline: the same closed loop with mujoco.rollout on all cores and the
                chaos update vectorised in NumPy (cmsweep.engine.mujoco_batch); the ratio column divides by it
@@ -286,14 +288,14 @@ def format_table(rows):
     return "\n".join(lines)
 
 
-WORKLOADS = ("reference", "mujoco", "mujoco-open", "rollout", "tangent", "elements", "lyap", "insect")
+WORKLOADS = ("reference", "mujoco", "mujoco-open", "rollout", "tangent", "elements", "lyap", "analyse", "insect")
 FIBRE_MODELS = ("muscle_joint_24", "muscle_joint_48")   # cost against the number of elements
 
 
-def run_bench(quick, out=None, steps=None, sizes=None, skip=()):
+def run_bench(quick, out=None, steps=None, sizes=None, skip=(), analyse_sizes=None):
     """The table. steps: chaos steps of the rollout workloads (default 310, the insect 353; the
     rate per instance-step does not depend on it, the wall time does); sizes: rollout batch
-    sizes; skip: names of WORKLOADS to leave out."""
+    sizes; skip: names of WORKLOADS to leave out; analyse_sizes: batch sizes of "analyse"."""
     import jax
     unknown = set(skip) - set(WORKLOADS)
     if unknown:
@@ -302,6 +304,7 @@ def run_bench(quick, out=None, steps=None, sizes=None, skip=()):
     gpu = jax.default_backend() != "cpu"
     if quick:
         default_sizes, lyap_sizes = ([1024] if gpu else [16]), ([8192, 65536] if gpu else [64])
+        analyse_sizes = analyse_sizes or ([8192] if gpu else [256])
     else:
         default_sizes, lyap_sizes = ([256, 1024, 4096, 16384, 32768] if gpu else [16, 64]), \
                                     ([1024, 8192, 32768, 65536] if gpu else [64, 256])
@@ -328,6 +331,10 @@ def run_bench(quick, out=None, steps=None, sizes=None, skip=()):
             rows += bench_rollout(sizes[-1:], n_steps, model=model)
     if "lyap" in want:
         rows += bench_lyap(lyap_sizes)
+    if "analyse" in want:
+        from cmsweep.reports.bench_analyse import bench_analyse
+        rows += [r | {"device": "host cpu" + (f" + {_device()}" if gpu else ""), "peak_mem_mib": _peak_mem()}
+                 for r in bench_analyse(analyse_sizes or ([1024, 8192, 26010] if gpu else [256, 1024]))]
     if "insect" in want:                      # the insect (contacts), Fig. 14
         insect = ([1024] if quick else [256, 1024, 4096]) if gpu else [4]
         rows += bench_numpy("reference", 2, insect_steps, "fig14")
