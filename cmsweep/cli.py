@@ -12,6 +12,7 @@ import numpy as np
 
 from cmsweep.errors import InputError
 from cmsweep.experiments.presets import PRESETS
+from cmsweep.experiments.spec import add_flags
 from cmsweep.model.body import available_models
 from cmsweep.model.interface import GAIN_NAMES
 
@@ -50,6 +51,7 @@ def _experiment_flags(p, grid_syntax):
         p.add_argument("--" + name.replace("_", "-"), dest=name, type=value, help=f"interface {name} (eqs 7-10)" + how)
     p.add_argument("--steps", type=int, help="chaos steps (default 310)")
     p.add_argument("--tc", type=float, help="chaos period in s (default: the body's)")
+    add_flags(p, grid_syntax)                  # --reading, --body.NAME (and grid's --map)
 
 
 def _add_run(sub):

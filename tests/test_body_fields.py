@@ -162,3 +162,57 @@ def test_every_field_is_documented():
         assert f.meaning and f.maps_to and f.valid and f.stage in ("spec", "model", "sensor")
     assert set(body_fields.APPLY) == {n for n, f in body_fields.FIELDS.items() if f.stage != "sensor"}
     assert isinstance(load_body("muscle_joint").sensors["length"], SensorSpec)
+
+
+def test_grid_sweeps_a_body_field_into_columns_cells_and_maps(tmp_path):
+    import json
+
+    import pandas as pd
+
+    from cmsweep.cli import main
+    out = tmp_path / "g"
+    assert main(["grid", "--preset", "fig4", "--a", "1.5,1.6", "--eps", "0.3", "--body.damping", "0.2,0.3",
+                 "--map", "a,body.damping", "--ics", "2", "--steps", "60", "--backend", "mujoco", "--quiet",
+                 "--out", str(out)]) == 0
+    rows = pd.read_parquet(out / "instances.parquet")
+    assert sorted(set(zip(rows["a"], rows["body.damping"]))) == [(1.5, 0.2), (1.5, 0.3), (1.6, 0.2), (1.6, 0.3)]
+    cells = pd.read_parquet(out / "cells.parquet")
+    assert len(cells) == 4 and (cells["n"] == 2).all() and "body.damping" in cells
+    assert json.loads((out / "run.json").read_text())["config"]["axes"]["body.damping"] == [0.2, 0.3]
+    # the rows of damping 0.3 are those of a sweep without the axis on the body baked with it
+    body = load_body("muscle_joint")
+    e = PRESETS["fig4"]
+    p = dataclasses.replace(e.params(1, body.n_elements), a=1.6)
+    trace = simulate(body, Setup(e.model, e.rule, e.sensor, 60), [dataclasses.replace(p, body={"damping": 0.3})],
+                     "mujoco")
+    from cmsweep.api import analyse
+    want = analyse(trace, body)
+    got = rows[(rows["a"] == 1.6) & (rows["body.damping"] == 0.3) & (rows["ic"] == 1)]
+    # (the Lyapunov estimator is batched float32 JAX: other batch shapes, other last bits)
+    assert got["lyap_max"].iloc[0] == pytest.approx(want["lyap_max"].iloc[0], rel=1e-5)
+    assert got["order_class"].iloc[0] == want["order_class"].iloc[0]
+
+
+def test_a_spec_takes_a_body_table(tmp_path):
+    from cmsweep.experiments.spec import sweep_from
+    spec = tmp_path / "s.toml"
+    spec.write_text('preset = "fig5"\nsteps = 60\n[body]\nmass_scale = "1,2"\nsensor.length.zero = 0.5\n')
+    sweep = sweep_from(spec, {"a": "1.6"})
+    assert sweep.axes["body.mass_scale"] == (1.0, 2.0) and sweep.axes["body.sensor.length.zero"] == (0.5,)
+    _, params = sweep.instances(12)
+    assert params[-1].body == {"mass_scale": 2.0, "sensor.length.zero": 0.5}
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--body.foo", "1"], "unrecognized arguments: --body.foo"),
+    (["--body.damping", "x"], "--body.damping 'x'"),
+    (["--body.muscle.tau_act", "0"], "outside its range"),
+    (["--model", "insect", "--preset", "fig14", "--body.fibre.radius", "0.1"], "no tendon fibres"),
+    (["--map", "a,body.damping"], "map 'a,body.damping'"),
+])
+def test_grid_refuses_a_bad_body_field_in_one_line(tmp_path, capsys, args, message):
+    from cmsweep.cli import main
+    assert main(["grid", *args, "--ics", "1", "--steps", "60", "--out", str(tmp_path / "g"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not (tmp_path / "g").exists()

@@ -6,6 +6,11 @@ Value syntax (CLI flags and spec values alike):
   "v"            one value;   "v1,v2,v3"  a list
 A spec file (sweeps/NAME.toml) holds the same keys as the CLI flags (see SPEC_KEYS); flags given on
 the command line override it; anything unset takes the Fig. 7 caption's value.
+
+Body fields (model.body_fields.FIELDS) are grid keys too: body.NAME (--body.NAME on the command
+line, `body.damping = "0.1:0.4"` or a [body] table in a spec), one axis each, in the rows and cells
+as columns body.NAME; cells are the Cartesian product of every axis. `map = "a,body.damping"`
+names the two axes of the fig7.png maps (presentation only: not part of the sweep's identity).
 """
 
 import dataclasses
@@ -15,18 +20,56 @@ import tomllib
 
 import numpy as np
 
+from cmsweep.model import body_fields
 from cmsweep.model.interface import GAIN_NAMES, Gains
 from cmsweep.errors import InputError
-from cmsweep.model.params import Params, Setup, check, initial_u
+from cmsweep.model.params import READINGS, Params, Setup, check, initial_u
 from cmsweep.experiments.presets import PRESETS, default_gains
-from cmsweep.model.body import available_models, body_sensors
+from cmsweep.model.body import available_models, body_sensors, load_body
 
 DEFAULT_STEP = 0.05
 # The axes of Fig. 7, used when the sweep is the Fig. 7 preset and gives no a / eps.
 FIG7_AXES = {"a": "1.3:1.8", "eps": "0:0.5"}
 GRID_KEYS = ("a", "eps1", "eps2") + GAIN_NAMES           # may hold several values
-SCALAR_KEYS = ("model", "rule", "sensor", "steps", "ics", "seed", "tc", "tangent")
-SPEC_KEYS = GRID_KEYS + SCALAR_KEYS + ("eps", "name", "preset")
+# body fields of every body in mjcf/ (sensor.KIND.* for each kind one of them has)
+BODY_KEYS = tuple("body." + n for n in body_fields.names(sorted({k for m in available_models() for k in body_sensors(m)})))
+SCALAR_KEYS = ("model", "rule", "sensor", "steps", "ics", "seed", "tc", "tangent", "reading")
+SPEC_KEYS = GRID_KEYS + BODY_KEYS + SCALAR_KEYS + ("eps", "name", "preset", "map")
+
+
+def flatten_body(options):
+    """{"body": {"damping": v, "sensor": {"length": {"zero": z}}}} (a TOML [body] table or the
+    API's body= dict) -> {"body.damping": v, "body.sensor.length.zero": z}; other keys as given."""
+    out = {}
+
+    def walk(prefix, value):
+        if isinstance(value, dict):
+            for k, v in value.items():
+                walk(f"{prefix}.{k}", v)
+        else:
+            out[prefix] = value
+
+    for k, v in options.items():
+        if k == "body" and isinstance(v, dict):
+            walk("body", v)
+        else:
+            out[k] = v
+    return out
+
+
+def add_flags(p, grid_syntax):
+    """The CLI flags of the reading and of every body field (run: numbers; grid: grid syntax)."""
+    p.add_argument("--reading", choices=READINGS, help="the reading rules A and C take: same (default; the one "
+                                                       "rule B takes) or older (the step before, s_{n-1} of eqs 4, 6)")
+    group = p.add_argument_group("body fields", "per-instance body and interface quantities (docs/model.md, "
+                                                "\"Swept body fields\"); unset: the body's own")
+    for key in BODY_KEYS:
+        field = body_fields.template(key[5:])
+        group.add_argument("--" + key, dest=key, type=str if grid_syntax else float, metavar="V",
+                           help=f"{field.meaning} [{field.valid}]")
+    if grid_syntax:
+        p.add_argument("--map", help="the two axes of fig7.png's maps, X,Y (e.g. a,body.damping; default: a and "
+                                     "eps, or the first two swept)")
 
 
 def parse_values(text, name):
@@ -65,31 +108,42 @@ class Sweep:
 
     name: str
     setup: Setup
-    axes: dict             # key -> tuple of values: GRID_KEYS, with "eps" for eps1 = eps2 when tied
+    axes: dict             # key -> tuple of values: GRID_KEYS, with "eps" for eps1 = eps2 when tied, and body.NAME
     ics: int
     seed: int
     tangent: bool
+    map_axes: tuple = ()   # (x, y) of the fig7.png maps; () for the default (reports.plots)
 
     def config(self):
-        """JSON-able identity of the sweep: a different config means different results."""
-        return {"name": self.name, "model": self.setup.model, "rule": self.setup.rule,
-                "sensor": self.setup.sensor, "steps": self.setup.n_steps, "tc": self.setup.tc,
-                "axes": {k: list(v) for k, v in self.axes.items()}, "ics": self.ics,
-                "seed": self.seed, "tangent": self.tangent}
+        """JSON-able identity of the sweep: a different config means different results. The
+        reading is recorded when it is not the default, so that sweeps written before it resume."""
+        config = {"name": self.name, "model": self.setup.model, "rule": self.setup.rule,
+                  "sensor": self.setup.sensor, "steps": self.setup.n_steps, "tc": self.setup.tc,
+                  "axes": {k: list(v) for k, v in self.axes.items()}, "ics": self.ics,
+                  "seed": self.seed, "tangent": self.tangent}
+        if self.setup.reading != "same":
+            config["reading"] = self.setup.reading
+        return config
 
     def varied(self):
         """Grid keys with more than one value ("eps" stands for eps1 = eps2)."""
         return [k for k, v in self.axes.items() if len(v) > 1]
 
+    def body_keys(self):
+        """The body.NAME axes of the sweep, in order."""
+        return [k for k in self.axes if k.startswith("body.")]
+
     def cells(self):
-        """One dict per parameter cell (keys GRID_KEYS), in a fixed order: a slowest."""
+        """One dict per parameter cell (keys GRID_KEYS, then the body axes), in a fixed order:
+        the product of the axes, a slowest."""
         keys = list(self.axes)
+        columns = list(GRID_KEYS) + self.body_keys()
         cells = []
         for combo in itertools.product(*(self.axes[k] for k in keys)):
             cell = dict(zip(keys, combo))
             if "eps" in cell:
                 cell["eps1"] = cell["eps2"] = cell.pop("eps")
-            cells.append({k: cell[k] for k in GRID_KEYS})
+            cells.append({k: cell[k] for k in columns})
         return cells
 
     def instance(self, cell, ic, n_elements):
@@ -98,7 +152,8 @@ class Sweep:
 
     def _params(self, cell, ic, n_elements):
         gains = Gains(**{g: cell[g] for g in GAIN_NAMES})
-        return Params(cell["a"], cell["eps1"], cell["eps2"], gains, initial_u(self.seed + ic, n_elements))
+        body = {k[len("body."):]: cell[k] for k in self.body_keys()}
+        return Params(cell["a"], cell["eps1"], cell["eps2"], gains, initial_u(self.seed + ic, n_elements), body)
 
     def instances(self, n_elements):
         """(rows, params): one row dict and one Params per (cell, ic). Initial condition ic of
@@ -119,6 +174,7 @@ def load_spec(path):
         raise InputError(f"spec {path} not found") from None
     except tomllib.TOMLDecodeError as e:
         raise InputError(f"spec {path}: {e}") from None
+    spec = flatten_body(spec)
     unknown = sorted(set(spec) - set(SPEC_KEYS))
     if unknown:
         raise InputError(f"spec {path}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(SPEC_KEYS)}")
@@ -169,8 +225,9 @@ def resolve(spec, flags, default_preset="fig7", min_steps=None):
     else:
         axes = {k: parse_values(merged.get(k, defaults[k]), k) for k in ("a", "eps1", "eps2")}
     axes.update({k: parse_values(merged.get(k, defaults[k]), k.replace("_", "-")) for k in GAIN_NAMES})
+    axes.update({k: parse_values(merged[k], k) for k in BODY_KEYS if k in merged})
     setup = Setup(model, str(merged.get("rule", base.rule)), sensor, int(merged.get("steps", 310)),
-                  None if merged.get("tc") is None else float(merged["tc"]))
+                  None if merged.get("tc") is None else float(merged["tc"]), str(merged.get("reading", "same")))
     if min_steps is not None and setup.n_steps < min_steps:
         raise InputError(f"steps = {setup.n_steps}: the analysis needs at least {min_steps} chaos steps")
     ics = int(merged.get("ics", 10))
@@ -180,14 +237,35 @@ def resolve(spec, flags, default_preset="fig7", min_steps=None):
     eps2 = axes.get("eps2", axes.get("eps"))
     for a, e1, e2 in itertools.product(axes["a"], eps1, eps2):
         check(setup, a, e1, e2)
+    _check_body_axes(setup, {k: v for k, v in axes.items() if k.startswith("body.")})
     return Sweep(str(merged.get("name", preset)), setup, axes, ics,
-                 int(merged.get("seed", 0)), bool(merged.get("tangent", True)))
+                 int(merged.get("seed", 0)), bool(merged.get("tangent", True)), _map_axes(merged.get("map"), axes))
+
+
+def _check_body_axes(setup, axes):
+    """Every combination of the body axes, checked on the body before anything runs."""
+    if not axes:
+        return
+    body = load_body(setup.model, setup.tc)
+    for combo in itertools.product(*axes.values()):
+        body_fields.check(body, {k[len("body."):]: v for k, v in zip(axes, combo)})
+
+
+def _map_axes(text, axes):
+    """map = "X,Y" -> (X, Y), each a column of the cells: a grid key, eps when tied, a body axis."""
+    if text is None:
+        return ()
+    parts = [p.strip() for p in str(text).split(",")]
+    allowed = list(GRID_KEYS) + ["eps"] * ("eps" in axes) + [k for k in axes if k.startswith("body.")]
+    if len(parts) != 2 or parts[0] == parts[1] or not set(parts) <= set(allowed):
+        raise InputError(f"map {text!r}: expected two different axes X,Y among {', '.join(allowed)}")
+    return tuple(parts)
 
 
 def sweep_from(spec_path=None, options=None, default_preset="fig7", min_steps=None):
     """resolve() of a spec file (path or None) and options (SPEC_KEYS -> value or None); unknown
     option names are refused like unknown spec keys."""
-    options = dict(options or {})
+    options = flatten_body(dict(options or {}))
     unknown = sorted(set(options) - set(SPEC_KEYS))
     if unknown:
         raise InputError(f"unknown option(s) {', '.join(unknown)}; allowed: {', '.join(SPEC_KEYS)}")

@@ -9,7 +9,7 @@ CLASS_SCORE = {"A": 2, "B": 1, "C": 0}      # order classes, most ordered first
 
 def cell_table(instances):
     """One row per parameter cell: counts, probabilities, the class distribution and means."""
-    keys = ["cell"] + list(GRID_KEYS)
+    keys = ["cell"] + list(GRID_KEYS) + [c for c in instances.columns if c.startswith("body.")]   # a cell's axes
     # P(true exponent <= delta) over the instances that have one: NaN, not 0, under --no-tangent
     true_known = instances["true_ordered"].where(np.isfinite(instances["lyap_true"])).astype(float)
     g = instances.assign(_true_known=true_known).groupby(keys, sort=True)

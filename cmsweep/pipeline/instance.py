@@ -13,8 +13,9 @@ from cmsweep.pipeline.output import check_writable, trace_frame, write_parquet
 
 def describe(setup, params, backend, seed):
     return {"model": setup.model, "rule": setup.rule, "sensor": setup.sensor, "steps": setup.n_steps,
-            "a": params.a, "eps1": params.eps1, "eps2": params.eps2, "seed": seed, "backend": backend,
-            "gains": dataclasses.asdict(params.gains), "u0": np.asarray(params.u0).tolist()}
+            "reading": setup.reading, "a": params.a, "eps1": params.eps1, "eps2": params.eps2, "seed": seed,
+            "backend": backend, "gains": dataclasses.asdict(params.gains), "u0": np.asarray(params.u0).tolist(),
+            "body": dict(params.body)}
 
 
 def run_instance(sweep, backend, out, plot=True):

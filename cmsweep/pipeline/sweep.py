@@ -330,6 +330,7 @@ def merge(sweep, out, config, parts):
     df.insert(1, "rule", setup.rule)
     df.insert(2, "sensor", setup.sensor)
     df.insert(3, "steps", setup.n_steps)
+    df.insert(4, "reading", setup.reading)
     write_parquet(df, out / "instances.parquet", {"config": config, "versions": versions()})
     return df
 

@@ -29,23 +29,32 @@ def trajectory_and_clusters(xy, u_out, title, path, skip=10):
 CLASS_COLOURS = {"A": "#1a9850", "B": "#fee08b", "C": "#d73027"}
 
 
-def _plane(cells, sweep):
-    """The (x, y) axes of the map: a against eps (or eps1 / eps2, whichever varies)."""
-    y = "eps1"
-    if "eps2" in sweep.varied() and "eps1" not in sweep.varied():
-        y = "eps2"
-    return "a", y
+def map_axes(sweep, axes=None):
+    """The (x, y) columns of the maps: `axes` or the sweep's map_axes if given (any two of its
+    cells' parameter columns; "eps" for eps1 = eps2), else a against eps (or eps1 / eps2, whichever
+    varies), unless other axes vary: then the first two swept axes, a and eps first."""
+    def column(k):
+        return "eps1" if k == "eps" else k
+
+    if axes or sweep.map_axes:
+        return tuple(column(k) for k in (axes or sweep.map_axes))
+    eps = "eps2" if "eps2" in sweep.varied() and "eps1" not in sweep.varied() else "eps1"
+    varied = [column(k) for k in sweep.varied()]
+    if set(varied) <= {"a", eps}:
+        return "a", eps
+    ordered = [k for k in ("a", eps) if k in varied] + [k for k in varied if k not in ("a", eps)]
+    return tuple((ordered + [k for k in ("a", eps) if k not in ordered])[:2])
 
 
-def fig7_maps(cells, sweep, path):
-    """Fig. 7: upper, probability that lambda_max <= delta (the paper's measure) per (a, eps);
-    lower, the orderliness class (majority over ICs; colour A green, B yellow, C red; a dot where
-    most ICs end at rest, `still`) with the
-    tangent-space probability of order printed in each cell when it was computed (a third map of
-    it instead when there are too many cells to print)."""
+def fig7_maps(cells, sweep, path, axes=None):
+    """Fig. 7: upper, probability that lambda_max <= delta (the paper's measure) per (a, eps), or
+    per any two of the sweep's axes (map_axes; other axes varied are averaged over); lower, the
+    orderliness class (majority over ICs; colour A green, B yellow, C red; a dot where most ICs
+    end at rest, `still`) with the tangent-space probability of order printed in each cell when it
+    was computed (a third map of it instead when there are too many cells to print)."""
     from matplotlib.colors import ListedColormap
 
-    xk, yk = _plane(cells, sweep)
+    xk, yk = map_axes(sweep, axes)
     grid = cells.groupby([yk, xk]).agg(p=("p_ordered", "mean"), score=("class_score", "mean"),
                                        pt=("p_true_ordered", "mean")).reset_index()
     xs, ys = np.sort(grid[xk].unique()), np.sort(grid[yk].unique())
@@ -60,6 +69,7 @@ def fig7_maps(cells, sweep, path):
         mid = (v[1:] + v[:-1]) / 2
         return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
 
+    xlabel, ylabel = ("eps" if k == "eps1" and "eps" in sweep.axes else k for k in (xk, yk))
     # Beyond about 400 cells the numbers are unreadable: the tangent probability gets its own map.
     has_true = bool(np.isfinite(PT).any())
     numbers = has_true and len(xs) * len(ys) <= 400
@@ -68,7 +78,7 @@ def fig7_maps(cells, sweep, path):
     ax1, ax2 = axes[0], axes[1]
     m1 = ax1.pcolormesh(edges(xs), edges(ys), P, cmap="viridis", vmin=0, vmax=1)
     fig.colorbar(m1, ax=ax1, label="P(lambda_max <= delta)")
-    ax1.set(xlabel="a", ylabel="eps", title="Lyapunov exponent of the global variable (time series)")
+    ax1.set(xlabel=xlabel, ylabel=ylabel, title="Lyapunov exponent of the global variable (time series)")
     cmap = ListedColormap([CLASS_COLOURS["C"], CLASS_COLOURS["B"], CLASS_COLOURS["A"]])
     ax2.pcolormesh(edges(xs), edges(ys), cls, cmap=cmap, vmin=-0.5, vmax=2.5)
     if numbers:
@@ -84,12 +94,12 @@ def fig7_maps(cells, sweep, path):
         handles.append(ax2.scatter(still[xk], still[yk], s=2, c="k", marker="."))
         labels.append("at rest")
     ax2.legend(handles, labels, loc="upper right", fontsize=7, title="class", title_fontsize=7)
-    ax2.set(xlabel="a", ylabel="eps", title="orderliness of motion" +
+    ax2.set(xlabel=xlabel, ylabel=ylabel, title="orderliness of motion" +
             (" (numbers: P(tangent exponent <= delta))" if numbers else " (majority class)"))
     if panels == 3:
         m3 = axes[2].pcolormesh(edges(xs), edges(ys), PT, cmap="viridis", vmin=0, vmax=1)
         fig.colorbar(m3, ax=axes[2], label="P(tangent exponent <= delta)")
-        axes[2].set(xlabel="a", ylabel="eps", title="true exponent of the whole system (tangent space)")
+        axes[2].set(xlabel=xlabel, ylabel=ylabel, title="true exponent of the whole system (tangent space)")
     fig.suptitle(f"{sweep.name}: {sweep.setup.model}, Type-{sweep.setup.rule}, {sweep.setup.sensor}, "
                  f"{sweep.ics} ICs per cell", fontsize=9)
     fig.tight_layout()
