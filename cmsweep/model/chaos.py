@@ -46,9 +46,11 @@ def update(rule, u, s, a, eps1, eps2, xp=jnp):
     rule: "A" u <- f(u + coupling(s))     (4)
           "B" u <- f(s)                   (5)
           "C" u <- f(s + coupling(s))     (6)
-    s is the latest sensor reading (after the body moved under the previous command), so the
-    paper's s_{n-1} in (4), (6) and s_n in (5) are the same array here. Type-A with
-    eps1 = eps2 = 0 is the "no sensor feedback" case: u <- f(u).
+    s is the reading the rule takes: the closed loop (engine.loop.chaos_step) passes the latest
+    one (after the body moved under the previous command) to every rule with Setup.reading =
+    "same", so the paper's s_{n-1} in (4), (6) and s_n in (5) are the same array; with "older" it
+    passes rules A and C the reading of the step before. Type-A with eps1 = eps2 = 0 is the "no
+    sensor feedback" case: u <- f(u).
     """
     if rule == "A":
         arg = u + sensor_coupling(s, eps1, eps2, xp)
