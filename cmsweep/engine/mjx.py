@@ -178,8 +178,9 @@ def variation(body, kind, keys):
     sensor norm per instance or None when every instance has the body's)). A field that changes
     the model's structure (a static field of mjx.Model, which selects code) is refused."""
     base, tree = _model_leaves(body, ())
-    distinct = list(dict.fromkeys(keys))
-    index = np.array([distinct.index(k) for k in keys])
+    number = {k: i for i, k in enumerate(dict.fromkeys(keys))}
+    distinct = list(number)
+    index = np.array([number[k] for k in keys])
     per = []
     for k in distinct:
         leaves, t = _model_leaves(body, body_fields.physical(k))
