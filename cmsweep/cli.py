@@ -6,6 +6,8 @@ anything runs or is written.
 """
 
 import argparse
+import json
+import pathlib
 import sys
 
 import numpy as np
@@ -113,6 +115,8 @@ def _add_reproduce(sub):
                        description="Each claim of sections 3.1-3.2 of the paper, judged over 32 initial "
                                    "conditions (8 with --quick); an interrupted run resumes.")
     p.add_argument("--quick", action="store_true", help="8 ICs per claim instead of 32")
+    p.add_argument("--seeds", help="the ICs as LO:HI, HI excluded (default 0:32, 0:8 with --quick)")
+    p.add_argument("--choices", help="free choices for every claim: a search's DIR/best.json")
     p.add_argument("--claims", help="comma list of claim keys (default: all)")
     p.add_argument("--backend", default="reference", help=BACKEND_HELP + " (default reference)")
     p.add_argument("--overwrite", action="store_true",
@@ -122,6 +126,23 @@ def _add_reproduce(sub):
     p.add_argument("--ray", metavar="ADDRESS",
                    help="run the claims on the Ray cluster at ADDRESS (as grid's --ray), one task each: "
                         "a GPU for mjx on a cluster with GPUs, else a core")
+
+
+def _add_search(sub):
+    p = sub.add_parser("search", help="the model's free choices searched jointly against the claims",
+                       description="CatCMA over a space of free choices (body quantities, the sensor reading, "
+                                   "a claim's rule or eps), a generation of candidates x claims x ICs at a time; "
+                                   "resumable. Writes DIR/candidates.parquet, best.json, summary.md, tradeoffs.png.")
+    p.add_argument("--space", required=True, help="space TOML (sweeps/search/NAME.toml)")
+    p.add_argument("--claims", help="comma list of claim keys (default: the space's, else all muscle-joint claims)")
+    p.add_argument("--budget", type=int, required=True, help="candidates to evaluate (whole generations)")
+    p.add_argument("--seeds", default="1000:1008", help="the ICs judged, LO:HI (default 1000:1008, apart from "
+                                                        "reproduce's 0:32)")
+    p.add_argument("--population", type=int, help="candidates per generation (default: the space's, else 32)")
+    p.add_argument("--seed", type=int, default=0, help="the optimiser's seed")
+    p.add_argument("--backend", default="auto", help=BACKEND_HELP + " (default auto)")
+    p.add_argument("--overwrite", action="store_true", help="start again in DIR")
+    p.add_argument("--out", required=True, help="output directory")
 
 
 def _add_render(sub):
@@ -214,7 +235,7 @@ def parser():
     p = _Parser(prog="python -m cmsweep", description=__doc__.split("\n\n")[0], epilog=EXAMPLES,
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
-    for add in (_add_run, _add_grid, _add_explore, _add_reproduce, _add_render, _add_verify, _add_behaviour,
+    for add in (_add_run, _add_grid, _add_explore, _add_reproduce, _add_search, _add_render, _add_verify, _add_behaviour,
                 _add_bench, _add_lyap, _add_classify, _add_itinerancy):
         add(sub)
     _add_coupled_map(sub, "gcm", "eq. (2)")
@@ -280,18 +301,51 @@ def _cmd_explore(args):
     return 0
 
 
-def _cmd_reproduce(args):
-    from cmsweep.engine import resolve_backend
-    from cmsweep.reports.reproduce import CLAIMS, run_reproduce, verdict
-
-    claims = [c.strip() for c in args.claims.split(",") if c.strip()] if args.claims else None
+def _claim_keys(text):
+    from cmsweep.experiments.claims import CLAIMS
+    claims = [c.strip() for c in text.split(",") if c.strip()] if text else None
     unknown = sorted(set(claims or ()) - {c.key for c in CLAIMS})
     if unknown:
         raise InputError(f"unknown claim(s) {', '.join(unknown)}; expected {', '.join(c.key for c in CLAIMS)}")
+    return claims
+
+
+def _cmd_search(args):
+    from cmsweep.engine import resolve_backend
+    from cmsweep.experiments.claims import CLAIMS, MUSCLE_CLAIMS
+    from cmsweep.experiments.search import load_space, run_search
+    from cmsweep.model.body_fields import template
+    from cmsweep.reports.reproduce import parse_seeds
+    from cmsweep.reports.search import write_summary
+
+    space = load_space(args.space, lambda name: template(name) is not None)
+    keys = _claim_keys(args.claims) or list(space.claims) or list(MUSCLE_CLAIMS)
+    if args.budget < 1 or (args.population is not None and args.population < 2):
+        raise InputError("need --budget >= 1 and --population >= 2")
     backend = resolve_backend(args.backend)
+    claims = [c for c in CLAIMS if c.key in keys]
+    table = run_search(space, claims, list(parse_seeds(args.seeds)), args.budget, args.out, backend,
+                       args.population, args.seed, args.overwrite)
+    config = json.loads((pathlib.Path(args.out) / "search.json").read_text())
+    best = write_summary(args.out, space, table, config)
+    print(f"wrote {args.out}/candidates.parquet ({len(table)} candidates), summary.md, tradeoffs.png, best.json: "
+          f"best score {table['score'].max():.2f} of {len(claims)}; {best}")
+    return 0
+
+
+def _cmd_reproduce(args):
+    from cmsweep.engine import resolve_backend
+    from cmsweep.reports.reproduce import parse_seeds, run_reproduce, verdict
+    from cmsweep.reports.search import load_choices
+
+    claims = _claim_keys(args.claims)
+    backend = resolve_backend(args.backend)
+    seeds = parse_seeds(args.seeds) if args.seeds else None
+    choices = load_choices(args.choices) if args.choices else None
     from cmsweep.pipeline.ray_tasks import TaskFailed
     try:
-        results = run_reproduce(args.out, args.quick, backend, claims, args.overwrite, ray=args.ray)
+        results = run_reproduce(args.out, args.quick, backend, claims, args.overwrite, ray=args.ray, seeds=seeds,
+                                choices=choices)
     except TaskFailed as err:
         print(f"cmsweep: error: {err}; finished claims are kept, the same command resumes", file=sys.stderr)
         return 1
@@ -425,7 +479,7 @@ def _cmd_coupled_map(args):
     return 0
 
 
-COMMANDS = {"run": _cmd_run, "grid": _cmd_grid, "explore": _cmd_explore, "reproduce": _cmd_reproduce,
+COMMANDS = {"run": _cmd_run, "grid": _cmd_grid, "explore": _cmd_explore, "reproduce": _cmd_reproduce, "search": _cmd_search,
             "render": _cmd_render, "verify": _cmd_verify, "behaviour": _cmd_behaviour, "bench": _cmd_bench, "lyap": _cmd_lyap,
             "classify": _cmd_classify, "itinerancy": _cmd_itinerancy, "gcm": _cmd_coupled_map, "cml": _cmd_coupled_map}
 

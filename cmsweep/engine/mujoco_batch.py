@@ -124,6 +124,7 @@ class BatchPhysics:
         self.pool = mujoco.rollout.Rollout(nthread=len(self.datas) if len(self.datas) > 1 else 0)
         keys = list(self.keys or [()] * lanes)
         self.lane_keys = keys * (lanes // len(keys))          # twins (lanes n..) repeat their instances
+        self._norms = {}                                      # sensor kind -> this batch's (offset, scale)
         # mujoco.rollout takes one model per lane (of one size signature): the instances' own
         self.models = [sensing_model(body, self.quantities, body_fields.physical(k)) for k in self.lane_keys]
         nstate, nstep = mujoco.mj_stateSize(model, STATE), body.substeps
@@ -142,7 +143,10 @@ class BatchPhysics:
         return BatchState(state0, control, np.zeros((lanes, model.nsensordata)), xy)
 
     def sensor_norm(self, kind):
-        return body_fields.lane_norms(self.body, kind, self.lane_keys)
+        # the same every chaos step: resolved once per batch (it reads every lane's model)
+        if kind not in self._norms:
+            self._norms[kind] = body_fields.lane_norms(self.body, kind, self.lane_keys)
+        return self._norms[kind]
 
     def close(self):
         """Stop the thread pool (a later initial_state starts another)."""

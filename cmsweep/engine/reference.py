@@ -71,11 +71,15 @@ class ReferencePhysics:
     def initial_state(self, lanes):
         keys = list(self.keys or [()] * lanes)
         self.lane_keys = keys * (lanes // len(keys))          # twins (lanes n..) repeat their instances
+        self._norms = {}                                      # sensor kind -> this batch's (offset, scale)
         self.models = [body_fields.instance_model(self.body, k) for k in self.lane_keys]
         return Lanes([new_data(self.body, m) for m in self.models], lanes)
 
     def sensor_norm(self, kind):
-        return body_fields.lane_norms(self.body, kind, self.lane_keys)
+        # the same every chaos step: resolved once per batch (it reads every lane's model)
+        if kind not in self._norms:
+            self._norms[kind] = body_fields.lane_norms(self.body, kind, self.lane_keys)
+        return self._norms[kind]
 
     def global_xy(self, s):
         return np.stack([self.body.global_xy(d) for d in s.datas])

@@ -30,8 +30,13 @@ REPRODUCED, PARTLY = 0.8, 0.3
 INSECT_ONSET_S = 10.0
 # Fig. 12: the obstacle body's scripted event moves the post into the swing at this time
 OBSTACLE_S = 3.0
-# Fig. 12 says "within about 3 s"; the claim allows twice that
-RECOVERY_S = 6.0
+# Fig. 12: "within about 3 seconds" of the complex colliding motion the joint oscillates in a new
+# direction; the paper's own panels show the new rhythm from t = 6.93 s, 3.9 s after the obstacle
+# came in at 3 s, so "about 3 s" counted from the event is read as at most 4 s
+RECOVERY_S = 4.0
+# Fig. 4: "chaotic for the initial several steps" before the rhythm: the lasting rhythm starts
+# after at least this many chaos steps (several: three or more)
+FIG4_CHAOTIC_STEPS = 3
 # Fig. 10: direction and straightness from this chaos step on, past the start
 SETTLED_STEP = 150
 
@@ -72,13 +77,15 @@ def no_feedback_chaos(body, runs, baseline):
 
 
 def chaos_then_rhythm(body, runs, baseline):
-    """Fig. 4: a lasting rhythm that sets in after a chaotic start, with clustered elements."""
+    """Fig. 4: a lasting rhythm that sets in after a chaotic start of several steps, with
+    clustered elements."""
     cls = _classes(body, runs)
-    ok = [c == "A" and o >= 1.0 and count_clusters(t.u_out) < body.n_elements for (c, o), t in zip(cls, runs)]
+    start = FIG4_CHAOTIC_STEPS * body.tc - 1e-9
+    ok = [c == "A" and o >= start and count_clusters(t.u_out) < body.n_elements for (c, o), t in zip(cls, runs)]
     onsets = [o for (_, o), k in zip(cls, ok) if k]
     med = f", median onset {np.median(onsets):.1f} s" if onsets else ""
-    return np.mean(ok), (f"chaotic start, then lasting rhythm (class A, onset >= 1 s) with clusters in "
-                         f"{sum(ok)}/{len(runs)} ICs{med}")
+    return np.mean(ok), (f"chaotic start of >= {FIG4_CHAOTIC_STEPS} steps, then lasting rhythm (class A) with "
+                         f"clusters in {sum(ok)}/{len(runs)} ICs{med}")
 
 
 def rhythm_from_start(body, runs, baseline):
@@ -209,3 +216,6 @@ CLAIMS = (
     Claim("fig16", "Fig. 16", "goal-directed insect: reaches the goal (-5, -5) from (0, 0)",
           "fig16", reaches_goal, steps=1765),
 )
+
+# The muscle joint's ten claims (section 3.1): what a search of the muscle joint is judged on.
+MUSCLE_CLAIMS = ("fig3", "fig4", "fig5", "fig6", "fig9_1.3", "fig9_1.5", "fig9_1.6", "fig9_1.75", "fig10", "fig12")

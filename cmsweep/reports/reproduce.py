@@ -11,11 +11,11 @@ import json
 import os
 import pathlib
 
-from cmsweep.engine import determinism, resolve_backend, simulate
+from cmsweep.engine import determinism, resolve_backend
 from cmsweep.experiments.claims import CLAIMS, PARTLY, REPRODUCED, Claim, verdict
+from cmsweep.experiments.evaluate import evaluate
+from cmsweep.errors import InputError
 from cmsweep.model.body import load_body
-from cmsweep.model.params import Setup
-from cmsweep.model.trace import unstack_trace
 from cmsweep.pipeline.output import write_json
 
 __all__ = ["CLAIMS", "Claim", "run_claim", "run_reproduce", "verdict"]
@@ -32,34 +32,37 @@ CLIPS = (("fig12_obstacle.gif", "sweeps/fig12.toml", 0, 60, 3, "the obstacle bro
           "the whole 300 s, a frame every 1.7 s"))
 
 
-def _runs(claim, model, n_ics, backend):
-    """(body, single-instance Traces of ICs 0..n_ics-1) of the claim on `model`'s body (None: the
-    claim's own)."""
-    e = claim.experiment(model)
-    body = load_body(e.model)
-    setup = Setup(e.model, e.rule, e.sensor, claim.steps)
-    trace = simulate(body, setup, [e.params(seed, body.n_elements) for seed in range(n_ics)], backend)
-    return body, [unstack_trace(trace, i) for i in range(n_ics)]
+def run_claim(claim, seeds, backend, candidate=None):
+    """Run and judge one claim on ICs `seeds` (the committed model, or it under `candidate`'s free
+    choices: experiments.evaluate): (body, runs, share, measured text)."""
+    judged = evaluate([claim], [candidate or {}], seeds, backend, keep_runs=True)[0][claim.key]
+    return load_body(claim.experiment().model), judged.runs, judged.share, judged.measured
 
 
-def run_claim(claim, n_ics, backend):
-    """Run and judge one claim: (body, runs, share, measured text)."""
-    body, runs = _runs(claim, None, n_ics, backend)
-    baseline = _runs(claim, claim.baseline_model, n_ics, backend)[1] if claim.baseline_model else None
-    share, measured = claim.predicate(body, runs, baseline)
-    return body, runs, float(share), measured
-
-
-def _stored(out, claim, backend, n_ics):
+def _stored(out, claim, backend, seeds, choices):
     """A claim's saved result from an earlier (perhaps interrupted) run into the same DIR with the
-    same backend and number of ICs, or None."""
+    same backend, seeds and free choices, or None."""
     path = out / "claims" / f"{claim.key}.json"
     if not path.exists():
         return None
-    saved = json.loads(path.read_text())
-    if saved["backend"] != backend or saved["n_ics"] != n_ics or not (out / saved["figure"]).exists():
-        return None
-    return saved
+    try:
+        saved = json.loads(path.read_text())
+        same = (saved["backend"] == backend and saved["seeds"] == list(seeds)
+                and saved.get("choices", {}) == (choices or {}))
+    except (ValueError, KeyError, TypeError):
+        return None                                     # damaged or from an older layout: run it again
+    return saved if same and (out / saved["figure"]).exists() else None
+
+
+def parse_seeds(text):
+    """--seeds LO:HI (HI excluded) -> range."""
+    try:
+        lo, hi = (int(v) for v in str(text).split(":"))
+    except ValueError:
+        raise InputError(f"--seeds {text!r}: expected LO:HI, two whole numbers (HI excluded)") from None
+    if lo < 0 or hi <= lo:
+        raise InputError(f"--seeds {text}: need 0 <= LO < HI")
+    return range(lo, hi)
 
 
 def _device(backend):
@@ -82,9 +85,12 @@ def _figure(claim, body, runs, path):
         trajectory_and_clusters(runs[0].xy, runs[0].u_out, title + ", IC 0", path)
 
 
-def run_reproduce(out, quick=False, backend="reference", claims=None, overwrite=False, ray=None):
+def run_reproduce(out, quick=False, backend="reference", claims=None, overwrite=False, ray=None, seeds=None,
+                  choices=None):
     """claims: keys of CLAIMS to run (default all); backend: one of cmsweep.engine.BACKENDS or
-    "auto". Each claim's result is saved as it finishes, so an interrupted run resumes with the
+    "auto"; seeds: the ICs (default 0..31, 0..7 with quick; a search never uses these, so they are
+    held out); choices: free choices applied to every claim (a candidate of experiments.search,
+    e.g. the best of a search's DIR/best.json). Each claim's result is saved as it finishes, so an interrupted run resumes with the
     claims still missing, and a run of a few claims updates their rows; the report lists every
     claim saved in DIR for this backend and number of ICs. overwrite: recompute the selected
     claims. ray: the address of a Ray cluster (pipeline.ray_tasks) to run the claims on, one
@@ -94,10 +100,10 @@ def run_reproduce(out, quick=False, backend="reference", claims=None, overwrite=
     out = pathlib.Path(out)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     (out / "claims").mkdir(exist_ok=True)
-    n_ics = 8 if quick else 32
+    seeds = list(seeds if seeds is not None else range(8 if quick else 32))
     todo = [c.key for c in CLAIMS if (claims is None or c.key in claims)
-            and (overwrite or not _stored(out, c, backend, n_ics))]
-    job = ClaimJob(str(out.resolve()), n_ics, backend)   # a Ray task's cwd is not ours
+            and (overwrite or not _stored(out, c, backend, seeds, choices))]
+    job = ClaimJob(str(out.resolve()), tuple(seeds), backend, choices or {})   # a Ray task's cwd is not ours
     if ray is None:
         for key in todo:
             job(key)
@@ -108,9 +114,9 @@ def run_reproduce(out, quick=False, backend="reference", claims=None, overwrite=
             for _ in ray_tasks.map_tasks(job, todo, {"num_gpus": 1} if gpu else {"num_cpus": 1},
                                          name=lambda key: f"claim {key}"):
                 pass
-    done = [(c, _stored(out, c, backend, n_ics)) for c in CLAIMS]
+    done = [(c, _stored(out, c, backend, seeds, choices)) for c in CLAIMS]
     rows = [(c, s["share"], s["measured"], s["figure"]) for c, s in done if s]
-    (out / "report.md").write_text(_report(out, backend, n_ics, done, rows))
+    (out / "report.md").write_text(_report(out, backend, seeds, choices, done, rows))
     return [r for r in rows if claims is None or r[0].key in claims]
 
 
@@ -119,24 +125,35 @@ class ClaimJob:
     """Running, judging and saving one claim into DIR: job(key). A Ray task's function too."""
 
     out: str
-    n_ics: int
+    seeds: tuple
     backend: str
+    choices: dict
 
     def __call__(self, key):
         out = pathlib.Path(self.out)
         claim = next(c for c in CLAIMS if c.key == key)
-        body, runs, share, measured = run_claim(claim, self.n_ics, self.backend)
+        body, runs, share, measured = run_claim(claim, self.seeds, self.backend, self.choices)
         fig = out / "figures" / f"{claim.key}.png"
         _figure(claim, body, runs, fig)
-        saved = {"backend": self.backend, "device": _device(self.backend), "n_ics": self.n_ics, "share": share,
+        saved = {"backend": self.backend, "device": _device(self.backend), "n_ics": len(self.seeds),
+                 "seeds": list(self.seeds), "choices": self.choices, "share": share, "verdict": verdict(share),
                  "measured": measured, "figure": str(fig.relative_to(out))}
         write_json(out / "claims" / f"{claim.key}.json", saved, indent=1)   # a claim is saved whole or not at all
 
 
-def _report(out, backend, n_ics, done, rows):
+def _seed_text(seeds):
+    seeds = list(seeds)
+    if seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"seeds {seeds[0]}..{seeds[-1]}"
+    return "seeds " + ", ".join(map(str, seeds))
+
+
+def _report(out, backend, seeds, choices, done, rows):
     devices = ", ".join(sorted({s.get("device", "not recorded") for _, s in done if s}))
+    model = ("the committed model" if not choices else
+             "the committed model with these free choices: " + ", ".join(f"`{k} = {v}`" for k, v in choices.items()))
     lines = ["# Reproduction of the paper's claims", "",
-             f"{n_ics} initial conditions per claim, backend `{backend}`; claims from sections 3.1.2-3.2.3 "
+             f"{len(seeds)} initial conditions per claim ({_seed_text(seeds)}), {model}, backend `{backend}`; claims from sections 3.1.2-3.2.3 "
              f"of the paper. Verdict: reproduced if >= {REPRODUCED:.0%} of ICs meet the claim, partly if "
              f">= {PARTLY:.0%}. Claims and their measures: `cmsweep/experiments/claims.py` (on "
              f"`cmsweep/measures/`). Run on: {devices}.", "",

@@ -1,0 +1,105 @@
+"""Judging claims for many candidate settings at once: the work of `reproduce` (one candidate, the
+committed body) and of `search` (a generation of candidates).
+
+A candidate is a dict of free choices (experiments.search's keys):
+  "body.NAME"     a swept body or interface quantity (model.body_fields), applied to every body a
+                  claim runs on (the variants askew, disproportionate and obstacle are the base
+                  body plus their own changes, so a body quantity changes all of them alike)
+  "reading"       the update rule's reading of the sensor (Setup.reading: "same" or "older")
+  "CLAIM.rule", "CLAIM.eps", "CLAIM.a"   a setting of one claim only (Fig. 6's rule and eps, say)
+The empty candidate is the committed model as the presets and claims give it.
+
+All runs of a generation that share a static setup (body, rule, sensor, steps, reading) go to
+the engine as one batch, whichever claims and candidates they belong to; on mjx every batch is
+padded to the same size, so that a search compiles each setup once.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from cmsweep.engine import resolve_backend, simulate
+from cmsweep.errors import InputError
+from cmsweep.model.body import load_body
+from cmsweep.model.params import Setup
+from cmsweep.model.trace import unstack_trace
+
+CLAIM_SETTINGS = ("rule", "eps", "a")
+
+
+def split_key(key):
+    """A candidate key -> (scope, name): ("body", "damping"), ("", "reading"), ("fig6", "rule")."""
+    if key.startswith("body."):
+        return "body", key[len("body."):]
+    scope, dot, name = key.rpartition(".")
+    return (scope, name) if dot else ("", key)
+
+
+def configure(claim, candidate, model=None):
+    """(Experiment, Setup, body overrides) of `claim` under `candidate`; model: run on this body
+    instead of the claim's (its baseline)."""
+    e = claim.experiment(model)
+    own = {name: v for k, v in candidate.items() for scope, name in [split_key(k)] if scope == claim.key}
+    if "eps" in own:
+        e = dataclasses.replace(e, eps1=float(own["eps"]), eps2=float(own["eps"]))
+    if "a" in own:
+        e = dataclasses.replace(e, a=float(own["a"]))
+    if "rule" in own:
+        e = dataclasses.replace(e, rule=str(own["rule"]))
+    setup = Setup(e.model, e.rule, e.sensor, claim.steps, reading=str(candidate.get("reading", "same")))
+    body = {name: v for k, v in candidate.items() for scope, name in [split_key(k)] if scope == "body"}
+    return e, setup, body
+
+
+def _with_body(params, body):
+    return dataclasses.replace(params, body=body) if body else params
+
+
+@dataclasses.dataclass(frozen=True)
+class Judged:
+    share: float
+    measured: str
+    runs: list          # the single-instance Traces of the claim's ICs (kept only when asked)
+
+
+def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False):
+    """Every claim under every candidate on ICs `seeds`: a list (one per candidate) of dicts
+    claim key -> Judged."""
+    seeds = list(seeds)
+    if not seeds:
+        raise InputError("evaluate needs at least one seed")
+    backend = resolve_backend(backend)
+    groups = {}                                  # Setup -> [(claim index, role, candidate index, params list)]
+    for ci, claim in enumerate(claims):
+        for role, model in (("main", None), ("baseline", claim.baseline_model)):
+            if role == "baseline" and model is None:
+                continue
+            for k, cand in enumerate(candidates):
+                e, setup, body_values = configure(claim, cand, model)
+                n = load_body(setup.model, setup.tc).n_elements
+                groups.setdefault(setup, []).append(
+                    (ci, role, k, [_with_body(e.params(s, n), body_values) for s in seeds]))
+    pad = max(len(items) for items in groups.values()) * len(seeds) if backend == "mjx" else None
+    runs = {}
+    for setup, items in groups.items():
+        body = load_body(setup.model, setup.tc)
+        trace = simulate(body, setup, [p for *_, plist in items for p in plist], backend, pad_to=pad)
+        for j, (ci, role, k, _) in enumerate(items):
+            runs[ci, role, k] = [unstack_trace(trace, j * len(seeds) + i) for i in range(len(seeds))]
+    out = []
+    for k, cand in enumerate(candidates):
+        judged = {}
+        for ci, claim in enumerate(claims):
+            e, _, _ = configure(claim, cand)
+            body = load_body(e.model)
+            share, measured = claim.predicate(body, runs[ci, "main", k], runs.get((ci, "baseline", k)))
+            judged[claim.key] = Judged(float(share), measured, runs[ci, "main", k] if keep_runs else [])
+        out.append(judged)
+    return out
+
+
+def score(shares, reproduced):
+    """A candidate's score: each claim counts up to 1, fully once it is reproduced (share >=
+    `reproduced`), so the score rewards getting more claims over the line rather than pushing one
+    claim from 80 % to 100 %. The search maximises it; its ceiling is the number of claims."""
+    return float(np.sum(np.minimum(np.asarray(shares, float) / reproduced, 1.0)))

@@ -1,0 +1,157 @@
+"""The search: its space file, the optimiser on a toy objective of known optimum, resuming."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cmsweep.errors import InputError
+from cmsweep.experiments.claims import CLAIMS
+from cmsweep.experiments.evaluate import configure, split_key
+from cmsweep.experiments.search import best_candidates, parse_space, run_search
+
+TOY = {"choice": {"body.damping": {"range": [0.0, 1.0]}, "body.mass_scale": {"range": [0.1, 10.0], "log": True},
+                  "reading": {"values": ["same", "older"]}}}
+CLAIMS2 = [c for c in CLAIMS if c.key in ("fig3", "fig4")]
+
+
+def toy_judge(cands):
+    """Two claims of known optimum: fig3 wants damping 0.7 and the older reading, fig4 mass
+    scale 2 (log-distance); both are reachable together (score 2)."""
+    out = []
+    for c in cands:
+        s1 = np.exp(-((c["body.damping"] - 0.7) / 0.15) ** 2) * (1.0 if c["reading"] == "older" else 0.5)
+        s2 = np.exp(-(np.log(c["body.mass_scale"] / 2.0) / 0.4) ** 2)
+        out.append({"fig3": s1, "fig4": s2})
+    return out
+
+
+def test_the_optimiser_improves_a_toy_objective(tmp_path):
+    space = parse_space(TOY)
+    table = run_search(space, CLAIMS2, [0], budget=16 * 20, out=tmp_path, population=16, seed=3,
+                       judge=toy_judge, log=lambda *_: None)
+    first = table[table.generation == 0]["score"].max()
+    last = table[table.generation == table.generation.max()]["score"].mean()
+    assert first < 1.8                      # a random start does not already sit on the optimum
+    assert last > 1.8                       # most of the last generation scores near the ceiling (2)
+    best = best_candidates(table, space)[0]
+    assert best["reading"] == "older"
+    assert abs(best["body.damping"] - 0.7) < 0.08
+    assert abs(np.log(best["body.mass_scale"] / 2.0)) < 0.2
+
+
+def test_a_search_resumes_where_it_stopped(tmp_path):
+    space = parse_space(TOY)
+    whole = run_search(space, CLAIMS2, [0], 8 * 4, tmp_path / "a", population=8, judge=toy_judge, log=lambda *_: None)
+    run_search(space, CLAIMS2, [0], 8 * 2, tmp_path / "b", population=8, judge=toy_judge, log=lambda *_: None)
+    seen = []
+    resumed = run_search(space, CLAIMS2, [0], 8 * 4, tmp_path / "b", population=8,
+                         judge=lambda c: seen.append(len(c)) or toy_judge(c), log=lambda *_: None)
+    assert seen == [8, 8]                   # only the two missing generations ran
+    pd.testing.assert_frame_equal(whole, resumed)
+    pd.testing.assert_frame_equal(whole, pd.read_parquet(tmp_path / "b" / "candidates.parquet"))
+
+
+def test_a_search_of_another_configuration_is_refused(tmp_path):
+    space = parse_space(TOY)
+    run_search(space, CLAIMS2, [0], 8, tmp_path, population=8, judge=toy_judge, log=lambda *_: None)
+    with pytest.raises(InputError, match="another configuration"):
+        run_search(space, CLAIMS2, [1], 8, tmp_path, population=8, judge=toy_judge, log=lambda *_: None)
+
+
+@pytest.mark.parametrize("doc, message", [
+    ({"choice": {"colour": {"values": ["red", "blue"]}}}, "unknown choice"),
+    ({"choice": {"fig99.rule": {"values": ["A", "B"]}}}, "names no claim"),
+    ({"choice": {"fig6.gain": {"range": [0, 1]}}}, "a claim's choice"),
+    ({"choice": {"body.damping": {"range": [1, 0]}}}, "low < high"),
+    ({"choice": {"body.damping": {"range": [0, 1], "log": True}}}, "low > 0"),
+    ({"choice": {"reading": {"values": ["same", "later"]}}}, "reading values"),
+    ({"choice": {"reading": {"values": ["same", "older"]}}}, "at least two continuous"),
+    ({"choice": {"body.damping": {"range": [0, 1]}}}, "at least two continuous"),
+])
+def test_bad_spaces_are_refused(doc, message):
+    with pytest.raises(InputError, match=message):
+        parse_space(doc)
+
+
+def test_candidate_keys_reach_their_claim_only():
+    assert split_key("body.damping") == ("body", "damping")
+    assert split_key("fig9_1.3.rule") == ("fig9_1.3", "rule")
+    assert split_key("reading") == ("", "reading")
+    fig6 = next(c for c in CLAIMS if c.key == "fig6")
+    fig5 = next(c for c in CLAIMS if c.key == "fig5")
+    cand = {"fig6.rule": "B", "fig6.eps": 0.2, "reading": "older", "body.damping": 0.3}
+    e, setup, body = configure(fig6, cand)
+    assert (e.rule, e.eps1, e.eps2, setup.rule, setup.reading, body) == ("B", 0.2, 0.2, "B", "older", {"damping": 0.3})
+    e5, setup5, _ = configure(fig5, cand)
+    assert (e5.rule, e5.eps1) == ("B", 0.0) and setup5.reading == "older"
+
+
+TINY_SPACE = """
+[choice."fig3.eps"]
+range = [0.0, 0.3]
+[choice."body.damping"]
+range = [0.1, 0.4]
+[choice.reading]
+values = ["same", "older"]
+"""
+
+
+def _search_cmd(space, out):
+    return [sys.executable, "-m", "cmsweep", "search", "--space", str(space), "--claims", "fig3,fig5", "--budget", "24",
+            "--population", "4", "--seeds", "1000:1002", "--backend", "mujoco", "--out", str(out)]
+
+
+def test_search_command_resumes_after_kill_9(tmp_path):
+    space = tmp_path / "space.toml"
+    space.write_text(TINY_SPACE)
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    assert subprocess.run(_search_cmd(space, tmp_path / "whole"), env=env, capture_output=True).returncode == 0
+    proc = subprocess.Popen(_search_cmd(space, tmp_path / "cut"), env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    state = tmp_path / "cut" / "state.pkl"
+    deadline = time.time() + 120
+    while not state.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)                      # after the first generation, before the last
+    proc.wait()
+    first = pd.read_parquet(tmp_path / "cut" / "candidates.parquet")
+    assert first["generation"].max() < 5
+    done = subprocess.run(_search_cmd(space, tmp_path / "cut"), env=env, capture_output=True, text=True)
+    assert done.returncode == 0 and "resuming after generation" in done.stdout
+    whole, cut = (pd.read_parquet(tmp_path / d / "candidates.parquet") for d in ("whole", "cut"))
+    pd.testing.assert_frame_equal(whole, cut)
+    assert len(whole) == 24 and {"share.fig3", "share.fig5", "fig3.eps", "reading"} <= set(whole.columns)
+    best = json.loads((tmp_path / "cut" / "best.json").read_text())
+    assert set(best["choices"]) == {"fig3.eps", "body.damping", "reading"} and best["seeds"] == [1000, 1001]
+    assert (tmp_path / "cut" / "tradeoffs.png").stat().st_size > 0
+
+
+def test_reproduce_takes_seeds_and_choices_and_records_them(tmp_path):
+    from cmsweep.cli import main
+    choices = tmp_path / "best.json"
+    choices.write_text(json.dumps({"choices": {"fig3.eps": 0.0, "reading": "same"}}))
+    assert main(["reproduce", "--claims", "fig3", "--seeds", "5:7", "--backend", "mujoco",
+                 "--choices", str(choices), "--out", str(tmp_path / "r")]) == 0
+    saved = json.loads((tmp_path / "r" / "claims" / "fig3.json").read_text())
+    assert saved["seeds"] == [5, 6] and saved["n_ics"] == 2 and saved["verdict"] in ("reproduced", "partly", "not reproduced")
+    assert saved["choices"] == {"fig3.eps": 0.0, "reading": "same"}
+    assert "seeds 5..6" in (tmp_path / "r" / "report.md").read_text()
+    # the committed model on seeds 5, 6 is the same run as these choices (fig3's own eps, the same reading)
+    assert main(["reproduce", "--claims", "fig3", "--seeds", "5:7", "--backend", "mujoco", "--out", str(tmp_path / "c")]) == 0
+    plain = json.loads((tmp_path / "c" / "claims" / "fig3.json").read_text())
+    assert plain["share"] == saved["share"] and plain["measured"] == saved["measured"]
+
+
+@pytest.mark.parametrize("seeds", ["5", "7:5", "a:b", "-1:3"])
+def test_bad_seeds_are_one_line_errors(tmp_path, seeds, capsys):
+    from cmsweep.cli import main
+    assert main(["reproduce", "--claims", "fig3", f"--seeds={seeds}", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("cmsweep: error: --seeds") and err.count("\n") == 1
