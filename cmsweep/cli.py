@@ -117,6 +117,7 @@ def _add_reproduce(sub):
     p.add_argument("--quick", action="store_true", help="8 ICs per claim instead of 32")
     p.add_argument("--seeds", help="the ICs as LO:HI, HI excluded (default 0:32, 0:8 with --quick)")
     p.add_argument("--choices", help="free choices for every claim: a search's DIR/best.json")
+    p.add_argument("--grid", help="a Fig. 7 grid's output directory: judge the map claims on its cells")
     p.add_argument("--claims", help="comma list of claim keys (default: all)")
     p.add_argument("--backend", default="reference", help=BACKEND_HELP + " (default reference)")
     p.add_argument("--overwrite", action="store_true",
@@ -345,7 +346,7 @@ def _cmd_reproduce(args):
     from cmsweep.pipeline.ray_tasks import TaskFailed
     try:
         results = run_reproduce(args.out, args.quick, backend, claims, args.overwrite, ray=args.ray, seeds=seeds,
-                                choices=choices)
+                                choices=choices, grid=args.grid)
     except TaskFailed as err:
         print(f"cmsweep: error: {err}; finished claims are kept, the same command resumes", file=sys.stderr)
         return 1

@@ -131,6 +131,8 @@ def test_search_command_resumes_after_kill_9(tmp_path):
     best = json.loads((tmp_path / "cut" / "best.json").read_text())
     assert set(best["choices"]) == {"fig3.eps", "body.damping", "reading"} and best["seeds"] == [1000, 1001]
     assert (tmp_path / "cut" / "tradeoffs.png").stat().st_size > 0
+    spec = (tmp_path / "cut" / "fig7_best.toml").read_text()
+    assert "[body]" in spec and f"damping\" = {best['choices']['body.damping']!r}" in spec
 
 
 def test_reproduce_takes_seeds_and_choices_and_records_them(tmp_path):
@@ -155,3 +157,20 @@ def test_bad_seeds_are_one_line_errors(tmp_path, seeds, capsys):
     assert main(["reproduce", "--claims", "fig3", f"--seeds={seeds}", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("cmsweep: error: --seeds") and err.count("\n") == 1
+
+
+def test_map_claims_on_cells_of_known_structure():
+    from cmsweep.experiments.claims import class_persists, maps_similar
+    a, eps = np.meshgrid(np.arange(1.3, 1.8, 0.05), np.arange(0.0, 0.5, 0.05), indexing="ij")
+    ordered = (a < 1.55).ravel()                     # two half-planes: the maps agree, classes in regions
+    cells = pd.DataFrame({"a": a.ravel(), "eps1": eps.ravel(), "p_ordered": ordered * 0.9 + 0.05,
+                          "p_true_ordered": ordered * 1.0, "class_score": ordered * 2.0,
+                          "majority_class": np.where(ordered, "A", "C")})
+    rho, _, ok = maps_similar(cells)
+    assert rho > 0.99 and ok
+    share, _, ok = class_persists(cells)
+    assert share == 1.0 and ok
+    rng = np.random.default_rng(0)                   # a salt-and-pepper map: no structure, no regions
+    noisy = cells.assign(majority_class=rng.choice(["A", "B", "C"], len(cells)),
+                         p_ordered=rng.uniform(size=len(cells)))
+    assert not maps_similar(noisy)[2] and not class_persists(noisy)[2]

@@ -219,3 +219,53 @@ CLAIMS = (
 
 # The muscle joint's ten claims (section 3.1): what a search of the muscle joint is judged on.
 MUSCLE_CLAIMS = ("fig3", "fig4", "fig5", "fig6", "fig9_1.3", "fig9_1.5", "fig9_1.6", "fig9_1.75", "fig10", "fig12")
+
+
+# Fig. 7 and section 4's claims about the (a, eps) maps, judged on a grid's cells (pipeline.cells),
+# not on runs. "The two graphs show a similar structure": the Spearman correlation over cells of
+# the upper map (P(lambda_max <= delta), the time-series measure) with the lower (the mean Table 2
+# class score) is at least SIMILAR_RHO, a strong correlation by the usual convention. "Each behavior
+# pattern of the system was persistent over a certain range of area in the parameter space": at
+# least REPRODUCED of the cells share their majority class with most of their grid neighbours.
+SIMILAR_RHO = 0.5
+
+
+@dataclasses.dataclass(frozen=True)
+class MapClaim:
+    key: str
+    figure: str
+    text: str
+    judge: Callable                     # cells -> (value, measured text, reproduced: bool)
+
+
+def maps_similar(cells):
+    from cmsweep.pipeline.cells import rank_correlation
+    rho, rho_true = rank_correlation(cells, "p_ordered"), rank_correlation(cells, "p_true_ordered")
+    return rho, (f"Spearman rho of P(lambda_max <= delta) with the class score over {len(cells)} cells: {rho:.2f} "
+                 f"(of the whole system's exponent: {rho_true:.2f}); similar when >= {SIMILAR_RHO}"), rho >= SIMILAR_RHO
+
+
+def class_persists(cells):
+    """The share of cells whose majority class is that of most of their (up to 4) neighbours on
+    the a x eps grid."""
+    grid = cells.pivot_table(index="a", columns="eps1", values="majority_class", aggfunc="first")
+    cls = grid.to_numpy(object)
+    agree = []
+    for i, j in np.ndindex(cls.shape):
+        if cls[i, j] is None or cls[i, j] != cls[i, j]:
+            continue
+        nb = [cls[p, q] for p, q in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1))
+              if 0 <= p < cls.shape[0] and 0 <= q < cls.shape[1]]
+        agree.append(sum(c == cls[i, j] for c in nb) * 2 > len(nb))
+    share = float(np.mean(agree)) if agree else float("nan")
+    counts = cells["majority_class"].value_counts().to_dict()
+    return share, (f"majority class shared with most grid neighbours in {share:.0%} of {len(agree)} cells "
+                   f"(cells by class: {', '.join(f'{k} {v}' for k, v in sorted(counts.items()))})"), share >= REPRODUCED
+
+
+MAP_CLAIMS = (
+    MapClaim("fig7_similar", "Fig. 7", "the map of P(lambda_max <= 0) and the map of orderliness show a similar "
+             "structure", maps_similar),
+    MapClaim("fig7_persistent", "Sec. 4", "each behaviour pattern persists over a range of the parameter space",
+             class_persists),
+)

@@ -11,8 +11,10 @@ import json
 import os
 import pathlib
 
+import pandas as pd
+
 from cmsweep.engine import determinism, resolve_backend
-from cmsweep.experiments.claims import CLAIMS, PARTLY, REPRODUCED, Claim, verdict
+from cmsweep.experiments.claims import CLAIMS, MAP_CLAIMS, PARTLY, REPRODUCED, Claim, verdict
 from cmsweep.experiments.evaluate import evaluate
 from cmsweep.errors import InputError
 from cmsweep.model.body import load_body
@@ -86,17 +88,19 @@ def _figure(claim, body, runs, path):
 
 
 def run_reproduce(out, quick=False, backend="reference", claims=None, overwrite=False, ray=None, seeds=None,
-                  choices=None):
+                  choices=None, grid=None):
     """claims: keys of CLAIMS to run (default all); backend: one of cmsweep.engine.BACKENDS or
     "auto"; seeds: the ICs (default 0..31, 0..7 with quick; a search never uses these, so they are
     held out); choices: free choices applied to every claim (a candidate of experiments.search,
-    e.g. the best of a search's DIR/best.json). Each claim's result is saved as it finishes, so an interrupted run resumes with the
+    e.g. the best of a search's DIR/best.json); grid: a Fig. 7 grid's output directory, on whose
+    cells the map claims (experiments.claims.MAP_CLAIMS) are judged and saved beside the others. Each claim's result is saved as it finishes, so an interrupted run resumes with the
     claims still missing, and a run of a few claims updates their rows; the report lists every
     claim saved in DIR for this backend and number of ICs. overwrite: recompute the selected
     claims. ray: the address of a Ray cluster (pipeline.ray_tasks) to run the claims on, one
     task each (a GPU for mjx on a cluster with GPUs, else a core), saving into DIR (a shared
     filesystem) as here. Returns (claim, share, measured, figure) for the selected claims saved in DIR."""
     backend = resolve_backend(backend)
+    cells = _cells(grid) if grid is not None else None        # a bad --grid fails before any run
     out = pathlib.Path(out)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     (out / "claims").mkdir(exist_ok=True)
@@ -114,9 +118,11 @@ def run_reproduce(out, quick=False, backend="reference", claims=None, overwrite=
             for _ in ray_tasks.map_tasks(job, todo, {"num_gpus": 1} if gpu else {"num_cpus": 1},
                                          name=lambda key: f"claim {key}"):
                 pass
+    if grid is not None:
+        judge_maps(out, grid, cells)
     done = [(c, _stored(out, c, backend, seeds, choices)) for c in CLAIMS]
     rows = [(c, s["share"], s["measured"], s["figure"]) for c, s in done if s]
-    (out / "report.md").write_text(_report(out, backend, seeds, choices, done, rows))
+    (out / "report.md").write_text(_report(out, backend, seeds, choices, done, rows) + _map_rows(out))
     return [r for r in rows if claims is None or r[0].key in claims]
 
 
@@ -139,6 +145,35 @@ class ClaimJob:
                  "seeds": list(self.seeds), "choices": self.choices, "share": share, "verdict": verdict(share),
                  "measured": measured, "figure": str(fig.relative_to(out))}
         write_json(out / "claims" / f"{claim.key}.json", saved, indent=1)   # a claim is saved whole or not at all
+
+
+def _cells(grid):
+    grid = pathlib.Path(grid)
+    for name, read in (("cells.parquet", pd.read_parquet), ("cells.csv", pd.read_csv)):
+        if (grid / name).exists():
+            return read(grid / name)
+    raise InputError(f"--grid {grid}: no cells.parquet or cells.csv there (give a grid's output directory)")
+
+
+def judge_maps(out, grid, cells):
+    """The map claims on a grid's cells, saved as DIR/claims/maps.json."""
+    rows = []
+    for claim in MAP_CLAIMS:
+        value, measured, ok = claim.judge(cells)
+        rows.append({"key": claim.key, "figure": claim.figure, "text": claim.text, "value": float(value),
+                     "measured": measured, "verdict": "reproduced" if ok else "not reproduced"})
+    write_json(out / "claims" / "maps.json", {"grid": str(grid), "claims": rows}, indent=1)
+
+
+def _map_rows(out):
+    path = out / "claims" / "maps.json"
+    if not path.exists():
+        return ""
+    saved = json.loads(path.read_text())
+    lines = ["", f"## The (a, eps) maps", "", f"Judged on the cells of the grid in `{saved['grid']}`.", "",
+             "| claim | paper | measured | verdict |", "|---|---|---|---|"]
+    lines += [f"| {r['text']} | {r['figure']} | {r['measured']} | {r['verdict']} |" for r in saved["claims"]]
+    return "\n".join(lines) + "\n"
 
 
 def _seed_text(seeds):

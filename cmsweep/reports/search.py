@@ -1,5 +1,6 @@
 """What a search found, from its candidates table alone: DIR/best.json (the best candidate's
-free choices, which `reproduce --choices` and `grid --choices` take), DIR/summary.md (the volume
+free choices, which `reproduce --choices` takes), DIR/fig7_best.toml (its body quantities and
+reading as a sweep spec of the Fig. 7 grid, for `grid --spec`), DIR/summary.md (the volume
 searched and the best trade-off per claim) and DIR/tradeoffs.png (which claims exclude each other).
 """
 
@@ -74,6 +75,7 @@ def write_summary(out, space, table, config):
     write_json(out / "best.json", {"choices": best, "shares": {c[6:]: float(row[c]) for c in cols},
                                    "score": float(row["score"]), "seeds": config["seeds"]}, indent=1)
     tradeoff_figure(table, out / "tradeoffs.png")
+    write_atomic(out / "fig7_best.toml", lambda tmp: pathlib.Path(tmp).write_text(best_spec(best, out)))
     per_claim = ["| claim | best share | candidates reproducing it | best share with the overall best |",
                  "|---|---|---|---|"]
     for c in cols:
@@ -86,6 +88,19 @@ def write_summary(out, space, table, config):
             "held-out seeds.", "", *per_claim, "", "![trade-offs](tradeoffs.png)", ""]
     write_atomic(out / "summary.md", lambda tmp: pathlib.Path(tmp).write_text("\n".join(text)))
     return best
+
+
+def best_spec(choices, out):
+    """A sweep spec of the Fig. 7 grid with a candidate's body quantities and reading (the claim
+    settings, CLAIM.rule and so on, concern single claims and are left out)."""
+    lines = [f"# The best candidate of the search in {out}: its body quantities and reading on Fig. 7's grid.",
+             "#   python -m cmsweep grid --spec THIS_FILE --out DIR", 'name = "fig7_best"', 'preset = "fig7"']
+    if "reading" in choices:
+        lines.append(f'reading = "{choices["reading"]}"')
+    body = {k[len("body."):]: v for k, v in choices.items() if k.startswith("body.")}
+    if body:
+        lines += ["", "[body]"] + [f'"{k}" = {float(v)!r}' for k, v in body.items()]
+    return "\n".join(lines) + "\n"
 
 
 def load_choices(path):
