@@ -1,0 +1,250 @@
+"""What each command does: its arguments turned into a configuration, checked, and one call."""
+
+import json
+import pathlib
+import sys
+
+import numpy as np
+
+from cmsweep.errors import InputError
+from cmsweep.experiments.presets import PRESETS
+
+def _experiment_options(args, keys):
+    return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
+
+
+def _cmd_run(args):
+    from cmsweep.engine import resolve_backend
+    from cmsweep.experiments.spec import SPEC_KEYS, sweep_from
+    from cmsweep.pipeline.instance import run_instance
+
+    backend = resolve_backend(args.backend)
+    sweep = sweep_from(None, _experiment_options(args, SPEC_KEYS), default_preset="fig4")
+    trace, paths = run_instance(sweep, backend, args.out, plot=not args.no_plot)
+    print(f"wrote {' and '.join(map(str, paths))} ({sweep.setup.n_steps} steps, backend {backend}"
+          f"{', DIVERGED' if trace.diverged else ''})")
+    return 0
+
+
+def _cmd_grid(args):
+    from cmsweep.api import make_sweep, sweep_dir
+    from cmsweep.experiments.spec import SPEC_KEYS
+    from cmsweep.pipeline.ray_tasks import TaskFailed
+    from cmsweep.pipeline.sweep import run_sweep
+
+    if args.ray_cpus is not None and args.ray is None:
+        raise InputError("--ray-cpus goes with --ray")
+    sweep = make_sweep(args.spec, **_experiment_options(args, SPEC_KEYS))
+    out = sweep_dir(args.out, sweep)
+    try:
+        _, cells, summary = run_sweep(sweep, out, args.backend, args.chunk, args.overwrite, args.quiet,
+                                      traces=args.traces, ray=args.ray, ray_cpus=args.ray_cpus)
+    except TaskFailed as err:
+        print(f"cmsweep: error: {err}; finished chunks are kept, the same command resumes", file=sys.stderr)
+        return 1
+    print(f"wrote {out}/instances.parquet ({summary['instances']} instances), cells.parquet "
+          f"({len(cells)} cells), {'traces.parquet, ' if args.traces else ''}fig7.png, explore.html; "
+          f"{summary['wall_s']:.1f} s (compile {summary['compile_s']:.1f}, "
+          f"simulate {summary['simulate_s']:.1f}, analyse {summary['analyse_s']:.1f}); rank correlation of "
+          f"p_ordered with the class per cell: {summary['rank_corr_p_ordered_vs_class']:.2f}")
+    return 0
+
+
+def _cmd_explore(args):
+    import pathlib
+
+    from cmsweep.pipeline.output import check_writable
+    from cmsweep.reports.explorer import write_explorer
+
+    directory = pathlib.Path(args.dir)
+    if not directory.is_dir():
+        raise InputError(f"{directory} is not a directory (give a grid's output directory)")
+    out = check_writable(args.out) if args.out else None
+    path, info = write_explorer(directory, path=out)
+    print(f"wrote {path} ({info['cells']} cells, {info['instances']} instances, "
+          f"{'traces of ' + str(info['traced']) if info['traced'] else 'no traces'}; "
+          f"{path.stat().st_size / 1e6:.1f} MB)")
+    return 0
+
+
+def _claim_keys(text):
+    from cmsweep.experiments.claims import CLAIMS
+    claims = [c.strip() for c in text.split(",") if c.strip()] if text else None
+    unknown = sorted(set(claims or ()) - {c.key for c in CLAIMS})
+    if unknown:
+        raise InputError(f"unknown claim(s) {', '.join(unknown)}; expected {', '.join(c.key for c in CLAIMS)}")
+    return claims
+
+
+def _cmd_search(args):
+    from cmsweep.engine import resolve_backend
+    from cmsweep.experiments.claims import CLAIMS, MUSCLE_CLAIMS
+    from cmsweep.experiments.search import load_space, run_search
+    from cmsweep.model.body_fields import template
+    from cmsweep.reports.reproduce import parse_seeds
+    from cmsweep.reports.search import write_summary
+
+    space = load_space(args.space, lambda name: template(name) is not None)
+    keys = _claim_keys(args.claims) or list(space.claims) or list(MUSCLE_CLAIMS)
+    if args.budget < 1 or (args.population is not None and args.population < 2):
+        raise InputError("need --budget >= 1 and --population >= 2")
+    backend = resolve_backend(args.backend)
+    claims = [c for c in CLAIMS if c.key in keys]
+    table = run_search(space, claims, list(parse_seeds(args.seeds)), args.budget, args.out, backend,
+                       args.population, args.seed, args.overwrite)
+    config = json.loads((pathlib.Path(args.out) / "search.json").read_text())
+    best = write_summary(args.out, space, table, config)
+    print(f"wrote {args.out}/candidates.parquet ({len(table)} candidates), summary.md, tradeoffs.png, best.json: "
+          f"best score {table['score'].max():.2f} of {len(claims)}; {best}")
+    return 0
+
+
+def _cmd_reproduce(args):
+    from cmsweep.engine import resolve_backend
+    from cmsweep.reports.reproduce import parse_seeds, run_reproduce, verdict
+    from cmsweep.reports.search import load_choices
+
+    claims = _claim_keys(args.claims)
+    backend = resolve_backend(args.backend)
+    seeds = parse_seeds(args.seeds) if args.seeds else None
+    choices = load_choices(args.choices) if args.choices else None
+    from cmsweep.pipeline.ray_tasks import TaskFailed
+    try:
+        results = run_reproduce(args.out, args.quick, backend, claims, args.overwrite, ray=args.ray, seeds=seeds,
+                                choices=choices, grid=args.grid)
+    except TaskFailed as err:
+        print(f"cmsweep: error: {err}; finished claims are kept, the same command resumes", file=sys.stderr)
+        return 1
+    for claim, share, measured, _ in results:
+        print(f"{claim.key:<10} {verdict(share):<15} {measured}")
+    print(f"wrote {args.out}/report.md")
+    return 0
+
+
+def _cmd_render(args):
+    from cmsweep.experiments.spec import sweep_from
+    from cmsweep.model.body import load_body
+    from cmsweep.pipeline.output import check_writable
+    from cmsweep.reports.render import render_run
+
+    if not args.out.endswith(".gif"):
+        raise InputError("--out must end in .gif")
+    out = check_writable(args.out)
+    if args.ic < 0 or args.every < 1:
+        raise InputError("--ic must be >= 0 and --every >= 1")
+    sweep = sweep_from(args.spec, {"steps": args.steps})
+    body = load_body(sweep.setup.model, sweep.setup.tc)
+    cls, n = render_run(body, sweep.setup, sweep.instance(0, args.ic, body.n_elements), out, every=args.every)
+    print(f"wrote {out} ({n} frames, class {cls})")
+    return 0
+
+
+def _cmd_verify(args):
+    from cmsweep.reports.verify import all_ok, format_table, verify
+
+    cases = [c.strip() for c in args.cases.split(",") if c.strip()]
+    unknown = [c for c in cases if c not in PRESETS]
+    if unknown:
+        raise InputError(f"unknown case(s) {unknown}; presets: {', '.join(sorted(PRESETS))}")
+    if args.seeds < 1 or args.steps < 1:
+        raise InputError("--seeds and --steps must be at least 1")
+    results = verify(cases, tuple(range(args.seeds)), args.steps)
+    print(format_table(results))
+    ok = all_ok(results)
+    print("agreement: " + ("PASS" if ok else "FAIL"))
+    return 0 if ok else 1
+
+
+def _cmd_behaviour(args):
+    from cmsweep.engine import resolve_backend
+    from cmsweep.reports.behaviour import measures_table, table
+
+    if args.seeds < 1:
+        raise InputError("--seeds must be at least 1")
+    print(table(range(args.seeds), resolve_backend(args.backend)))
+    if args.measures:
+        print()
+        print(measures_table(range(args.seeds)))
+    return 0
+
+
+def _cmd_bench(args):
+    from cmsweep.reports.bench import run_bench
+
+    try:
+        sizes = [int(v) for v in args.sizes.split(",")] if args.sizes else None
+    except ValueError:
+        raise InputError(f"--sizes {args.sizes!r}: expected a comma list of integers") from None
+    if args.steps is not None and args.steps < 1 or sizes and min(sizes) < 1:
+        raise InputError("--steps and --sizes must be positive")
+    print(run_bench(args.quick, args.out, args.steps, sizes, [w for w in args.skip.split(",") if w]))
+    return 0
+
+
+def _cmd_lyap(args):
+    from cmsweep.measures.lyapunov import SeriesError, lyap_spec_batch, lyap_spec_np
+    from cmsweep.pipeline.series_file import read_series
+
+    x = read_series(args.file, args.column)
+    try:
+        if args.backend == "numpy":
+            lam, singular = lyap_spec_np(x, args.m, args.k)
+        else:
+            lam, singular = (v[0] for v in lyap_spec_batch(x[None, :], args.m, args.k))
+    except SeriesError as e:
+        raise InputError(str(e))
+    if singular:
+        print("cmsweep: singular local fit (exactly repeating data?); no exponents", file=sys.stderr)
+        return 1
+    print(f"{len(x) - args.m} " + " ".join(f"{v:e}" for v in lam))
+    return 0
+
+
+def _cmd_classify(args):
+    from cmsweep.measures.table import judge
+    from cmsweep.pipeline.series_file import read_xy
+    from cmsweep.reports.classify import as_json, as_text
+
+    xy, tc = read_xy(args.file, args.columns)
+    tc = args.tc or tc or 0.21
+    if tc <= 0:
+        raise InputError(f"--tc {tc}: must be positive")
+    if not np.isfinite(xy).all():
+        raise InputError(f"{args.file}: the trace has non-finite values (a diverged run?)")
+    result = judge(xy, tc)
+    print(as_json(result) if args.json else as_text(result))
+    return 0
+
+
+def _cmd_itinerancy(args):
+    from cmsweep.api import make_sweep
+    from cmsweep.engine import resolve_backend
+    from cmsweep.reports.itinerancy import run_itinerancy
+
+    backend = resolve_backend(args.backend)
+    sweep = make_sweep(args.spec, ics=args.ics, steps=args.steps, tangent=False)
+    nodes, edges = run_itinerancy(sweep, backend, args.out)
+    print(f"wrote {args.out}/patterns.csv ({len(nodes)} pattern types over {nodes['cell'].nunique() if len(nodes) else 0} "
+          f"cells with rhythm), switches.csv ({int(edges['count'].sum()) if len(edges) else 0} switches), switch_graph.png")
+    return 0
+
+
+def _cmd_coupled_map(args):
+    from cmsweep.measures.clusters import count_clusters, iterate, phase
+
+    if not 0.0 < args.a <= 2.0:
+        raise InputError(f"a = {args.a} is outside (0, 2]")
+    if not 0.0 <= args.eps <= 1.0:
+        raise InputError(f"eps = {args.eps} is outside [0, 1]")
+    if args.n < 3 or args.ics < 1 or args.steps < 50:
+        raise InputError("need --n >= 3, --ics >= 1, --steps >= 50")
+    counts = [count_clusters(iterate(args.command, args.a, args.eps, args.n, args.seed + i, args.steps),
+                             tol=args.tol) for i in range(args.ics)]
+    print(f"{args.command.upper()} a={args.a} eps={args.eps} N={args.n}: clusters per IC "
+          f"{' '.join(map(str, counts))}; phase: {phase(counts, args.n)}")
+    return 0
+
+
+COMMANDS = {"run": _cmd_run, "grid": _cmd_grid, "explore": _cmd_explore, "reproduce": _cmd_reproduce, "search": _cmd_search,
+            "render": _cmd_render, "verify": _cmd_verify, "behaviour": _cmd_behaviour, "bench": _cmd_bench, "lyap": _cmd_lyap,
+            "classify": _cmd_classify, "itinerancy": _cmd_itinerancy, "gcm": _cmd_coupled_map, "cml": _cmd_coupled_map}
