@@ -242,3 +242,12 @@ def test_page_in_headless_chromium(sweep_dir):
             ctx.close()
     assert errors == []
     assert requests and set(requests) == {url}, f"requests beyond the file: {sorted(set(requests) - {url})}"
+
+
+def test_no_explore_writes_no_page_and_explore_builds_the_same_page_later(sweep_dir, tmp_path, capsys):
+    out = tmp_path / "quiet"
+    assert main(TINY + ["--chunk", "3", "--no-explore", "--out", str(out)]) == 0
+    assert "explore.html" not in capsys.readouterr().out and not (out / "explore.html").exists()
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "instances.parquet"), pd.read_parquet(sweep_dir / "instances.parquet"))
+    assert main(["explore", str(out)]) == 0
+    assert page_parts(out / "explore.html")[0]["cells"] == page_parts(sweep_dir / "explore.html")[0]["cells"]

@@ -74,6 +74,8 @@ def _add_grid(sub):
                    help="skip the whole system's exponent (faster)")
     p.add_argument("--no-traces", dest="traces", action="store_false",
                    help="keep no traces.parquet (the explorer then shows maps and tables, no plots)")
+    p.add_argument("--no-explore", dest="explore", action="store_false",
+                   help="write no explore.html (`python -m cmsweep explore DIR` builds it later)")
     p.add_argument("--backend", default="auto", help=BACKEND_HELP + "; auto (default): mjx on a GPU, else mujoco")
     p.add_argument("--chunk", type=int, help="instances per chunk (default: 32768 per GPU, 256 on a CPU)")
     p.add_argument("--out", help="output directory (default results/NAME)")

@@ -38,12 +38,12 @@ def _cmd_grid(args):
     out = sweep_dir(args.out, sweep)
     try:
         _, cells, summary = run_sweep(sweep, out, args.backend, args.chunk, args.overwrite, args.quiet,
-                                      traces=args.traces, ray=args.ray, ray_cpus=args.ray_cpus)
+                                      traces=args.traces, ray=args.ray, ray_cpus=args.ray_cpus, explore=args.explore)
     except TaskFailed as err:
         print(f"cmsweep: error: {err}; finished chunks are kept, the same command resumes", file=sys.stderr)
         return 1
     print(f"wrote {out}/instances.parquet ({summary['instances']} instances), cells.parquet "
-          f"({len(cells)} cells), {'traces.parquet, ' if args.traces else ''}fig7.png, explore.html; "
+          f"({len(cells)} cells), {'traces.parquet, ' if args.traces else ''}fig7.png{', explore.html' if args.explore else ''}; "
           f"{summary['wall_s']:.1f} s (compile {summary['compile_s']:.1f}, "
           f"simulate {summary['simulate_s']:.1f}, analyse {summary['analyse_s']:.1f}); rank correlation of "
           f"p_ordered with the class per cell: {summary['rank_corr_p_ordered_vs_class']:.2f}")

@@ -148,19 +148,21 @@ class Chunks:
 
 
 def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, quiet=False, traces=True,
-              ray=None, ray_cpus=None):
+              ray=None, ray_cpus=None, explore=True):
     """Run (or resume) a sweep into directory out: (instances, cells, summary). traces: keep
     every instance's trace in traces.parquet (False: none, and an older traces.parquet is
     removed). ray: the address of a Ray cluster (pipeline.ray_tasks.connect) to compute the
-    chunks on, one task each, with ray_cpus cores per CPU task; None: in this process."""
+    chunks on, one task each, with ray_cpus cores per CPU task; None: in this process. explore:
+    also write explore.html (`cmsweep explore DIR` builds it later from the files)."""
     if ray is None:
-        return _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces)
+        return _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, explore=explore)
     from cmsweep.pipeline import ray_tasks
     with ray_tasks.connect(ray):
-        return _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=True, ray_cpus=ray_cpus)
+        return _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=True, ray_cpus=ray_cpus,
+                          explore=explore)
 
 
-def _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=False, ray_cpus=None):
+def _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=False, ray_cpus=None, explore=True):
     out = pathlib.Path(out)
     if cluster:
         from cmsweep.pipeline import ray_tasks
@@ -230,8 +232,9 @@ def _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=Fal
     if cluster:
         summary["ray_tasks"] = len(todo)
     _write_json(out / "run.json", {"config": config, "versions": versions(), "summary": summary})
-    from cmsweep.reports.explorer import write_explorer
-    write_explorer(out, instances, cells, trace_table, config)
+    if explore:
+        from cmsweep.reports.explorer import write_explorer
+        write_explorer(out, instances, cells, trace_table, config)
     return instances, cells, summary
 
 
