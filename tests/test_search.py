@@ -74,6 +74,7 @@ def test_a_search_of_another_configuration_is_refused(tmp_path):
     ({"choice": {"reading": {"values": ["same", "later"]}}}, "reading values"),
     ({"choice": {"reading": {"values": ["same", "older"]}}}, "at least two continuous"),
     ({"choice": {"body.damping": {"range": [0, 1]}}}, "at least two continuous"),
+    ({"choice": {"body.damping": {"range": [0, 1], "start": 2}}}, "outside its range"),
 ])
 def test_bad_spaces_are_refused(doc, message):
     with pytest.raises(InputError, match=message):
@@ -174,3 +175,14 @@ def test_map_claims_on_cells_of_known_structure():
     noisy = cells.assign(majority_class=rng.choice(["A", "B", "C"], len(cells)),
                          p_ordered=rng.uniform(size=len(cells)))
     assert not maps_similar(noisy)[2] and not class_persists(noisy)[2]
+
+
+def test_the_first_generation_is_centred_on_the_start(tmp_path):
+    doc = {"choice": {"body.damping": {"range": [0.05, 1.0], "log": True, "start": 0.24},
+                      "body.mass_scale": {"range": [0.3, 3.0], "start": 2.5}}}
+    space = parse_space(doc)
+    assert space.continuous[0].decode(space.continuous[0].encode(0.24)) == pytest.approx(0.24)
+    table = run_search(space, CLAIMS2, [0], 64, tmp_path, population=64, overwrite=True,
+                       judge=lambda c: [{"fig3": 0.0, "fig4": 0.0}] * len(c), log=lambda *_: None)
+    assert np.median(np.log(table["body.damping"])) == pytest.approx(np.log(0.24), abs=0.4)
+    assert np.median(table["body.mass_scale"]) == pytest.approx(2.5, abs=0.4)

@@ -5,6 +5,7 @@ The space (a TOML file, sweeps/search/*.toml) names each free choice and its ran
     [choice."body.damping"]            # a continuous quantity; log = true searches log(value)
     range = [0.02, 0.6]
     log = true
+    start = 0.24                       # where the search's distribution is centred (default: mid-range)
     [choice.reading]                   # a categorical choice
     values = ["same", "older"]
     [choice."fig6.rule"]               # a setting of one claim (experiments.evaluate's keys)
@@ -54,10 +55,17 @@ class Choice:
     high: float = math.nan
     log: bool = False
     values: tuple = ()             # categorical: the values
+    start: float | None = None     # continuous: the initial mean (None: the middle of the range)
 
     @property
     def categorical(self):
         return bool(self.values)
+
+    def encode(self, value):
+        """The value -> z in [0, 1] (continuous choices)."""
+        if self.log:
+            return (math.log(value) - math.log(self.low)) / (math.log(self.high) - math.log(self.low))
+        return (value - self.low) / (self.high - self.low)
 
     def decode(self, z):
         """z in [0, 1] -> the value (continuous choices)."""
@@ -126,7 +134,10 @@ def parse_space(doc, known_field=None):
             log = bool(spec.get("log", False))
             if not hi > lo or (log and lo <= 0):
                 raise InputError(f"space: {key}: range must be [low, high] with low < high (and low > 0 with log)")
-            choices.append(Choice(key, lo, hi, log))
+            start = spec.get("start")
+            if start is not None and not lo <= float(start) <= hi:
+                raise InputError(f"space: {key}: start {start} is outside its range")
+            choices.append(Choice(key, lo, hi, log, start=None if start is None else float(start)))
         else:
             raise InputError(f"space: {key}: give `range = [low, high]` or `values = [...]`")
     if sum(not c.categorical for c in choices) < 2:      # CMA-ES adapts a covariance: two dimensions at least
@@ -154,11 +165,12 @@ def make_optimiser(space, population, seed):
     from cmaes import CMA, CatCMA
     n = len(space.continuous)
     bounds = np.tile([0.0, 1.0], (n, 1))
+    mean = np.array([0.5 if c.start is None else c.encode(c.start) for c in space.continuous])
+    # sigma 0.3 of the unit range: the first generations reach most of every range
     if space.categorical:
         cat_num = np.array([len(c.values) for c in space.categorical])
-        return CatCMA(mean=np.full(n, 0.5), sigma=0.3, cat_num=cat_num, bounds=bounds, seed=seed,
-                      population_size=population)
-    return CMA(mean=np.full(n, 0.5), sigma=0.3, bounds=bounds, seed=seed, population_size=population)
+        return CatCMA(mean=mean, sigma=0.3, cat_num=cat_num, bounds=bounds, seed=seed, population_size=population)
+    return CMA(mean=mean, sigma=0.3, bounds=bounds, seed=seed, population_size=population)
 
 
 def _ask(opt, space):
