@@ -186,3 +186,18 @@ def test_the_first_generation_is_centred_on_the_start(tmp_path):
                        judge=lambda c: [{"fig3": 0.0, "fig4": 0.0}] * len(c), log=lambda *_: None)
     assert np.median(np.log(table["body.damping"])) == pytest.approx(np.log(0.24), abs=0.4)
     assert np.median(table["body.mass_scale"]) == pytest.approx(2.5, abs=0.4)
+
+
+def test_a_candidate_is_judged_the_same_alone_or_in_a_generation():
+    """A generation is one batch per setup; a candidate's shares must not depend on its neighbours."""
+    from cmsweep.experiments.evaluate import evaluate
+    claims = [c for c in CLAIMS if c.key in ("fig5", "fig10")]       # fig10 also runs its baseline body
+    cands = [{"body.damping": 0.3, "reading": "older"}, {"body.damping": 0.15, "reading": "same"},
+             {"body.damping": 0.2, "reading": "older"}]
+    together = evaluate(claims, cands, [3, 4], "mujoco")
+    alone = evaluate(claims, cands[2:], [3, 4], "mujoco")
+    for key in ("fig5", "fig10"):
+        assert (together[2][key].share, together[2][key].measured) == (alone[0][key].share, alone[0][key].measured)
+    committed = evaluate(claims, [{}], [3, 4], "mujoco")[0]         # the empty candidate is the committed model
+    same = evaluate(claims, [{"body.damping": 0.24, "reading": "same"}], [3, 4], "mujoco")[0]
+    assert {k: j.measured for k, j in committed.items()} == {k: j.measured for k, j in same.items()}
