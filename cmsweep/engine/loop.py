@@ -12,8 +12,8 @@ One chaos step of the paper's system (section 2, eqs (3)-(10)), whatever runs th
      a sweep changes the body: `model.body_fields`) and eqs (9)-(10);
   6. every element updates by the rule, eqs (4)-(6) (`model.chaos`), from this reading, or, with
      Setup.reading = "older", rules A and C from the previous step's (the loop carries it).
-The trace of step n holds the global variable after 4, the u_out of 2 and the physics substeps
-spent in contact.
+The trace of step n holds the global variable and the global body's yaw after 4, the u_out of 2
+and the physics substeps spent in contact.
 
 `chaos_step` is written once against a physics adapter, which owns the body-facing stages on its
 own kind of state; each backend is one adapter plus the driver that repeats the step:
@@ -21,7 +21,8 @@ own kind of state; each backend is one adapter plus the driver that repeats the 
   engine.mujoco_batch  a batch of MuJoCo C states stepped by mujoco.rollout on all cores
   engine.reference     one mjData per instance, mj_step, float64 (the independent check)
 An adapter has: `xp` (the array module), `update` (the chaos rule on the element axis),
-`global_xy`, `qpos` and `time` of a state, `move_mocap`, `set_goal_controls`, `hold` (Tc of
+`global_xy`, `global_yaw` (the global body's heading about z, model.goal.yaw of its xquat, read
+at the instant global_xy is), `qpos` and `time` of a state, `move_mocap`, `set_goal_controls`, `hold` (Tc of
 physics under a fixed control: (state, substeps in contact)), `actuator_quantity` (a per-actuator
 field of the state, (..., N)), `sensor_norm` (offset and scale of a sensor kind, (N,) or per lane)
 and `unstable` (a non-finite or reset state). The NumPy adapters
@@ -57,6 +58,7 @@ class StepRecord:
     contact: object     # (...,) physics substeps in contact
     unstable: object    # (...,) bool
     s: object = None    # (..., N) this step's sensor values: the next step's s_prev
+    yaw: object = None  # (...,) the global body's heading about z after the step (rad, wrapped)
 
 
 def no_reading(xp, shape):
@@ -88,7 +90,8 @@ def chaos_step(phys, body, setup, params, state, u, s_prev=None):
     if setup.reading == "older" and setup.rule in OLDER_RULES and s_prev is not None:
         s_rule = phys.xp.where(phys.xp.isnan(s_prev), s, s_prev)
     u_next = phys.update(setup.rule, u, s_rule, params.a, params.eps1, params.eps2)
-    return state, u_next, StepRecord(phys.global_xy(state), u_out, contact, phys.unstable(state), s)
+    return state, u_next, StepRecord(phys.global_xy(state), u_out, contact, phys.unstable(state), s,
+                                     phys.global_yaw(state))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -133,6 +136,7 @@ def run_lanes(phys, body, setup, params_list, tangent=False):
         logs = []
     s_prev = no_reading(np, (lanes, N)) if older else None
     xy = np.full((n, setup.n_steps, 2), np.nan)
+    yaw = np.full((n, setup.n_steps), np.nan)
     u_out = np.full((n, setup.n_steps, N), np.nan)
     contact = np.zeros((n, setup.n_steps), np.int32)
     first_bad = np.full(lanes, setup.n_steps)
@@ -143,6 +147,7 @@ def run_lanes(phys, body, setup, params_list, tangent=False):
             s_prev = np.array(rec.s)
         first_bad = np.where(rec.unstable & (first_bad == setup.n_steps), step, first_bad)
         xy[:, step], u_out[:, step], contact[:, step] = rec.xy[:n], rec.u_out[:n], rec.contact[:n]
+        yaw[:, step] = rec.yaw[:n]
         if tangent:
             z = phys.physical(state)
             elements = np.concatenate([u, s_prev], axis=1) if older else u
@@ -157,6 +162,8 @@ def run_lanes(phys, body, setup, params_list, tangent=False):
                 u, s_prev = elements[:, :N], elements[:, N:]
     first_bad = np.minimum(first_bad[:n], first_bad[n:]) if tangent else first_bad
     diverged = first_bad < setup.n_steps
-    xy[np.arange(setup.n_steps)[None, :] >= first_bad[:, None]] = np.nan
+    after = np.arange(setup.n_steps)[None, :] >= first_bad[:, None]
+    xy[after], yaw[after] = np.nan, np.nan
     lam = np.mean(logs[TANGENT_SKIP:], axis=0) if tangent and len(logs) > TANGENT_SKIP else np.full(n, np.nan)
-    return Trace(xy=xy, u_out=u_out, contact=contact, diverged=diverged, lyap_true=np.where(diverged, np.nan, lam))
+    return Trace(xy=xy, u_out=u_out, contact=contact, diverged=diverged, lyap_true=np.where(diverged, np.nan, lam),
+                 yaw=yaw)

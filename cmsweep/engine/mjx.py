@@ -19,6 +19,7 @@ import time
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
@@ -28,7 +29,7 @@ from cmsweep.engine._mjx import mjx
 from cmsweep.engine.loop import TANGENT_SKIP, chaos_step, no_reading
 from cmsweep.engine.tangent import benettin
 from cmsweep.errors import InputError
-from cmsweep.model import body_fields, chaos
+from cmsweep.model import body_fields, chaos, goal
 from cmsweep.model.trace import Trace
 
 
@@ -76,6 +77,9 @@ class MjxPhysics:
 
     def global_xy(self, d):
         return self.body.global_xy(d)
+
+    def global_yaw(self, d):
+        return goal.yaw(d.xquat[self.body.global_body_id], jnp)
 
     def qpos(self, d):
         return d.qpos
@@ -128,12 +132,12 @@ def rollout_one(body, setup, tangent, mx, params, varied=None, changed=()):
     def step(carry):
         d, u, s_prev, bad = carry
         d, u_next, rec = chaos_step(phys, body, setup, params, d, u, s_prev if older else None)
-        return (d, u_next, rec.s if older else s_prev, bad | rec.unstable), (rec.xy, rec.u_out, rec.contact)
+        return (d, u_next, rec.s if older else s_prev, bad | rec.unstable), (rec.xy, rec.u_out, rec.contact, rec.yaw)
 
     if not tangent:
-        (_, _, _, bad), (xy, u_out, contact) = jax.lax.scan(lambda c, _: step(c), (d0, u0, s0, no_flag), None,
-                                                            length=setup.n_steps)
-        return Trace(xy=xy, u_out=u_out, contact=contact, diverged=bad, lyap_true=jnp.float32(jnp.nan))
+        (_, _, _, bad), (xy, u_out, contact, yaw) = jax.lax.scan(lambda c, _: step(c), (d0, u0, s0, no_flag), None,
+                                                                 length=setup.n_steps)
+        return Trace(xy=xy, u_out=u_out, contact=contact, diverged=bad, lyap_true=jnp.float32(jnp.nan), yaw=yaw)
 
     def chaos_map(aux, z):   # the state z = (qpos, qvel, act, u[, s_prev]); the rest of Data rides in aux
         d_prev, s_same, bad = aux
@@ -143,8 +147,9 @@ def rollout_one(body, setup, tangent, mx, params, varied=None, changed=()):
         return (d1.qpos, d1.qvel, d1.act, u1) + ((s1,) if older else ()), ((d1, s1, bad1), record)
 
     z0 = (d0.qpos, d0.qvel, d0.act, u0) + ((s0,) if older else ())
-    lam, (_, _, bad), (xy, u_out, contact) = benettin(chaos_map, (d0, s0, no_flag), z0, setup.n_steps, TANGENT_SKIP)
-    return Trace(xy=xy, u_out=u_out, contact=contact, diverged=bad, lyap_true=jnp.where(bad, jnp.nan, lam))
+    lam, (_, _, bad), (xy, u_out, contact, yaw) = benettin(chaos_map, (d0, s0, no_flag), z0, setup.n_steps,
+                                                           TANGENT_SKIP)
+    return Trace(xy=xy, u_out=u_out, contact=contact, diverged=bad, lyap_true=jnp.where(bad, jnp.nan, lam), yaw=yaw)
 
 
 @functools.lru_cache(maxsize=None)
@@ -164,8 +169,20 @@ def _compiled(body, setup, tangent, changed=()):
 @functools.lru_cache(maxsize=1024)
 def _model_leaves(body, key):
     """(leaves as NumPy arrays, tree structure) of the mjx.Model of an instance's physical key."""
-    flat, tree = jax.tree_util.tree_flatten(mjx.put_model(body_fields.instance_model(body, key)))
+    mx = mjx.put_model(body_fields.instance_model(body, key))
+    if key and not _has_hfield(body.mj_model):
+        # MJX keeps a static copy of geom_rbound (the geoms' bounding radii), read only to size the
+        # grid of a heightfield collision; a body without heightfields never reads it, so the
+        # body's own copy stands in and a geometry field (leg.length, torso.radius) stays a batched
+        # leaf (geom_rbound itself, a traced leaf, is the instance's)
+        own = mjx.put_model(body.mj_model)._impl.geom_rbound_hfield
+        mx = mx.replace(_impl=mx._impl.replace(geom_rbound_hfield=own))
+    flat, tree = jax.tree_util.tree_flatten(mx)
     return tuple(np.asarray(x) for x in flat), tree
+
+
+def _has_hfield(m):
+    return bool(np.any(m.geom_type == int(mujoco.mjtGeom.mjGEOM_HFIELD)))
 
 
 def _same(a, b):

@@ -4,8 +4,8 @@ between chaos periods. The fast path of `grid --backend mujoco` on machines with
 system as engine.mjx and engine.reference (one instance at a time), checked against the latter.
 
 mujoco.rollout returns states and sensor readings, not mjData fields, so the body's per-element
-quantities (actuator force and length), the global body's centre of mass and, for bodies with
-contacts, the deepest contact (a contact sensor: found, distance) are read through sensors added
+quantities (actuator force and length), the global body's centre of mass and orientation (its yaw
+is a Trace field) and, for bodies with contacts, the deepest contact (a contact sensor: found, distance) are read through sensors added
 to a copy of the model (sensors do not change the dynamics). MuJoCo computes sensors in the
 forward pass of each step, as engine.reference reads data.contact after each mj_step, so the reading of a
 chaos period's last physics step is the instant the other backends read, and the contact
@@ -33,7 +33,7 @@ import mujoco.rollout
 import numpy as np
 
 from cmsweep.engine.loop import run_lanes
-from cmsweep.model import body_fields, chaos
+from cmsweep.model import body_fields, chaos, goal
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS   # what mujoco.rollout takes and returns (no warm start)
 _SENSOR = {"actuator_force": mujoco.mjtSensor.mjSENS_ACTUATORFRC,
@@ -49,7 +49,7 @@ def has_contacts(model):
 def sensing_model(body, quantities=_QUANTITIES, key=()):
     """The body's model (compiled again from its MJCF file, with the body fields of `key`:
     model.body_fields.build) plus sensors: per element each of `quantities` (actuator force,
-    length), the global COM (3), and for bodies with contacts the deepest contact (found, dist) of
+    length), the global COM (3) and orientation (xquat, 4), and for bodies with contacts the deepest contact (found, dist) of
     all contacts. MuJoCo computes every sensor at every physics step, so the closed loop asks only
     for the quantity its setup reads (sensors do not change the dynamics; fewer make the step
     faster, docs/performance.md). The compiler's muscle length ranges (computed by simulation)
@@ -63,6 +63,9 @@ def sensing_model(body, quantities=_QUANTITIES, key=()):
                 s.type, s.objtype, s.objname = _SENSOR[kind], mujoco.mjtObj.mjOBJ_ACTUATOR, name
         s = spec.add_sensor()
         s.type, s.objtype = mujoco.mjtSensor.mjSENS_FRAMEPOS, mujoco.mjtObj.mjOBJ_BODY   # a body's COM (xipos)
+        s.objname = mujoco.mj_id2name(body.mj_model, mujoco.mjtObj.mjOBJ_BODY, body.global_body_id)
+        s = spec.add_sensor()
+        s.type, s.objtype = mujoco.mjtSensor.mjSENS_FRAMEQUAT, mujoco.mjtObj.mjOBJ_BODY      # its xquat
         s.objname = mujoco.mj_id2name(body.mj_model, mujoco.mjtObj.mjOBJ_BODY, body.global_body_id)
         if has_contacts(body.mj_model):
             s = spec.add_sensor()
@@ -88,6 +91,7 @@ class BatchState:
     control: np.ndarray    # (lanes, 1, nu + 3 nmocap): ctrl then mocap_pos, held for a period
     reading: np.ndarray    # (lanes, nsensordata) at the end of the last period
     xy: np.ndarray         # (lanes, 2) global variable at the end of the last period
+    yaw: np.ndarray        # (lanes,) the global body's yaw then
     periods: int = 0       # chaos periods run so far
 
 
@@ -110,7 +114,7 @@ class BatchPhysics:
         self.touching = has_contacts(model)
         self.pool = None
         k = len(self.quantities) * body.n_elements      # sensing_model's layout after the per-element values
-        self.com, self.found, self.depth = k, k + 3, k + 4
+        self.com, self.quat, self.found, self.depth = k, k + 3, k + 7, k + 8
 
     @staticmethod
     def update(rule, u, s, a, eps1, eps2):
@@ -140,7 +144,8 @@ class BatchPhysics:
         control = np.zeros((lanes, 1, model.nu + 3 * model.nmocap))
         control[:, 0, model.nu:] = np.stack([start[k][1] for k in self.lane_keys])   # mocap bodies stay until an event
         xy = np.stack([start[k][2] for k in self.lane_keys])
-        return BatchState(state0, control, np.zeros((lanes, model.nsensordata)), xy)
+        yaw = np.stack([start[k][3] for k in self.lane_keys])
+        return BatchState(state0, control, np.zeros((lanes, model.nsensordata)), xy, yaw)
 
     def sensor_norm(self, kind):
         # the same every chaos step: resolved once per batch (it reads every lane's model)
@@ -156,6 +161,9 @@ class BatchPhysics:
 
     def global_xy(self, s):
         return s.xy
+
+    def global_yaw(self, s):
+        return s.yaw
 
     def qpos(self, s):
         return s.x[:, self.qpos_of]
@@ -185,6 +193,7 @@ class BatchPhysics:
         sens = self.sensor_buf
         s.x, s.reading, s.periods = self.state_buf[:, -1].copy(), sens[:, -1].copy(), s.periods + 1
         s.xy = s.reading[:, self.com: self.com + 2] - self.body.global_origin
+        s.yaw = goal.yaw(s.reading[:, self.quat: self.quat + 4], np)
         if self.touching:                # physics steps of this period with a penetrating contact
             contact = ((sens[:, :, self.found] > 0) & (sens[:, :, self.depth] < 0)).sum(axis=1)
         else:
@@ -214,12 +223,13 @@ class BatchPhysics:
 
 
 def _start(model, body):
-    """(FULLPHYSICS state, mocap positions, global variable) of a model at rest in its reference pose."""
+    """(FULLPHYSICS state, mocap positions, global variable, its yaw) of a model at rest in its reference pose."""
     d0 = mujoco.MjData(model)
     mujoco.mj_forward(model, d0)
     state0 = np.empty(mujoco.mj_stateSize(model, STATE))
     mujoco.mj_getState(model, d0, state0, STATE)
-    return state0, np.asarray(d0.mocap_pos).ravel(), d0.xipos[body.global_body_id, :2] - body.global_origin
+    return (state0, np.asarray(d0.mocap_pos).ravel(), d0.xipos[body.global_body_id, :2] - body.global_origin,
+            goal.yaw(d0.xquat[body.global_body_id], np))
 
 
 def _quaternion_columns(model):

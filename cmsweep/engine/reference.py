@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 
 from cmsweep.engine.loop import run_lanes
-from cmsweep.model import body_fields, chaos_np
+from cmsweep.model import body_fields, chaos_np, goal
 
 
 def new_data(body, model=None):
@@ -83,6 +83,9 @@ class ReferencePhysics:
 
     def global_xy(self, s):
         return np.stack([self.body.global_xy(d) for d in s.datas])
+
+    def global_yaw(self, s):
+        return goal.yaw(np.stack([d.xquat[self.body.global_body_id] for d in s.datas]), np)
 
     def qpos(self, s):
         return np.stack([d.qpos for d in s.datas])

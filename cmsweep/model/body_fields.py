@@ -18,11 +18,21 @@ body.NAME. A field not given keeps the body's own value. Each field acts at one 
   sensor  the description's normalisation of one sensor kind, s_raw = (q - offset) / scale,
           resolved again from the instance's model (a length range or F0 that a field changed).
 
+The insect's legs (leg.*) and torso (torso.*) are fields of any body whose elements are motors on
+hinge joints, each joint's body one capsule (the leg) hanging from one common body with one
+cylinder geom (the torso): mjcf/insect.xml and insect_goal.xml, whose legs are the same included
+file. Their spring constant K and damping are the generic `stiffness` and `damping` (the hips are
+the joints the elements move). Geometry and masses recompile the MJCF, so the capsule's inertia,
+its contact with the floor and the dof inertias are the compiler's; the collision set does not
+change (the same geoms of the same types with the same contype/conaffinity), so MJX takes them as
+batched leaves like any other.
+
 What the bodies cannot express is refused (InputError): muscle.* on bodies without muscles (the
-insect's hips are torque motors), fibre.* on bodies without tendon fibres, sensor.KIND.zero on a
-sensor that is not a muscle length. Not offered: per-element values (every field sets all elements
-alike), armature, friction, contact parameters and the insect's leg geometry (its legs are an
-included file of capsules whose contacts MJX's collision set depends on).
+insect's hips are torque motors), fibre.* on bodies without tendon fibres, leg.* and torso.* on
+bodies without such legs, sensor.KIND.zero on a sensor that is not a muscle length; on mjx, a field
+whose model differs in a static (structure-selecting) leaf of mjx.Model (engine.mjx.variation).
+Not offered: per-element values (every field sets all elements alike), friction and contact
+parameters, the leg capsules' radius.
 """
 
 import copy
@@ -49,6 +59,11 @@ class Field:
 
 def _pos(v):
     return v > 0
+
+
+LEG_GEOMETRY = "geom fromto of the leg capsules: end = start + (L sin(splay), 0, -L cos(splay)) in the leg frame; " \
+    "the torso's starting height (body pos z) moves by the change of the deepest foot's depth, so the feet keep " \
+    "the body's clearance above the floor"
 
 
 FIELDS = {f.name: f for f in (
@@ -82,6 +97,28 @@ FIELDS = {f.name: f for f in (
           "recomputed", "spec", "> 0", _pos),
     Field("fibre.height", "height of those attachments in their link's frame (m; muscle_joint 0.251)",
           "site_pos z of those sites; length ranges recomputed", "spec", "> 0", _pos),
+    Field("leg.length", "length of each leg capsule, hip to foot centre (m; insect 0.15)", LEG_GEOMETRY, "spec",
+          "> 0", _pos),
+    Field("leg.splay", "outward tilt of each leg from the vertical at hip angle 0, in the plane of the hip's "
+          "swing (rad; insect 0.18)", LEG_GEOMETRY, "spec", "(-pi/2, pi/2)", lambda v: abs(v) < math.pi / 2),
+    Field("leg.mass", "mass of each leg capsule (kg; insect 0.067)", "geom mass of the leg capsules; their "
+          "inertia compiled", "spec", "> 0", _pos),
+    Field("leg.axis_angle", "direction of the hip hinge axis in the horizontal plane of the leg frame, measured "
+          "from the rim tangent toward the radial direction (rad; insect 0: axis tangent, the leg swings radially; "
+          "pi/2: axis radial, the leg swings along the rim)", "jnt_axis of the hips = (sin a, cos a, 0) in the "
+          "leg frame (local x radial out, y along the rim)", "spec", "any", lambda v: True),
+    Field("leg.armature", "armature (rotor inertia) of the hip joints (kg m^2; insect 0.0025)",
+          "dof_armature of the hips' dofs", "model", ">= 0", lambda v: v >= 0),
+    Field("leg.limit", "joint limit theta_lim: each hip turns within +-theta_lim (rad; Table 3: 0.8)",
+          "jnt_range of the hips = (-v, v)", "model", "(0, pi]", lambda v: 0 < v <= math.pi),
+    Field("leg.gear", "gear of the element motors: hip torque = gear x command (N m per unit; insect 1). Their "
+          "actuator length, which the insect's angle sensor reads, is then gear x hip angle",
+          "actuator_gear[:, 0] of the element motors", "model", "> 0", _pos),
+    Field("torso.mass", "mass of the torso disc (kg; insect 0.47)", "geom mass of the torso's geom; inertia "
+          "compiled", "spec", "> 0", _pos),
+    Field("torso.radius", "radius of the torso disc; the hips stay on its rim at their azimuths (m; insect 0.2)",
+          "geom size[0] of the torso's cylinder; body pos x, y of the legs scaled to the radius, azimuth kept",
+          "spec", "> 0", _pos),
     Field("sensor.KIND.offset", "the number in the description's offset of sensor KIND: the offset, or its factor "
           "on the named quantity (1 for offset = \"lmax\")", "none (normalisation)", "sensor", "any",
           lambda v: True),
@@ -171,7 +208,7 @@ def _gravity(body, m, v):
 
 
 def _fibre(coordinate):
-    def apply(body, spec, v):
+    def apply(body, spec, v, values):
         for name in _targets(body)["sites"]:
             site = spec.site(name)
             x, y, z = site.pos
@@ -183,11 +220,115 @@ def _fibre(coordinate):
     return apply
 
 
+@functools.lru_cache(maxsize=None)
+def _legs(body):
+    """The insect's legs, or None when the body has none (module docstring): names of the element
+    joints (hips), their bodies and capsule geoms, the torso body and its cylinder geom, and the
+    MJCF's own values that the leg fields start from: per leg the capsule's fromto, its length
+    and splay, the body's pos; the torso's starting pos."""
+    m = body.mj_model
+    if not all(m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT for a in body.actuator_ids):
+        return None
+    joints = [int(m.actuator_trnid[a, 0]) for a in body.actuator_ids]
+    if not all(m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE for j in joints):
+        return None
+    bodies = [int(m.jnt_bodyid[j]) for j in joints]
+    geoms = []
+    for b in bodies:
+        own = [g for g in range(m.ngeom) if m.geom_bodyid[g] == b]
+        if len(own) != 1 or m.geom_type[own[0]] != mujoco.mjtGeom.mjGEOM_CAPSULE:
+            return None
+        geoms.append(own[0])
+    parents = {int(m.body_parentid[b]) for b in bodies}
+    if len(parents) != 1 or 0 in parents:
+        return None
+    torso = parents.pop()
+    torso_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == torso]
+    if len(torso_geoms) != 1 or m.geom_type[torso_geoms[0]] != mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return None
+
+    def name(kind, i):
+        return mujoco.mj_id2name(m, kind, i)
+
+    spec = mujoco.MjSpec.from_file(body.mjcf_path)
+    geom_names = tuple(name(mujoco.mjtObj.mjOBJ_GEOM, g) for g in geoms)
+    fromto = tuple(tuple(float(x) for x in spec.geom(g).fromto) for g in geom_names)
+    if not all(len(f) == 6 and all(math.isfinite(x) for x in f) for f in fromto):
+        return None                  # a capsule given by pos and size: no fromto to edit
+    shape = tuple((math.hypot(f[3] - f[0], f[4] - f[1], f[5] - f[2]), math.atan2(f[3] - f[0], f[2] - f[5]))
+                  for f in fromto)
+    body_names = tuple(name(mujoco.mjtObj.mjOBJ_BODY, b) for b in bodies)
+    torso_name = name(mujoco.mjtObj.mjOBJ_BODY, torso)
+    return {"joints": tuple(name(mujoco.mjtObj.mjOBJ_JOINT, j) for j in joints), "bodies": body_names,
+            "geoms": geom_names, "fromto": fromto, "shape": shape,
+            "pos": tuple(tuple(float(x) for x in spec.body(b).pos) for b in body_names),
+            "torso": torso_name, "torso_geom": name(mujoco.mjtObj.mjOBJ_GEOM, torso_geoms[0]),
+            "torso_pos": tuple(float(x) for x in spec.body(torso_name).pos)}
+
+
+def leg_fromto(start, length, splay):
+    """A leg capsule's fromto: from `start` (the hip end), `length` long, tilted `splay` outward
+    (leg-frame x) from straight down."""
+    x, y, z = start
+    return [x, y, z, x + length * math.sin(splay), y, z - length * math.cos(splay)]
+
+
+def _leg_shape(body, spec, v, values):
+    # leg.length and leg.splay write the same fromto: each call writes it from both values (the
+    # MJCF's own for the one not given), so the order of the two calls does not matter
+    legs = _legs(body)
+    depth = own_depth = -math.inf
+    for g, f, (length, splay) in zip(legs["geoms"], legs["fromto"], legs["shape"]):
+        new = leg_fromto(f[:3], values.get("leg.length", length), values.get("leg.splay", splay))
+        spec.geom(g).fromto = new
+        depth, own_depth = max(depth, -new[5]), max(own_depth, -f[5])
+    x, y, z = legs["torso_pos"]
+    spec.body(legs["torso"]).pos = [x, y, z + (depth - own_depth)]
+
+
+def _leg_mass(body, spec, v, values):
+    for g in _legs(body)["geoms"]:
+        spec.geom(g).mass = v
+
+
+def _leg_axis(body, spec, v, values):
+    for j in _legs(body)["joints"]:
+        spec.joint(j).axis = [math.sin(v), math.cos(v), 0.0]
+
+
+def _torso_mass(body, spec, v, values):
+    spec.geom(_legs(body)["torso_geom"]).mass = v
+
+
+def _torso_radius(body, spec, v, values):
+    legs = _legs(body)
+    geom = spec.geom(legs["torso_geom"])
+    geom.size = [v, geom.size[1], geom.size[2]]
+    for b, (x, y, z) in zip(legs["bodies"], legs["pos"]):
+        r = math.hypot(x, y)
+        spec.body(b).pos = [x * v / r, y * v / r, z]
+
+
+def _leg_armature(body, m, v):
+    m.dof_armature[_targets(body)["dofs"]] = v
+
+
+def _leg_limit(body, m, v):
+    m.jnt_range[_targets(body)["joints"]] = (-v, v)
+
+
+def _leg_gear(body, m, v):
+    m.actuator_gear[body.actuator_ids, 0] = v
+
+
 APPLY = {"damping": _joints("dof_damping"), "stiffness": _joints("jnt_stiffness"), "mass_scale": _scale_mass,
          "inertia_scale": _scale_inertia, "gravity": _gravity, "muscle.force": _muscle(2),
          "muscle.range_lo": _muscle(0), "muscle.range_hi": _muscle(1), "muscle.lmin": _muscle(4),
          "muscle.lmax": _muscle(5), "muscle.vmax": _muscle(6), "muscle.tau_act": _muscle(0, "dyn"),
-         "muscle.tau_deact": _muscle(1, "dyn"), "fibre.radius": _fibre("radius"), "fibre.height": _fibre("height")}
+         "muscle.tau_deact": _muscle(1, "dyn"), "fibre.radius": _fibre("radius"), "fibre.height": _fibre("height"),
+         "leg.length": _leg_shape, "leg.splay": _leg_shape, "leg.mass": _leg_mass, "leg.axis_angle": _leg_axis,
+         "leg.armature": _leg_armature, "leg.limit": _leg_limit, "leg.gear": _leg_gear,
+         "torso.mass": _torso_mass, "torso.radius": _torso_radius}
 
 
 # --- checking a set of values ------------------------------------------------------------------
@@ -219,6 +360,9 @@ def _applies(body, name, field):
         raise InputError(f"body field {name}: model {body.name} has no muscles among its elements")
     if name.startswith("fibre.") and not t["sites"]:
         raise InputError(f"body field {name}: model {body.name} has no tendon fibres among its elements")
+    if name.split(".")[0] in ("leg", "torso") and _legs(body) is None:
+        raise InputError(f"body field {name}: model {body.name} has no insect legs (element motors on hinges of "
+                         f"capsule legs hanging from one cylinder torso)")
     if name in ("damping", "stiffness") and not len(t["joints"]):
         raise InputError(f"body field {name}: model {body.name}'s elements move no joint")
     if field.stage == "sensor":
@@ -282,8 +426,9 @@ def build(body, key, edit_spec=None):
         stages[template(n).stage].append((n, v))
     if stages["spec"] or edit_spec:
         spec = mujoco.MjSpec.from_file(body.mjcf_path)
+        values = dict(stages["spec"])
         for n, v in stages["spec"]:
-            APPLY[n](body, spec, v)
+            APPLY[n](body, spec, v, values)
         if edit_spec:
             edit_spec(spec)
             ranges = instance_model(body, tuple(stages["spec"])).actuator_lengthrange

@@ -17,6 +17,12 @@ class Trace:
     contact: np.ndarray     # (..., n_steps) physics substeps of step n with a contact (penetration)
     diverged: np.ndarray    # (...,) bool: a non-finite or reset state appeared
     lyap_true: np.ndarray   # (...,) maximal exponent of the whole system per chaos step (NaN if not computed)
+    # (..., n_steps) heading of the global body about z (rad), model.goal.yaw of its orientation
+    # (xquat) read at the instant xy is: the torso's for the insect, the upper link's for the muscle
+    # joint. Wrapped to (-pi, pi] (atan2), not unwrapped: np.unwrap along the step axis gives the
+    # accumulated turn (a chaos step turns the body far less than pi). NaN from the step an
+    # instance diverged, as xy. None in traces saved before it was recorded.
+    yaw: np.ndarray = None
 
 
 def stack_traces(traces):

@@ -3,14 +3,18 @@ anyone who wants to look at runs without simulating them again.
 
 One row per instance, in instances.parquet's order, keyed by (cell, ic):
   x, y     the global variable after every chaos step, float32 (steps values each)
+  yaw      the global body's heading about z after every chaos step (rad, wrapped to (-pi, pi]:
+           Trace.yaw), float32; all null in files written before it was recorded, which read()
+           returns as NaN (a traces file of such chunks and newer ones merges: read_table adds
+           the null column)
   u_out    the element outputs over the last U_OUT_STEPS chaos steps, float32, step-major
            (U_OUT_STEPS x N values: step k's N outputs, then step k + 1's), the window in which
            n_clusters counts synchronised elements (measures/clusters.py)
 A diverged instance's values are NaN from the step it diverged. The file's metadata (key
 'cmsweep') holds the sweep's configuration, `steps`, `n_elements` and `u_out_first_step` (the
 chaos step of u_out's first row). At full resolution (26,010 instances x 310 steps, 12 elements)
-x and y take 26,010 x 310 x 2 x 4 B = 64.5 MB and u_out 26,010 x 50 x 12 x 4 B = 62.4 MB before
-compression.
+x and y take 26,010 x 310 x 2 x 4 B = 64.5 MB, yaw 32.3 MB and u_out 26,010 x 50 x 12 x 4 B =
+62.4 MB before compression.
 
 A sweep writes one traces file per chunk beside the chunk's rows (chunks/traces-NNNNN.parquet,
 before the chunk file itself, so that a finished chunk always has its traces) and merges them.
@@ -42,9 +46,11 @@ def table(rows, trace):
         values = np.ascontiguousarray(values)
         return pa.FixedSizeListArray.from_arrays(pa.array(values.reshape(-1)), values.shape[1])
 
+    yaw = (np.full((n, steps), np.nan, np.float32) if getattr(trace, "yaw", None) is None
+           else np.asarray(trace.yaw, dtype=np.float32))
     return pa.table({"cell": pa.array([r["cell"] for r in rows], pa.int32()),
                      "ic": pa.array([r["ic"] for r in rows], pa.int32()),
-                     "x": fixed(xy[:, :, 0]), "y": fixed(xy[:, :, 1]), "u_out": fixed(tail)})
+                     "x": fixed(xy[:, :, 0]), "y": fixed(xy[:, :, 1]), "yaw": fixed(yaw), "u_out": fixed(tail)})
 
 
 def metadata(tab, **extra):
@@ -62,14 +68,19 @@ def write(tab, path, meta):
 
 
 def read_table(path):
-    """(pyarrow Table, its metadata dict); OSError or pyarrow/JSON errors if it is not one."""
+    """(pyarrow Table, its metadata dict); OSError or pyarrow/JSON errors if it is not one. A
+    file written before yaw was recorded gets a null yaw column (after y), so that its table
+    concatenates with newer ones."""
     tab = pq.read_table(path)
     meta = json.loads((tab.schema.metadata or {})[b"cmsweep"])
+    if "yaw" not in tab.column_names and "x" in tab.column_names:
+        kind = tab.schema.field("x").type
+        tab = tab.add_column(tab.column_names.index("y") + 1, "yaw", pa.nulls(tab.num_rows, kind))
     return tab, meta
 
 
 def read(path):
-    """traces.parquet as arrays: {cell, ic: (n,), xy: (n, steps, 2), u_out: (n, W, N),
+    """traces.parquet as arrays: {cell, ic: (n,), xy: (n, steps, 2), yaw: (n, steps), u_out: (n, W, N),
     u_out_first_step, meta}. A missing or unreadable file is an InputError."""
     path = pathlib.Path(path)
     if path.is_dir():
@@ -90,6 +101,12 @@ def arrays(tab, meta):
         return tab.column(name).combine_chunks().flatten().to_numpy(zero_copy_only=False)
 
     xy = np.stack([values("x").reshape(n, steps), values("y").reshape(n, steps)], axis=-1)
-    return {"cell": tab.column("cell").to_numpy(), "ic": tab.column("ic").to_numpy(), "xy": xy,
+    yaw = np.full((n, steps), np.nan, np.float32)
+    if "yaw" in tab.column_names:
+        col = tab.column("yaw").combine_chunks()
+        rows = np.asarray(col.is_valid())          # null rows: files written before yaw was recorded
+        if rows.any():
+            yaw[rows] = col.filter(col.is_valid()).flatten().to_numpy(zero_copy_only=False).reshape(-1, steps)
+    return {"cell": tab.column("cell").to_numpy(), "ic": tab.column("ic").to_numpy(), "xy": xy, "yaw": yaw,
             "u_out": values("u_out").reshape(n, -1, n_el), "u_out_first_step": meta["u_out_first_step"],
             "meta": meta}
