@@ -76,3 +76,24 @@ def test_a_trace_saved_without_yaw_still_loads():
     assert old.yaw is None
     again = stack_traces([unstack_trace(old, i) for i in range(n)])
     assert again.yaw is None and again.xy.shape == (n, T, 2)
+
+
+@pytest.mark.parametrize("preset", ["fig14", "fig16"])       # the insect, the goal robot
+def test_the_rows_of_mobile_bodies_hold_the_leg_measures_with_the_yaw(preset):
+    from cmsweep.measures import legs, table
+    body, setup, plist = _setup(preset, 60)
+    trace = simulate(body, setup, plist, "mujoco")
+    out = table.analyse(trace, body.tc, body)
+    assert set(legs.COLUMNS) <= set(out) and list(out) == list(table.columns(body))
+    bad = np.asarray(trace.diverged)
+    want = legs.analyse_legs(trace.xy, trace.u_out, body.tc, legs.leg_azimuth(body), bad, yaw=trace.yaw)
+    for k in legs.COLUMNS:
+        np.testing.assert_array_equal(out[k], want[k], err_msg=k)
+    if body.goal is not None:
+        assert set(legs.GOAL_COLUMNS) <= set(out)
+        heading = legs.analyse_heading(body.goal, trace.xy, body.tc)
+        for k in legs.GOAL_COLUMNS:
+            np.testing.assert_array_equal(out[k], heading[k], err_msg=k)
+    # a trace saved before the yaw was recorded: the same columns, the torso frame taken as the world's
+    old = table.analyse(dataclasses.replace(trace, yaw=None), body.tc, body)
+    assert list(old) == list(out)

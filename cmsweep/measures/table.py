@@ -16,13 +16,15 @@ holds besides the parameters.
                                                      y move less than motion.STILL peak to peak
   n_clusters                                         element clusters at the end (clusters.py)
   diverged                                           a non-finite state appeared; measures NaN
-Mobile bodies (a free-floating global body: the insect) add locomotion.COLUMNS, goal-directed
-bodies also locomotion.GOAL_COLUMNS; `columns(body)` lists what a body's rows hold.
+Mobile bodies (a free-floating global body: the insect) add locomotion.COLUMNS and legs.COLUMNS
+(with the trace's yaw, where it has one, for the direction of travel in the torso frame),
+goal-directed bodies also locomotion.GOAL_COLUMNS and legs.GOAL_COLUMNS; `columns(body)` lists what
+a body's rows hold.
 """
 
 import numpy as np
 
-from cmsweep.measures import locomotion
+from cmsweep.measures import legs, locomotion
 from cmsweep.measures.batch import map_runs
 from cmsweep.measures.clusters import count_clusters
 from cmsweep.measures.motion import STILL
@@ -51,9 +53,9 @@ def is_mobile(body):
 def columns(body):
     cols = COLUMNS
     if body is not None and is_mobile(body):
-        cols += locomotion.COLUMNS
+        cols += locomotion.COLUMNS + legs.COLUMNS
     if body is not None and body.goal is not None:
-        cols += locomotion.GOAL_COLUMNS
+        cols += locomotion.GOAL_COLUMNS + legs.GOAL_COLUMNS
     return cols
 
 
@@ -110,6 +112,10 @@ def analyse(trace, tc, body=None):
     out["diverged"] = bad
     if body is not None and is_mobile(body):
         out |= locomotion.analyse_locomotion(xy, u_out, tc, bad)
+        yaw = getattr(trace, "yaw", None)        # None in traces saved before it was recorded
+        out |= legs.analyse_legs(xy, np.asarray(trace.u_out), tc, legs.leg_azimuth(body), bad,
+                                 yaw=None if yaw is None else np.asarray(yaw, np.float64))
     if body is not None and body.goal is not None:
         out |= locomotion.analyse_goal(body.goal, np.where(bad[:, None, None], np.nan, xy), tc)
+        out |= legs.analyse_heading(body.goal, np.where(bad[:, None, None], np.nan, xy), tc)
     return {k: out[k] for k in columns(body)}
