@@ -73,3 +73,16 @@ def test_mjx_grid_rows_match_the_fixture_within_float32(tmp_path):
     np.testing.assert_allclose(got[floats].to_numpy(), want[floats].to_numpy(), rtol=1e-3, atol=2e-4)
     others = [c for c in want.columns if c not in floats]
     pd.testing.assert_frame_equal(got[others], want[others])
+
+
+def test_rows_do_not_depend_on_the_chunk_size(tmp_path):
+    """An instance's row, the twin exponent included, is the same whatever chunk it ran in."""
+    import pandas as pd
+    from cmsweep.cli import main
+    args = ["grid", "--preset", "fig4", "--a", "1.5,1.6", "--eps", "0.1,0.3", "--ics", "2", "--steps", "60",
+            "--backend", "mujoco", "--quiet", "--no-explore"]
+    assert main(args + ["--chunk", "3", "--out", str(tmp_path / "c3")]) == 0
+    assert main(args + ["--chunk", "8", "--out", str(tmp_path / "c8")]) == 0
+    a, b = (pd.read_parquet(tmp_path / d / "instances.parquet") for d in ("c3", "c8"))
+    pd.testing.assert_frame_equal(a, b)
+    assert a["lyap_true"].notna().all()

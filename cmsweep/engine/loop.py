@@ -115,7 +115,7 @@ def columns(params_list, repeat=1):
 
 def run_lanes(phys, body, setup, params_list, tangent=False):
     """The closed loop of a NumPy adapter for every instance of params_list at once. With
-    tangent=True every instance gets a twin lane TWIN_DISTANCE away in a random direction (fixed
+    tangent=True every instance gets a twin lane TWIN_DISTANCE away in one random direction (fixed
     seed), renormalised after every chaos step: the mean log stretch from step TANGENT_SKIP on is
     the finite-difference Benettin estimate of the whole system's maximal exponent, an
     independent check of the MJX path's jvp exponent. With reading "older" the previous reading
@@ -129,7 +129,9 @@ def run_lanes(phys, body, setup, params_list, tangent=False):
     width = 2 * N if older else N               # element columns of the state: u (and s_prev)
     state = phys.initial_state(lanes)
     if tangent:
-        v = np.random.default_rng(0).normal(size=(n, phys.physical(state).shape[1] + width))
+        # one direction for every instance (fixed seed), as the jvp path's: an instance's exponent
+        # must not depend on where it sits in a batch or chunk
+        v = np.random.default_rng(0).normal(size=(1, phys.physical(state).shape[1] + width)).repeat(n, axis=0)
         v *= TWIN_DISTANCE / np.linalg.norm(v, axis=1, keepdims=True)
         state = phys.set_twins(state, n, v[:, :-width])
         u = np.concatenate([u, u + v[:, -width:][:, :N]])
