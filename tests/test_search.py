@@ -201,3 +201,10 @@ def test_a_candidate_is_judged_the_same_alone_or_in_a_generation():
     committed = evaluate(claims, [{}], [3, 4], "mujoco")[0]         # the empty candidate is the committed model
     same = evaluate(claims, [{"body.damping": 0.24, "reading": "same"}], [3, 4], "mujoco")[0]
     assert {k: j.measured for k, j in committed.items()} == {k: j.measured for k, j in same.items()}
+
+
+def test_a_tc_choice_keeps_whole_physics_steps_and_the_claims_duration():
+    fig14 = next(c for c in CLAIMS if c.key == "fig14")
+    _, setup, _ = configure(fig14, {"tc": 0.2349})
+    assert setup.tc == pytest.approx(0.23) and setup.n_steps == round(353 * 0.17 / 0.23)
+    assert configure(fig14, {})[1].tc is None

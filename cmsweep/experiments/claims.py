@@ -213,11 +213,14 @@ CLAIMS = (
           "stable direction", "fig14", steady_locomotion, steps=353),
     # the paper gives no duration for Fig. 16; 1765 chaos steps = 300 s (7.07 m at the 0.02-0.06 m/s
     # the walkers reach needs 120-350 s)
-    Claim("fig16", "Fig. 16", "goal-directed insect: reaches the goal (-5, -5) from (0, 0)",
-          "fig16", reaches_goal, steps=1765),
+    Claim("fig16", "Fig. 16", "goal-directed insect, four legs frozen as the paper's: reaches the goal (-5, -5) "
+          "from (0, 0)", "fig16", reaches_goal, model="insect_goal_4", steps=1765),
+    Claim("fig16_2legs", "Fig. 16", "goal-directed insect with two legs frozen (not the paper's four): reaches "
+          "the goal", "fig16", reaches_goal, steps=1765),
 )
 
-# The muscle joint's ten claims (section 3.1): what a search of the muscle joint is judged on.
+# The muscle joint's ten claims (section 3.1) and the insect's three (section 3.2, at the paper's
+# a and with its four frozen legs): what the searches are judged on.
 MUSCLE_CLAIMS = ("fig3", "fig4", "fig5", "fig6", "fig9_1.3", "fig9_1.5", "fig9_1.6", "fig9_1.75", "fig10", "fig12")
 
 
@@ -269,3 +272,4 @@ MAP_CLAIMS = (
     MapClaim("fig7_persistent", "Sec. 4", "each behaviour pattern persists over a range of the parameter space",
              class_persists),
 )
+INSECT_CLAIMS = ("insect_nofb", "fig14", "fig16")

@@ -6,6 +6,7 @@ A candidate is a dict of free choices (experiments.search's keys):
                   claim runs on (the variants askew, disproportionate and obstacle are the base
                   body plus their own changes, so a body quantity changes all of them alike)
   "reading"       the update rule's reading of the sensor (Setup.reading: "same" or "older")
+  "tc"            the chaos period Tc (s), taken to the nearest whole number of physics steps
   "CLAIM.rule", "CLAIM.eps", "CLAIM.a"   a setting of one claim only (Fig. 6's rule and eps, say)
 The empty candidate is the committed model as the presets and claims give it.
 
@@ -46,7 +47,13 @@ def configure(claim, candidate, model=None):
         e = dataclasses.replace(e, a=float(own["a"]))
     if "rule" in own:
         e = dataclasses.replace(e, rule=str(own["rule"]))
-    setup = Setup(e.model, e.rule, e.sensor, claim.steps, reading=str(candidate.get("reading", "same")))
+    tc, steps = None, claim.steps
+    if "tc" in candidate:               # Tc must be whole physics steps (model.body.load_body) ...
+        own = load_body(e.model)
+        dt = own.mj_model.opt.timestep
+        tc = round(max(1, round(float(candidate["tc"]) / dt)) * dt, 12)
+        steps = max(1, round(claim.steps * own.tc / tc))        # ... and the claim keeps its duration in seconds
+    setup = Setup(e.model, e.rule, e.sensor, steps, tc=tc, reading=str(candidate.get("reading", "same")))
     body = {name: v for k, v in candidate.items() for scope, name in [split_key(k)] if scope == "body"}
     return e, setup, body
 
@@ -90,8 +97,8 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False):
     for k, cand in enumerate(candidates):
         judged = {}
         for ci, claim in enumerate(claims):
-            e, _, _ = configure(claim, cand)
-            body = load_body(e.model)
+            _, setup, _ = configure(claim, cand)
+            body = load_body(setup.model, setup.tc)
             share, measured = claim.predicate(body, runs[ci, "main", k], runs.get((ci, "baseline", k)))
             judged[claim.key] = Judged(float(share), measured, runs[ci, "main", k] if keep_runs else [])
         out.append(judged)

@@ -105,9 +105,11 @@ def _check_key(key, spec, known_field):
             raise InputError(f"space: unknown body quantity {name!r} (model/body_fields.py lists them)")
         return
     if scope == "":
-        if name != "reading":
-            raise InputError(f"space: unknown choice {key!r}; expected body.NAME, reading or CLAIM.{{rule,eps,a}}")
-        if set(spec.get("values", ())) - set(READINGS):
+        if name not in ("reading", "tc"):
+            raise InputError(f"space: unknown choice {key!r}; expected body.NAME, reading, tc or CLAIM.{{rule,eps,a}}")
+        if name == "tc" and (spec.get("values") or float(spec.get("range", [1])[0]) <= 0):
+            raise InputError("space: tc takes a positive range")
+        if name == "reading" and set(spec.get("values", ())) - set(READINGS):
             raise InputError(f"space: reading values must be among {', '.join(READINGS)}")
         return
     if scope not in {c.key for c in CLAIMS}:
