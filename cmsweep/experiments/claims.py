@@ -18,7 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 from cmsweep.experiments.presets import PRESETS
-from cmsweep.measures import locomotion
+from cmsweep.measures import legs, locomotion
 from cmsweep.measures.clusters import count_clusters
 from cmsweep.measures.motion import direction, direction_switches, motion_type, straightness
 from cmsweep.measures.order import angle_between, classify
@@ -165,8 +165,15 @@ def steady_locomotion(body, runs, baseline):
     onset = loc["locomotion_onset_s"]
     ok = onset <= INSECT_ONSET_S
     steady = np.isfinite(onset)
+    batch = stack_traces(runs)
+    kick = legs.analyse_legs(batch.xy, batch.u_out, body.tc, legs.leg_azimuth(body), np.asarray(batch.diverged, bool),
+                             yaw=batch.yaw)
+    hind = kick["n_hind_sync"][steady]
+    # the paper's "synchronizing the 3 or 4 hind legs and kicking the ground with them"
+    hind_text = (f", kicking group of 3-4 legs all behind the heading in {int(np.sum((hind >= 3) & (hind <= 4) & (kick['hind_share'][steady] == 1)))}"
+                 f"/{int(steady.sum())} walkers" if steady.any() else "")
     walkers = (f" (median onset {np.median(onset[steady]):.1f} s, speed {np.median(loc['speed'][steady]):.3f} m/s, "
-               f"largest synchronised leg group {int(np.median(loc['largest_leg_group'][steady]))})"
+               f"largest synchronised leg group {int(np.median(loc['largest_leg_group'][steady]))}{hind_text})"
                if steady.any() else "")
     return np.mean(ok), (f"steady locomotion from <= {INSECT_ONSET_S:.0f} s in {int(ok.sum())}/{n} ICs, "
                          f"at any time in {int(steady.sum())}/{n}{walkers}; largest leg group over all ICs: "

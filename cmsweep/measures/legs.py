@@ -8,15 +8,13 @@ Inputs: xy (B, T, 2) the torso's centre of mass per chaos step, u_out (B, T, N) 
 outputs, tc (s per chaos step), azimuth (N,) the direction of each element's leg in the torso
 frame (`leg_azimuth(body)`), optionally yaw (B, T) the torso's heading about z per chaos step.
 
-The torso's yaw is not in the Trace. Without it, "hind" is taken relative to the direction of
-travel in the world frame under the ASSUMPTION that the torso keeps its initial orientation
-(yaw = 0, torso frame = world frame). That assumption is wrong by the torso's accumulated
-rotation: on reference-backend runs of Fig. 14 (8 ICs) the largest |yaw| was 19-78 degrees
-within the first 200 steps and 48-159 degrees within 600, i.e. one to five leg spacings (30
-degrees). On the 4 walking runs of those 600-step runs the true yaw gives hind_share 1 in all
-four (ICs 0, 1, 2, 6); yaw = 0 gives 0.75, 0.44, 1.0, 1.0. Pass `yaw` to remove the assumption; the minimal
-trace addition for it is one float per chaos step, `model.goal.yaw` of the torso's free-joint
-quaternion, recorded beside xy (NaN for bodies without a free root).
+The torso's yaw (Trace.yaw) matters: without it, "hind" would be taken relative to the direction
+of travel in the world frame as if the torso kept its initial orientation, which is wrong by its
+accumulated rotation (on reference-backend runs of Fig. 14, 8 ICs, the largest |yaw| was 19-78
+degrees within the first 200 steps and 48-159 within 600: one to five leg spacings of 30
+degrees; on the 4 walking runs the true yaw gives hind_share 1 in all four, yaw = 0 gives 0.75,
+0.44, 1.0, 1.0). measures.table passes the trace's yaw; yaw None (traces saved without it) falls
+back to yaw = 0.
 
 Late window: the last LATE_STEPS = locomotion.SYNC_STEPS (100, 17 s at Tc = 0.17 s) chaos steps,
 the window in which locomotion.py groups legs; shorter runs use all their steps.
