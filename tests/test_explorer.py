@@ -44,7 +44,7 @@ def fill(template, data, cell_row, k):
     """A command template of the page filled for instance k of a cell row, as the page fills it."""
     cells, inst = data["cells"]["data"], data["instances"]["data"]
     i = cells["_first"][cell_row] + k
-    values = {p: cells[p][cell_row] for p in data["params"]}
+    values = {p.replace(".", "__"): cells[p][cell_row] for p in data["params"]}
     values |= {"cell": cells["cell"][cell_row], "ic": inst["ic"][i], "seed": inst["seed"][i]}
     return template.format(**values)
 
@@ -251,3 +251,21 @@ def test_no_explore_writes_no_page_and_explore_builds_the_same_page_later(sweep_
     pd.testing.assert_frame_equal(pd.read_parquet(out / "instances.parquet"), pd.read_parquet(sweep_dir / "instances.parquet"))
     assert main(["explore", str(out)]) == 0
     assert page_parts(out / "explore.html")[0]["cells"] == page_parts(sweep_dir / "explore.html")[0]["cells"]
+
+
+def test_a_body_axis_is_a_parameter_of_the_page(tmp_path, monkeypatch):
+    """A swept body quantity is an axis of the maps and a flag of the page's run line, which
+    reproduces the stored trace; the reading goes into the line too."""
+    out = tmp_path / "body"
+    assert main(["grid", "--a", "1.5", "--eps", "0.1", "--body.damping", "0.15,0.3", "--reading", "older",
+                 "--ics", "1", "--steps", str(STEPS), "--quiet", "--backend", "mujoco", "--out", str(out)]) == 0
+    data, _ = page_parts(out / "explore.html")
+    assert [a["key"] for a in data["axes"]][:1] == ["body.damping"] and "body.damping" in data["params"]
+    row = data["cells"]["data"]["body.damping"].index(0.3)
+    cmd = fill(data["commands"]["run"], data, row, 0)
+    assert "--body.damping 0.3" in cmd and "--reading older" in cmd
+    monkeypatch.chdir(tmp_path)
+    assert main(shlex.split(cmd)[3:] + ["--no-plot"]) == 0
+    run = pd.read_parquet(next(tmp_path.glob("*.parquet")))
+    tr = trace_files.read(out)
+    np.testing.assert_array_equal(run[["x", "y"]].to_numpy().astype(np.float32), tr["xy"][row])

@@ -189,7 +189,7 @@
 
   function commandValues(j, i) {
     const v = { cell: C.cell[j], ic: I.ic[i], seed: I.seed[i] };
-    for (const k of D.params) v[k] = C[k][j];
+    for (const k of D.params) v[k.replace(/\./g, "__")] = C[k][j];     // explorer.py's placeholder()
     return v;
   }
 

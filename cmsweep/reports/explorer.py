@@ -122,12 +122,12 @@ def page(instances, cells, traces, meta, config):
         record, blob = encode_traces(instances, cells, traces, meta)
     numeric = [c for c in cells.columns if c not in ("cell", "_first", "_n")
                and pd.api.types.is_numeric_dtype(cells[c]) and not pd.api.types.is_bool_dtype(cells[c])
-               and c not in GRID_KEYS]
+               and c not in param_keys(cells)]
     menu = [c for c in numeric if cells[c].nunique(dropna=True) > 0] + ["majority_class"]
     data = {
         "setup": setup,
         "axes": axes,
-        "params": [k for k in GRID_KEYS if k in cells],
+        "params": param_keys(cells),
         "cells": _columns(cells),
         "instances": _columns(instances[_instance_columns(instances)]),
         "maps": [{"column": c, "title": t} for c, t in MAPS if c in cells],
@@ -157,7 +157,7 @@ def page(instances, cells, traces, meta, config):
 def swept_axes(cells):
     """The quantities that vary over the cells, each {key, label, values}; eps1 and eps2 that are
     equal in every cell are one axis (key eps1, label eps1 = eps2)."""
-    varied = [k for k in GRID_KEYS if k in cells and cells[k].nunique() > 1]
+    varied = [k for k in param_keys(cells) if cells[k].nunique() > 1]
     tied = "eps1" in varied and "eps2" in varied and bool((cells["eps1"] == cells["eps2"]).all())
     axes = []
     for k in varied:
@@ -180,9 +180,19 @@ def _constant(df, col):
     return v.item() if hasattr(v, "item") else v
 
 
+def param_keys(cells):
+    """The parameters of a sweep's cells: the grid keys and the swept body quantities (body.NAME)."""
+    return [k for k in GRID_KEYS if k in cells] + sorted(c for c in cells.columns if c.startswith("body."))
+
+
+def placeholder(key):
+    """A parameter's name in the command templates: letters, digits and _ (body.damping -> body__damping)."""
+    return key.replace(".", "__")
+
+
 def _instance_columns(instances):
     known = [c for c in INSTANCE_COLUMNS if c in instances]
-    extra = [c for c in instances.columns if c not in known and c not in SETUP_COLUMNS]
+    extra = [c for c in instances.columns if c not in known and c not in SETUP_COLUMNS and not c.startswith("body.")]
     return known + extra
 
 
@@ -198,7 +208,7 @@ def _columns(df):
             out[c] = [int(v) for v in s]
         elif pd.api.types.is_float_dtype(s):
             v = s.to_numpy(dtype=np.float64)
-            keep = c in GRID_KEYS      # parameters exactly: the command lines re-run them
+            keep = c in GRID_KEYS or c.startswith("body.")     # parameters exactly: the command lines re-run them
             out[c] = [None if not math.isfinite(x) else (x if keep else _round(x)) for x in v.tolist()]
         else:
             out[c] = [None if (isinstance(v, float) and not math.isfinite(v)) else str(v) for v in s]
@@ -278,22 +288,23 @@ def commands(config, axes, cells):
     """Command-line templates that re-run one instance: {run, render}, with {name} placeholders
     for the cell's parameters, {seed}, {ic} and {cell}, filled in by the page (and by str.format).
     The fixed parameters are written out, so the command needs no spec file."""
-    varied = {k for k in GRID_KEYS if k in cells and cells[k].nunique() > 1}
+    params = param_keys(cells)
+    varied = {k for k in params if cells[k].nunique() > 1}
 
     def value(k):
-        return "{" + k + "}" if k in varied else repr(float(cells[k].iloc[0]))
+        return "{" + placeholder(k) + "}" if k in varied else repr(float(cells[k].iloc[0]))
 
-    params = [k for k in GRID_KEYS if k in cells]
-    setup = [(k, config.get(k)) for k in ("model", "rule", "sensor", "steps", "tc") if config.get(k) is not None]
+    setup = [(k, config.get(k)) for k in ("model", "rule", "sensor", "steps", "tc", "reading")
+             if config.get(k) is not None]
     backend = config.get("backend")
     if backend not in BACKENDS:       # none recorded, or an older name ("cpu": the batched MuJoCo C)
         backend = "mujoco"
     run = ["python -m cmsweep run"] + [f"--{k} {v}" for k, v in setup]
-    run += [f"--{k.replace('_', '-')} {value(k)}" for k in params]
+    run += [f"--{k if k.startswith('body.') else k.replace('_', '-')} {value(k)}" for k in params]
     run += ["--seed {seed}", f"--backend {backend}", "--out cell{cell}_ic{ic}.parquet"]
     toml = [f'{k} = "{v}"' if isinstance(v, str) else f"{k} = {v}" for k, v in setup]
     toml += [f"seed = {config.get('seed') if config.get('seed') is not None else '{seed}'}"]
-    toml += [f"{k} = {value(k)}" for k in params]
+    toml += [f'"{k}" = {value(k)}' if k.startswith("body.") else f"{k} = {value(k)}" for k in params]
     ic = "{ic}" if config.get("seed") is not None else "0"
     render = ("printf '%s\\n' " + " ".join(f"'{line}'" for line in toml) + " > cell{cell}.toml && "
               f"python -m cmsweep render --spec cell{{cell}}.toml --ic {ic} --out cell{{cell}}_ic{{ic}}.gif")
