@@ -81,8 +81,8 @@ def write_summary(out, space, table, config):
     for c in cols:
         per_claim.append(f"| {c[6:]} | {table[c].max():.2f} | {int((table[c] >= REPRODUCED).sum())} | {row[c]:.2f} |")
     text = ["# Search", "", *_volume(space, table, config), "",
-            f"Best candidate (score {row['score']:.2f} of {len(cols)}, {int(row['n_reproduced'])} claims at >= "
-            f"{REPRODUCED:.0%} of the search's ICs): " + ", ".join(f"`{k} = {v:.4g}`" if isinstance(v, float)
+            f"Best candidate (score {row['score']:.2f} of {len(cols)}; claims at >= {REPRODUCED:.0%} of the "
+            f"search's ICs: {int(row['n_reproduced'])} of {len(cols)}): " + ", ".join(f"`{k} = {v:.4g}`" if isinstance(v, float)
                                                              else f"`{k} = {v}`" for k, v in best.items()), "",
             "These shares are on the search's own seeds; the verdict is `reproduce --choices best.json` on "
             "held-out seeds.", "", *per_claim, "", "![trade-offs](tradeoffs.png)", ""]
