@@ -68,10 +68,10 @@ def test_goal_commands_weight_opposite_and_perpendicular_legs_frozen(insect_goal
     # goal at -135 deg: the weight goes to +45 deg; legs at azimuth 120, 150, 300, 330 deg freeze
     assert target == pytest.approx(math.pi / 4)
     assert sorted(np.flatnonzero(lock)) == [4, 5, 10, 11]
-    # the body's 2 frozen legs: turned by 15 degrees, the goal is at -150 deg in the torso frame and
-    # the legs exactly perpendicular to it are 4 (120 deg) and 10 (300 deg); numpy and jax agree
-    g = insect_goal.goal
-    assert g.n_frozen == 2
+    # two frozen legs (insect_goal_2legs): turned by 15 degrees, the goal is at -150 deg in the torso
+    # frame and the legs exactly perpendicular to it are 4 (120 deg) and 10 (300 deg); numpy and jax agree
+    assert insect_goal.goal.n_frozen == 4                               # the body as the paper's
+    g = dataclasses.replace(insect_goal.goal, n_frozen=2)
     half = math.radians(15) / 2
     qpos[g.torso_qpos + 3: g.torso_qpos + 7] = [math.cos(half), 0, 0, math.sin(half)]
     t_np, l_np = goal.commands(g, qpos, np.zeros(2), np)
@@ -100,7 +100,7 @@ def test_unknown_freeze_rule_is_a_body_error(tmp_path, monkeypatch):
     from cmsweep.model import body as bodies
     for f in ("insect_goal.toml", "insect_goal.xml", "insect_legs.xml"):
         text = (bodies.MJCF_DIR / f).read_text()
-        (tmp_path / f).write_text(text.replace("n_frozen = 2", 'n_frozen = 2\nfreeze = "sideways"'))
+        (tmp_path / f).write_text(text.replace("n_frozen = 4", 'n_frozen = 4\nfreeze = "sideways"'))
     monkeypatch.setattr(bodies, "MJCF_DIR", tmp_path)
     with pytest.raises(bodies.BodyError, match="freeze must be one of"):
         bodies.load_body.__wrapped__("insect_goal")

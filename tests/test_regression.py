@@ -17,9 +17,11 @@ SWEEPS = pathlib.Path(__file__).parent.parent / "sweeps"
 GRIDS = {
     "grid_fig4": ["--preset", "fig4", "--a", "1.5,1.6", "--eps", "0.1,0.3"],
     "grid_fig12": ["--spec", str(SWEEPS / "fig12.toml")],              # a scripted obstacle
-    "grid_fig16": ["--spec", str(SWEEPS / "fig16.toml")],              # contacts, the goal controller
+    # contacts, the goal controller; recorded on the goal robot with two frozen legs
+    "grid_fig16": ["--spec", str(SWEEPS / "fig16.toml"), "--model", "insect_goal_2legs"],
 }
 RUNS = {"fig4": 3, "fig12": 1, "fig16": 1}
+MODEL = {"fig16": "insect_goal_2legs"}          # the body a fixture was recorded on, where not the preset's
 
 
 def _grid(tmp_path, name, args, backend):
@@ -42,8 +44,9 @@ def test_float64_grid_rows_equal_the_fixture_to_the_bit(tmp_path, name):
 @pytest.mark.parametrize("preset", RUNS)
 def test_reference_run_trace_equals_the_fixture_to_the_bit(tmp_path, preset):
     out = tmp_path / "run.parquet"
-    assert main(["run", "--preset", preset, "--seed", str(RUNS[preset]), "--steps", "60", "--backend", "reference",
-                 "--no-plot", "--out", str(out)]) == 0
+    model = ["--model", MODEL[preset]] if preset in MODEL else []
+    assert main(["run", "--preset", preset, *model, "--seed", str(RUNS[preset]), "--steps", "60", "--backend",
+                 "reference", "--no-plot", "--out", str(out)]) == 0
     pd.testing.assert_frame_equal(pd.read_parquet(out), pd.read_parquet(FIXTURES / f"run_{preset}.parquet"),
                                   check_exact=True)
 
@@ -57,8 +60,9 @@ def test_reference_twin_exponent_matches_the_fixture():
     want = json.loads((FIXTURES / "reference_twin_lyap.json").read_text())
     for name, seed in (("fig4", 3), ("fig16", 1)):
         e = PRESETS[name]
-        body = load_body(e.model)
-        trace = simulate(body, Setup(e.model, e.rule, e.sensor, 60), e.params(seed, body.n_elements), "reference",
+        model = MODEL.get(name, e.model)
+        body = load_body(model)
+        trace = simulate(body, Setup(model, e.rule, e.sensor, 60), e.params(seed, body.n_elements), "reference",
                          tangent=True)
         assert float(trace.lyap_true) == pytest.approx(want[name], rel=1e-6)
 

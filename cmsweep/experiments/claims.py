@@ -221,9 +221,9 @@ CLAIMS = (
     # the paper gives no duration for Fig. 16; 1765 chaos steps = 300 s (7.07 m at the 0.02-0.06 m/s
     # the walkers reach needs 120-350 s)
     Claim("fig16", "Fig. 16", "goal-directed insect, four legs frozen as the paper's: reaches the goal (-5, -5) "
-          "from (0, 0)", "fig16", reaches_goal, model="insect_goal_4", steps=1765),
+          "from (0, 0)", "fig16", reaches_goal, steps=1765),
     Claim("fig16_2legs", "Fig. 16", "goal-directed insect with two legs frozen (not the paper's four): reaches "
-          "the goal", "fig16", reaches_goal, steps=1765),
+          "the goal", "fig16", reaches_goal, model="insect_goal_2legs", steps=1765),
 )
 
 # The muscle joint's ten claims (section 3.1) and the insect's three (section 3.2, at the paper's
