@@ -12,7 +12,7 @@ import pytest
 from cmsweep.engine import simulate
 from cmsweep.errors import InputError
 from cmsweep.experiments.presets import PRESETS
-from cmsweep.model import body_fields
+from cmsweep.model import body_fields, instance_models
 from cmsweep.model.body import SensorSpec, load_body, resolve_constant
 from cmsweep.model.params import Setup
 
@@ -75,10 +75,10 @@ def test_reference_backend_takes_the_field_too(body, tmp_path):
 def test_geometry_recomputes_length_ranges_and_the_length_sensor(body, tmp_path):
     other = baked(body, tmp_path, *CASES["fibre.height"][2])
     key = body_fields.check(body, {"fibre.height": 0.27})
-    m = body_fields.instance_model(body, key)
+    m = instance_models.instance_model(body, key)
     np.testing.assert_array_equal(m.actuator_lengthrange, other.mj_model.actuator_lengthrange)
     assert not np.allclose(m.actuator_lengthrange, body.mj_model.actuator_lengthrange)
-    offset, scale = body_fields.sensor_norm(body, "length", key)
+    offset, scale = instance_models.sensor_norm(body, "length", key)
     np.testing.assert_array_equal(offset, other.sensors["length"].offset)     # lmax of the new geometry
     np.testing.assert_array_equal(scale, other.sensors["length"].scale)
 
@@ -90,7 +90,7 @@ def test_mass_scale_recomputes_the_derived_constants(body, tmp_path):
     path.write_text(XML.replace('mass="0.134"', 'mass="0.268"')
                     .replace('<geom name="base" type="cylinder"', '<geom name="base" density="2000" type="cylinder"'))
     want = mujoco.MjModel.from_xml_path(str(path))
-    m = body_fields.instance_model(body, body_fields.check(body, {"mass_scale": 2.0}))
+    m = instance_models.instance_model(body, body_fields.check(body, {"mass_scale": 2.0}))
     for f in ("body_mass", "body_inertia", "body_subtreemass", "dof_M0", "dof_invweight0", "body_invweight0",
               "tendon_invweight0", "actuator_acc0"):
         np.testing.assert_allclose(getattr(m, f), getattr(want, f), rtol=1e-13, err_msg=f)
@@ -115,15 +115,15 @@ def test_mjx_batches_only_the_leaves_that_differ(body):
 def test_sensor_fields(body):
     lr = body.mj_model.actuator_lengthrange[body.actuator_ids]
     spec = body.sensors["length"]
-    same = body_fields.sensor_norm(body, "length", body_fields.check(body, {"sensor.length.zero": 1.0}))
+    same = instance_models.sensor_norm(body, "length", body_fields.check(body, {"sensor.length.zero": 1.0}))
     np.testing.assert_array_equal(same[0], spec.offset)               # zero 1 is the description's lmax
     np.testing.assert_array_equal(same[1], spec.scale)
-    off, _ = body_fields.sensor_norm(body, "length", body_fields.check(body, {"sensor.length.zero": 0.0}))
+    off, _ = instance_models.sensor_norm(body, "length", body_fields.check(body, {"sensor.length.zero": 0.0}))
     np.testing.assert_array_equal(off, lr[:, 0])                      # s_raw in [0, 1]
-    off, sc = body_fields.sensor_norm(body, "length", body_fields.check(body, {"sensor.length.zero": 0.5,
+    off, sc = instance_models.sensor_norm(body, "length", body_fields.check(body, {"sensor.length.zero": 0.5,
                                                                               "sensor.length.scale": 0.5}))
     np.testing.assert_allclose((lr[:, 1] - off) / sc, 1.0)           # s_raw in [-1, 1]
-    _, sc = body_fields.sensor_norm(body, "tension", body_fields.check(body, {"sensor.tension.scale": -0.4}))
+    _, sc = instance_models.sensor_norm(body, "tension", body_fields.check(body, {"sensor.tension.scale": -0.4}))
     np.testing.assert_array_equal(sc, body.sensors["tension"].scale)
 
 
@@ -149,7 +149,7 @@ def test_what_a_body_cannot_express_is_refused(model, values, message):
 
 def test_insect_fields_apply_to_the_hips():
     b = load_body("insect")
-    m = body_fields.instance_model(b, body_fields.check(b, {"damping": 0.02, "stiffness": 2.0, "gravity": 5.0}))
+    m = instance_models.instance_model(b, body_fields.check(b, {"damping": 0.02, "stiffness": 2.0, "gravity": 5.0}))
     hips = b.mj_model.actuator_trnid[b.actuator_ids, 0]
     np.testing.assert_array_equal(m.jnt_stiffness[hips], 2.0)
     np.testing.assert_array_equal(m.dof_damping[b.mj_model.jnt_dofadr[hips]], 0.02)
@@ -160,7 +160,7 @@ def test_insect_fields_apply_to_the_hips():
 def test_every_field_is_documented():
     for f in body_fields.FIELDS.values():
         assert f.meaning and f.maps_to and f.valid and f.stage in ("spec", "model", "sensor")
-    assert set(body_fields.APPLY) == {n for n, f in body_fields.FIELDS.items() if f.stage != "sensor"}
+    assert set(instance_models.APPLY) == {n for n, f in body_fields.FIELDS.items() if f.stage != "sensor"}
     assert isinstance(load_body("muscle_joint").sensors["length"], SensorSpec)
 
 

@@ -15,7 +15,7 @@ import pytest
 from cmsweep.engine import simulate
 from cmsweep.errors import InputError
 from cmsweep.experiments.presets import PRESETS
-from cmsweep.model import body_fields
+from cmsweep.model import body_fields, instance_models
 from cmsweep.model.body import MJCF_DIR, load_body, resolve_constant
 from cmsweep.model.params import Setup
 
@@ -111,7 +111,7 @@ def test_a_swept_insect_field_compiles_as_the_baked_mjcf(tmp_path, field):
     body = load_body("insect")
     value, edits = CASES[field]
     other = baked(body, tmp_path, edits)
-    m = body_fields.instance_model(body, body_fields.check(body, {field: value}))
+    m = instance_models.instance_model(body, body_fields.check(body, {field: value}))
     assert model_differences(m, other.mj_model) == []
     assert model_differences(m, body.mj_model) != []                  # the field changes the model
 
@@ -135,11 +135,11 @@ def test_a_swept_insect_field_runs_as_the_baked_model(tmp_path, field):
 def test_leg_length_and_splay_together_in_either_order(tmp_path):
     body = load_body("insect")
     other = baked(body, tmp_path, _leg_shape(0.13, 0.25))
-    m = body_fields.instance_model(body, body_fields.check(body, {"leg.splay": 0.25, "leg.length": 0.13}))
+    m = instance_models.instance_model(body, body_fields.check(body, {"leg.splay": 0.25, "leg.length": 0.13}))
     assert model_differences(m, other.mj_model) == []
     spec = mujoco.MjSpec.from_file(body.mjcf_path)
     for n in ("leg.splay", "leg.length"):                  # the other order of the calls: the same spec
-        body_fields.APPLY[n](body, spec, None, {"leg.splay": 0.25, "leg.length": 0.13})
+        instance_models.APPLY[n](body, spec, None, {"leg.splay": 0.25, "leg.length": 0.13})
     assert model_differences(spec.compile(), other.mj_model) == []
 
 
@@ -148,7 +148,7 @@ def test_the_goal_body_takes_the_leg_fields(tmp_path, field):
     body = load_body("insect_goal")
     value, edits = CASES[field]
     other = baked(body, tmp_path, edits)
-    m = body_fields.instance_model(body, body_fields.check(body, {field: value}))
+    m = instance_models.instance_model(body, body_fields.check(body, {field: value}))
     assert model_differences(m, other.mj_model) == []
     if field == "leg.length":
         e = PRESETS["fig16"]

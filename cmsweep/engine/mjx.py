@@ -29,7 +29,7 @@ from cmsweep.engine._mjx import mjx
 from cmsweep.engine.loop import TANGENT_SKIP, chaos_step, no_reading
 from cmsweep.engine.tangent import benettin
 from cmsweep.errors import InputError
-from cmsweep.model import body_fields, chaos, goal
+from cmsweep.model import body_fields, chaos, goal, instance_models
 from cmsweep.model.trace import Trace
 
 
@@ -169,7 +169,7 @@ def _compiled(body, setup, tangent, changed=()):
 @functools.lru_cache(maxsize=1024)
 def _model_leaves(body, key):
     """(leaves as NumPy arrays, tree structure) of the mjx.Model of an instance's physical key."""
-    mx = mjx.put_model(body_fields.instance_model(body, key))
+    mx = mjx.put_model(instance_models.instance_model(body, key))
     if key and not _has_hfield(body.mj_model):
         # MJX keeps a static copy of geom_rbound (the geoms' bounding radii), read only to size the
         # grid of a heightfield collision; a body without heightfields never reads it, so the
@@ -211,7 +211,7 @@ def variation(body, kind, keys):
         per.append(leaves)
     changed = tuple(j for j in range(len(base)) if any(not _same(p[j], base[j]) for p in per))
     leaves = tuple(np.stack([p[j] for p in per])[index] for j in changed)
-    norms = [body_fields.sensor_norm(body, kind, k) for k in distinct]
+    norms = [instance_models.sensor_norm(body, kind, k) for k in distinct]
     spec = body.sensors[kind]
     norm = None
     if any(not (np.array_equal(o, spec.offset) and np.array_equal(c, spec.scale)) for o, c in norms):

@@ -33,7 +33,7 @@ import mujoco.rollout
 import numpy as np
 
 from cmsweep.engine.loop import run_lanes
-from cmsweep.model import body_fields, chaos, goal
+from cmsweep.model import body_fields, chaos, goal, instance_models
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS   # what mujoco.rollout takes and returns (no warm start)
 _SENSOR = {"actuator_force": mujoco.mjtSensor.mjSENS_ACTUATORFRC,
@@ -48,7 +48,7 @@ def has_contacts(model):
 @functools.lru_cache(maxsize=1024)
 def sensing_model(body, quantities=_QUANTITIES, key=()):
     """The body's model (compiled again from its MJCF file, with the body fields of `key`:
-    model.body_fields.build) plus sensors: per element each of `quantities` (actuator force,
+    model.instance_models.build) plus sensors: per element each of `quantities` (actuator force,
     length), the global COM (3) and orientation (xquat, 4), and for bodies with contacts the deepest contact (found, dist) of
     all contacts. MuJoCo computes every sensor at every physics step, so the closed loop asks only
     for the quantity its setup reads (sensors do not change the dynamics; fewer make the step
@@ -73,7 +73,7 @@ def sensing_model(body, quantities=_QUANTITIES, key=()):
             s.intprm[0] = (1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)) | (1 << int(mujoco.mjtConDataField.mjCONDATA_DIST))
             s.intprm[1], s.intprm[2] = 1, 1                   # reduce to the one contact of least distance
 
-    return body_fields.build(body, key, edit_spec=add_sensors)
+    return instance_models.build(body, key, edit_spec=add_sensors)
 
 
 def _physical(model):
@@ -150,7 +150,7 @@ class BatchPhysics:
     def sensor_norm(self, kind):
         # the same every chaos step: resolved once per batch (it reads every lane's model)
         if kind not in self._norms:
-            self._norms[kind] = body_fields.lane_norms(self.body, kind, self.lane_keys)
+            self._norms[kind] = instance_models.lane_norms(self.body, kind, self.lane_keys)
         return self._norms[kind]
 
     def close(self):

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 
 from cmsweep.engine.loop import run_lanes
-from cmsweep.model import body_fields, chaos_np, goal
+from cmsweep.model import chaos_np, goal, instance_models
 
 
 def new_data(body, model=None):
@@ -72,13 +72,13 @@ class ReferencePhysics:
         keys = list(self.keys or [()] * lanes)
         self.lane_keys = keys * (lanes // len(keys))          # twins (lanes n..) repeat their instances
         self._norms = {}                                      # sensor kind -> this batch's (offset, scale)
-        self.models = [body_fields.instance_model(self.body, k) for k in self.lane_keys]
+        self.models = [instance_models.instance_model(self.body, k) for k in self.lane_keys]
         return Lanes([new_data(self.body, m) for m in self.models], lanes)
 
     def sensor_norm(self, kind):
         # the same every chaos step: resolved once per batch (it reads every lane's model)
         if kind not in self._norms:
-            self._norms[kind] = body_fields.lane_norms(self.body, kind, self.lane_keys)
+            self._norms[kind] = instance_models.lane_norms(self.body, kind, self.lane_keys)
         return self._norms[kind]
 
     def global_xy(self, s):
