@@ -208,3 +208,18 @@ def test_a_tc_choice_keeps_whole_physics_steps_and_the_claims_duration():
     _, setup, _ = configure(fig14, {"tc": 0.2349})
     assert setup.tc == pytest.approx(0.23) and setup.n_steps == round(353 * 0.17 / 0.23)
     assert configure(fig14, {})[1].tc is None
+
+
+def test_reproduce_judges_the_map_claims_on_a_grid(tmp_path, capsys):
+    from cmsweep.cli import main
+    grid = tmp_path / "grid"
+    assert main(["grid", "--a", "1.5,1.6", "--eps", "0,0.3", "--ics", "2", "--steps", "60", "--backend", "mujoco",
+                 "--quiet", "--no-explore", "--out", str(grid)]) == 0
+    assert main(["reproduce", "--claims", "fig3", "--seeds", "0:2", "--backend", "mujoco", "--grid", str(grid),
+                 "--out", str(tmp_path / "r")]) == 0
+    maps = json.loads((tmp_path / "r" / "claims" / "maps.json").read_text())
+    assert [c["key"] for c in maps["claims"]] == ["fig7_similar", "fig7_persistent"]
+    assert "## The (a, eps) maps" in (tmp_path / "r" / "report.md").read_text()
+    capsys.readouterr()
+    assert main(["reproduce", "--claims", "fig3", "--grid", str(tmp_path / "none"), "--out", str(tmp_path / "x")]) == 2
+    assert "no cells.parquet" in capsys.readouterr().err and not (tmp_path / "x").exists()
