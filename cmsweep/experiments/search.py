@@ -34,6 +34,7 @@ import json
 import math
 import pathlib
 import pickle
+import time
 import tomllib
 
 import numpy as np
@@ -229,7 +230,9 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
         state.optimiser.reseed_rng(seed * 100_003 + g)
         asked = [_ask(state.optimiser, space) for _ in range(population)]
         cands = [space.decode(x, c) for x, c in asked]
+        t0 = time.perf_counter()
         shares = judge(cands)
+        seconds = time.perf_counter() - t0
         scores = [score([s[k] for k in keys], REPRODUCED) for s in shares]
         state.optimiser.tell([(xc if space.categorical else xc[0], -sc) for xc, sc in zip(asked, scores)])
         rows = pd.DataFrame([{"generation": g, "candidate": g * population + i, **cand,
@@ -241,7 +244,7 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
         write_parquet(table, table_path, config)
         write_atomic(state_path, lambda tmp: pathlib.Path(tmp).write_bytes(pickle.dumps(state)))
         best = table.loc[table["score"].idxmax()]
-        log(f"search: generation {g} ({len(table)} candidates): best score {rows['score'].max():.2f} "
+        log(f"search: generation {g} ({len(table)} candidates, {seconds:.0f} s): best score {rows['score'].max():.2f} "
             f"(so far {best['score']:.2f}, {int(best['n_reproduced'])}/{len(keys)} claims reproduced)")
     return table
 
