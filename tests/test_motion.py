@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from cmsweep.measures.motion import direction, direction_switches, lean, motion_type, rotation, straightness
+from cmsweep.measures.order import run_patterns
 from cmsweep.measures.order import angle_between
 
 T = np.arange(310)
@@ -56,3 +57,13 @@ def test_motion_type_judges_only_its_window():
     assert direction_switches(early_switch) >= 1
     assert motion_type(early_switch) == "oscillation"
     assert motion_type(early_switch, start=10) == "alternating"
+
+
+def test_a_change_of_period_alone_is_no_switch_of_direction():
+    """The same axis with another period (or amplitude) is another pattern but not another direction."""
+    faster = np.concatenate([swing(30, period=6)[:155], swing(30, period=3)[155:]])
+    assert len(run_patterns(faster[None])[0]) >= 2                    # two patterns ...
+    assert direction_switches(faster) == 0                             # ... one direction
+    assert motion_type(faster, start=10) != "alternating"
+    turning = np.concatenate([swing(30)[:155], swing(80)[155:]])     # 50 degrees apart
+    assert direction_switches(turning) >= 1

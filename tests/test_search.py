@@ -48,14 +48,14 @@ def test_the_optimiser_improves_a_toy_objective(tmp_path):
 
 def test_a_search_resumes_where_it_stopped(tmp_path):
     space = parse_space(TOY)
-    whole = run_search(space, CLAIMS2, [0], 8 * 4, tmp_path / "a", population=8, judge=toy_judge, log=lambda *_: None)
+    whole = run_search(space, CLAIMS2, [0], 8 * 10, tmp_path / "a", population=8, judge=toy_judge, log=lambda *_: None)
     run_search(space, CLAIMS2, [0], 8 * 2, tmp_path / "b", population=8, judge=toy_judge, log=lambda *_: None)
     seen = []
-    resumed = run_search(space, CLAIMS2, [0], 8 * 4, tmp_path / "b", population=8,
+    resumed = run_search(space, CLAIMS2, [0], 8 * 10, tmp_path / "b", population=8,
                          judge=lambda c: seen.append(len(c)) or toy_judge(c), log=lambda *_: None)
-    assert seen == [8, 8]                   # only the two missing generations ran
-    pd.testing.assert_frame_equal(whole, resumed)
-    pd.testing.assert_frame_equal(whole, pd.read_parquet(tmp_path / "b" / "candidates.parquet"))
+    assert seen == [8] * 8                  # only the missing generations ran
+    pd.testing.assert_frame_equal(whole, resumed, check_exact=True)       # to the bit: chaos grows any ulp
+    pd.testing.assert_frame_equal(whole, pd.read_parquet(tmp_path / "b" / "candidates.parquet"), check_exact=True)
 
 
 def test_a_search_of_another_configuration_is_refused(tmp_path):
@@ -71,7 +71,17 @@ def test_a_search_of_another_configuration_is_refused(tmp_path):
     ({"choice": {"fig6.gain": {"range": [0, 1]}}}, "a claim's choice"),
     ({"choice": {"body.damping": {"range": [1, 0]}}}, "low < high"),
     ({"choice": {"body.damping": {"range": [0, 1], "log": True}}}, "low > 0"),
-    ({"choice": {"reading": {"values": ["same", "later"]}}}, "reading values"),
+    ({"choice": {"reading": {"values": ["same", "later"]}}}, "expected one of"),
+    ({"choice": {"reading": {"range": [0, 1]}}}, "give `values"),
+    ({"choice": {"fig6.rule": {"values": "AB"}}}, "give `values"),
+    ({"choice": {"fig6.eps": {"range": [0, 1, 2]}}}, "give `range"),
+    ({"choice": {"fig6.eps": {"range": ["a", 1]}}}, "is not a number"),
+    ({"choice": {"fig6.eps": {"range": [0, 2]}}}, "eps is in"),
+    ({"choice": {"tc": {"range": [0, 0.3]}}}, "must be positive"),
+    ({"choice": {"body.damping": 3}}, "expected a"),
+    ({"choice": ["body.damping"]}, "must be a table"),
+    ({"choice": {"body.damping": {"range": [0, 1]}, "body.mass_scale": {"range": [1, 2]}}, "population": 1},
+     "population"),
     ({"choice": {"reading": {"values": ["same", "older"]}}}, "at least two continuous"),
     ({"choice": {"body.damping": {"range": [0, 1]}}}, "at least two continuous"),
     ({"choice": {"body.damping": {"range": [0, 1], "start": 2}}}, "outside its range"),
@@ -127,7 +137,7 @@ def test_search_command_resumes_after_kill_9(tmp_path):
     done = subprocess.run(_search_cmd(space, tmp_path / "cut"), env=env, capture_output=True, text=True)
     assert done.returncode == 0 and "resuming after generation" in done.stdout
     whole, cut = (pd.read_parquet(tmp_path / d / "candidates.parquet") for d in ("whole", "cut"))
-    pd.testing.assert_frame_equal(whole, cut)
+    pd.testing.assert_frame_equal(whole, cut, check_exact=True)
     assert len(whole) == 24 and {"share.fig3", "share.fig5", "fig3.eps", "reading"} <= set(whole.columns)
     best = json.loads((tmp_path / "cut" / "best.json").read_text())
     assert set(best["choices"]) == {"fig3.eps", "body.damping", "reading"} and best["seeds"] == [1000, 1001]
@@ -223,3 +233,35 @@ def test_reproduce_judges_the_map_claims_on_a_grid(tmp_path, capsys):
     capsys.readouterr()
     assert main(["reproduce", "--claims", "fig3", "--grid", str(tmp_path / "none"), "--out", str(tmp_path / "x")]) == 2
     assert "no cells.parquet" in capsys.readouterr().err and not (tmp_path / "x").exists()
+    gains = tmp_path / "gains"                       # another axis than a and eps: not Fig. 7's maps
+    assert main(["grid", "--a", "1.5,1.6", "--eps", "0.1", "--g-u", "1.6,1.7", "--ics", "1", "--steps", "60",
+                 "--backend", "mujoco", "--quiet", "--no-explore", "--out", str(gains)]) == 0
+    capsys.readouterr()
+    assert main(["reproduce", "--claims", "fig3", "--grid", str(gains), "--out", str(tmp_path / "y")]) == 2
+    assert "need Fig. 7's grid" in capsys.readouterr().err
+
+
+def test_best_json_and_the_summary_name_one_candidate(tmp_path):
+    """Tied scores are common (shares are multiples of 1/ICs, the score is capped): the choices and
+    the shares written must come from the same row."""
+    from cmsweep.reports.search import write_summary
+    space = parse_space(TOY)
+    table = pd.DataFrame({"generation": [0, 0], "candidate": [0, 1], "body.damping": [0.2, 0.5],
+                          "body.mass_scale": [1.0, 2.0], "reading": ["same", "older"], "share.fig3": [1.0, 0.9],
+                          "share.fig4": [0.7, 0.9], "score": [1.875, 1.875], "n_reproduced": [1, 1]})
+    write_summary(tmp_path, space, table, {"seeds": [0], "population": 2, "backend": "mujoco", "claims": ["fig3", "fig4"]})
+    best = json.loads((tmp_path / "best.json").read_text())
+    assert best["candidate"] == 1 and best["choices"]["body.damping"] == 0.5 and best["shares"]["fig4"] == 0.9
+
+
+@pytest.mark.parametrize("choices, message", [
+    ({"readng": "older"}, "unknown choice"), ({"fig6.rul": "A"}, "a claim's choice"), ({"tc": "abc"}, "a finite number"),
+    ({"tc": -1}, "must be positive"), ({"fig6.eps": None}, "a finite number"), ({"body.dampin": 0.2}, "unknown body"),
+])
+def test_bad_choices_are_one_line_errors(tmp_path, choices, message, capsys):
+    from cmsweep.cli import main
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps({"choices": choices}))
+    assert main(["reproduce", "--claims", "fig3", "--choices", str(path), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and not (tmp_path / "r").exists()

@@ -139,6 +139,7 @@ def _add_search(sub):
     p.add_argument("--backend", default="auto", help=BACKEND_HELP + " (default auto)")
     p.add_argument("--overwrite", action="store_true", help="start again in DIR")
     p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--deterministic", action="store_true", help=DETERMINISTIC_HELP)
 
 
 def _add_render(sub):

@@ -95,7 +95,7 @@ def _cmd_search(args):
     config = json.loads((pathlib.Path(args.out) / "search.json").read_text())
     best = write_summary(args.out, space, table, config)
     print(f"wrote {args.out}/candidates.parquet ({len(table)} candidates), summary.md, tradeoffs.png, best.json: "
-          f"best score {table['score'].max():.2f} of {len(claims)}; {best}")
+          f"best score {table['score'].max():.2f} of {len(claims)}; {json.dumps(best)}")
     return 0
 
 

@@ -21,7 +21,7 @@ from cmsweep.experiments.presets import PRESETS
 from cmsweep.measures import legs, locomotion
 from cmsweep.measures.clusters import count_clusters
 from cmsweep.measures.motion import direction, direction_switches, motion_type, straightness
-from cmsweep.measures.order import angle_between, classify
+from cmsweep.measures.order import DELTA, angle_between, classify
 from cmsweep.model.trace import stack_traces
 
 REPRODUCED, PARTLY = 0.8, 0.3
@@ -110,13 +110,16 @@ def motion_is(want, body, runs, baseline):
 
 
 def along_diagonal_straighter(body, runs, baseline):
-    """Fig. 10: rhythmic along (-1, 1)-(1, -1), and straighter than the baseline body's."""
+    """Fig. 10: rhythmic along (-1, 1)-(1, -1), and straighter than the baseline body's (the IC's
+    straightness above the baseline's median)."""
     dirs = [direction(t.xy[SETTLED_STEP:]) for t in runs]
-    ok = [c == "A" and angle_between(d, 135.0) < 20.0 for (c, _), d in zip(_classes(body, runs), dirs)]
-    st = np.median([straightness(t.xy[SETTLED_STEP:]) for t in runs])
+    st = np.array([straightness(t.xy[SETTLED_STEP:]) for t in runs])
     st_base = np.median([straightness(t.xy[SETTLED_STEP:]) for t in baseline])
-    return np.mean(ok), (f"rhythmic along 135 +- 20 deg in {sum(ok)}/{len(runs)} ICs; median straightness "
-                         f"{st:.2f} (without the added fibres {st_base:.2f})")
+    along = [c == "A" and angle_between(d, 135.0) < 20.0 for (c, _), d in zip(_classes(body, runs), dirs)]
+    ok = np.array(along) & (st > st_base)
+    return np.mean(ok), (f"rhythmic along 135 +- 20 deg in {sum(along)}/{len(runs)} ICs, and straighter than the "
+                         f"body without the added fibres (median {st_base:.2f}) in {int(ok.sum())}/{len(runs)}; "
+                         f"median straightness {np.median(st):.2f}")
 
 
 def recovery_time(trace, tc, t_event=OBSTACLE_S):
@@ -235,8 +238,9 @@ MUSCLE_CLAIMS = ("fig3", "fig4", "fig5", "fig6", "fig9_1.3", "fig9_1.5", "fig9_1
 # not on runs. "The two graphs show a similar structure": the Spearman correlation over cells of
 # the upper map (P(lambda_max <= delta), the time-series measure) with the lower (the mean Table 2
 # class score) is at least SIMILAR_RHO, a strong correlation by the usual convention. "Each behavior
-# pattern of the system was persistent over a certain range of area in the parameter space": at
-# least REPRODUCED of the cells share their majority class with most of their grid neighbours.
+# pattern of the system was persistent over a certain range of area in the parameter space": for
+# every class that holds at least 5 % of the cells, at least REPRODUCED of its cells share their
+# majority class with most of their grid neighbours (class_persists).
 SIMILAR_RHO = 0.5
 
 
@@ -251,31 +255,35 @@ class MapClaim:
 def maps_similar(cells):
     from cmsweep.pipeline.cells import rank_correlation
     rho, rho_true = rank_correlation(cells, "p_ordered"), rank_correlation(cells, "p_true_ordered")
-    return rho, (f"Spearman rho of P(lambda_max <= delta) with the class score over {len(cells)} cells: {rho:.2f} "
+    return rho, (f"Spearman rho of P(lambda_max <= delta = {DELTA}) with the class score over {len(cells)} cells: {rho:.2f} "
                  f"(of the whole system's exponent: {rho_true:.2f}); similar when >= {SIMILAR_RHO}"), rho >= SIMILAR_RHO
 
 
 def class_persists(cells):
-    """The share of cells whose majority class is that of most of their (up to 4) neighbours on
-    the a x eps grid."""
+    """For each class that is the majority of at least 5 % of the cells, the share of its cells
+    whose (up to 4) existing neighbours on the a x eps grid mostly hold the same class; the claim
+    holds when the least of these shares is at least REPRODUCED ("each behavior pattern")."""
     grid = cells.pivot_table(index="a", columns="eps1", values="majority_class", aggfunc="first")
     cls = grid.to_numpy(object)
-    agree = []
+    present = lambda c: isinstance(c, str)                       # noqa: E731 (a hole of the grid is NaN)
+    agree = {}
     for i, j in np.ndindex(cls.shape):
-        if cls[i, j] is None or cls[i, j] != cls[i, j]:
+        if not present(cls[i, j]):
             continue
         nb = [cls[p, q] for p, q in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1))
-              if 0 <= p < cls.shape[0] and 0 <= q < cls.shape[1]]
-        agree.append(sum(c == cls[i, j] for c in nb) * 2 > len(nb))
-    share = float(np.mean(agree)) if agree else float("nan")
-    counts = cells["majority_class"].value_counts().to_dict()
-    return share, (f"majority class shared with most grid neighbours in {share:.0%} of {len(agree)} cells "
-                   f"(cells by class: {', '.join(f'{k} {v}' for k, v in sorted(counts.items()))})"), share >= REPRODUCED
+              if 0 <= p < cls.shape[0] and 0 <= q < cls.shape[1] and present(cls[p, q])]
+        agree.setdefault(cls[i, j], []).append(sum(c == cls[i, j] for c in nb) * 2 > len(nb))
+    n = sum(map(len, agree.values()))
+    shares = {k: float(np.mean(v)) for k, v in sorted(agree.items()) if len(v) >= 0.05 * n}
+    least = min(shares.values()) if shares else float("nan")
+    text = ", ".join(f"{k} {v:.0%} of {len(agree[k])}" for k, v in shares.items())
+    return least, (f"cells whose majority class most grid neighbours share, by class: {text} (classes of >= 5 % "
+                   f"of the cells)"), len(shares) >= 2 and least >= REPRODUCED
 
 
 MAP_CLAIMS = (
-    MapClaim("fig7_similar", "Fig. 7", "the map of P(lambda_max <= 0) and the map of orderliness show a similar "
-             "structure", maps_similar),
+    MapClaim("fig7_similar", "Fig. 7", "the map of P(lambda_max <= 0) (here <= delta) and the map of orderliness "
+             "show a similar structure", maps_similar),
     MapClaim("fig7_persistent", "Sec. 4", "each behaviour pattern persists over a range of the parameter space",
              class_persists),
 )

@@ -12,7 +12,8 @@ The empty candidate is the committed model as the presets and claims give it.
 
 All runs of a generation that share a static setup (body, rule, sensor, steps, reading) go to
 the engine as one batch, whichever claims and candidates they belong to; on mjx every batch is
-padded to the same size, so that a search compiles each setup once.
+padded to a power of two, so that a search compiles few shapes per setup (a float32 run can
+depend on its batch's shape: on mjx a candidate's shares are not independent of the others').
 """
 
 import dataclasses
@@ -86,7 +87,9 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False):
                 n = load_body(setup.model, setup.tc).n_elements
                 groups.setdefault(setup, []).append(
                     (ci, role, k, [_with_body(e.params(s, n), body_values) for s in seeds]))
-    pad = max(len(items) for items in groups.values()) * len(seeds) if backend == "mjx" else None
+    # mjx: every batch padded to one size, a power of two, so that generations whose groups split
+    # differently (by reading, rule or Tc) reuse a few compiled shapes
+    pad = 1 << (max(len(items) for items in groups.values()) * len(seeds) - 1).bit_length() if backend == "mjx" else None
     runs = {}
     for setup, items in groups.items():
         body = load_body(setup.model, setup.tc)
@@ -106,7 +109,8 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False):
 
 
 def score(shares, reproduced):
-    """A candidate's score: each claim counts up to 1, fully once it is reproduced (share >=
-    `reproduced`), so the score rewards getting more claims over the line rather than pushing one
-    claim from 80 % to 100 %. The search maximises it; its ceiling is the number of claims."""
+    """A candidate's score: each claim counts share / `reproduced`, at most 1 (fully once it is
+    reproduced), so pushing a claim from 80 % to 100 % earns nothing while raising another claim
+    does. Partial credit is linear: many claims half way can outscore a few reproduced ones. The
+    search maximises it; its ceiling is the number of claims."""
     return float(np.sum(np.minimum(np.asarray(shares, float) / reproduced, 1.0)))

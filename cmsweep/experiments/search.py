@@ -99,58 +99,101 @@ class Space:
         return cand
 
 
-def _check_key(key, spec, known_field):
+# what kind of choice each key takes: "categorical" (values) or "continuous" (a range)
+def _kind(key):
+    scope, name = split_key(key)
+    return "categorical" if (scope, name) == ("", "reading") or (scope not in ("", "body") and name == "rule") \
+        else "continuous"
+
+
+def check_key(key, known_field=None, where="space"):
+    """InputError unless `key` names a choice a candidate can hold (experiments.evaluate's keys)."""
     scope, name = split_key(key)
     if scope == "body":
         if known_field is not None and not known_field(name):
-            raise InputError(f"space: unknown body quantity {name!r} (model/body_fields.py lists them)")
-        return
-    if scope == "":
+            raise InputError(f"{where}: unknown body quantity {name!r} (model/body_fields.py lists them)")
+    elif scope == "":
         if name not in ("reading", "tc"):
-            raise InputError(f"space: unknown choice {key!r}; expected body.NAME, reading, tc or CLAIM.{{rule,eps,a}}")
-        if name == "tc" and (spec.get("values") or float(spec.get("range", [1])[0]) <= 0):
-            raise InputError("space: tc takes a positive range")
-        if name == "reading" and set(spec.get("values", ())) - set(READINGS):
-            raise InputError(f"space: reading values must be among {', '.join(READINGS)}")
+            raise InputError(f"{where}: unknown choice {key!r}; expected body.NAME, reading, tc or CLAIM.{{rule,eps,a}}")
+    elif scope not in {c.key for c in CLAIMS}:
+        raise InputError(f"{where}: {key!r} names no claim; claims: {', '.join(c.key for c in CLAIMS)}")
+    elif name not in CLAIM_SETTINGS:
+        raise InputError(f"{where}: {key!r}: a claim's choice is one of {', '.join(CLAIM_SETTINGS)}")
+
+
+def check_value(key, value, where="space"):
+    """InputError unless `value` is one a candidate's `key` can take."""
+    scope, name = split_key(key)
+    if _kind(key) == "categorical":
+        allowed = READINGS if name == "reading" else RULE_NAMES
+        if value not in allowed:
+            raise InputError(f"{where}: {key} = {value!r}: expected one of {', '.join(allowed)}")
         return
-    if scope not in {c.key for c in CLAIMS}:
-        raise InputError(f"space: {key!r} names no claim; claims: {', '.join(c.key for c in CLAIMS)}")
-    if name not in CLAIM_SETTINGS:
-        raise InputError(f"space: {key!r}: a claim's choice is one of {', '.join(CLAIM_SETTINGS)}")
-    if name == "rule" and set(spec.get("values", ())) - set(RULE_NAMES):
-        raise InputError(f"space: {key}: rules are among {', '.join(RULE_NAMES)}")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise InputError(f"{where}: {key} = {value!r}: expected a finite number")
+    if name == "tc" and value <= 0:
+        raise InputError(f"{where}: tc = {value}: must be positive")
+    if name == "eps" and scope != "body" and not 0 <= value <= 1:
+        raise InputError(f"{where}: {key} = {value}: eps is in [0, 1]")
+    if name == "a" and scope != "body" and not 0 < value <= 2:
+        raise InputError(f"{where}: {key} = {value}: a is in (0, 2]")
+
+
+def _number(value, what):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"space: {what}: {value!r} is not a number")
+    return float(value)
 
 
 def parse_space(doc, known_field=None):
     """A space from its TOML document (a dict); known_field(name) -> whether a body quantity exists
     (None: not checked)."""
+    table = doc.get("choice", {})
+    if not isinstance(table, dict):
+        raise InputError("space: `choice` must be a table of [choice.KEY] sections")
     choices = []
-    for key, spec in doc.get("choice", {}).items():
-        _check_key(key, spec, known_field)
-        if "values" in spec:
-            values = tuple(spec["values"])
-            if len(values) < 2:
-                raise InputError(f"space: {key}: a categorical choice needs at least two values")
-            choices.append(Choice(key, values=values))
-        elif "range" in spec:
-            lo, hi = (float(v) for v in spec["range"])
-            log = bool(spec.get("log", False))
-            if not hi > lo or (log and lo <= 0):
-                raise InputError(f"space: {key}: range must be [low, high] with low < high (and low > 0 with log)")
-            start = spec.get("start")
-            if start is not None and not lo <= float(start) <= hi:
-                raise InputError(f"space: {key}: start {start} is outside its range")
-            choices.append(Choice(key, lo, hi, log, start=None if start is None else float(start)))
-        else:
-            raise InputError(f"space: {key}: give `range = [low, high]` or `values = [...]`")
+    for key, spec in table.items():
+        if not isinstance(spec, dict):
+            raise InputError(f"space: {key}: expected a [choice.{key}] table with range or values")
+        check_key(key, known_field)
+        if _kind(key) == "categorical":
+            values = spec.get("values")
+            if not isinstance(values, list) or len(values) < 2:
+                raise InputError(f"space: {key}: give `values = [...]`, at least two")
+            for v in values:
+                check_value(key, v)
+            choices.append(Choice(key, values=tuple(values)))
+            continue
+        rng = spec.get("range")
+        if not isinstance(rng, list) or len(rng) != 2:
+            raise InputError(f"space: {key}: give `range = [low, high]`")
+        lo, hi = (_number(v, key) for v in rng)
+        log = bool(spec.get("log", False))
+        if not hi > lo or (log and lo <= 0):
+            raise InputError(f"space: {key}: range must be [low, high] with low < high (and low > 0 with log)")
+        for v in (lo, hi):
+            check_value(key, v)
+        start = spec.get("start")
+        if start is not None and not lo <= _number(start, f"{key} start") <= hi:
+            raise InputError(f"space: {key}: start {start} is outside its range")
+        choices.append(Choice(key, lo, hi, log, start=None if start is None else float(start)))
     if sum(not c.categorical for c in choices) < 2:      # CMA-ES adapts a covariance: two dimensions at least
         raise InputError("space: at least two continuous choices (ranges) are needed")
-    claims = tuple(doc.get("claims", ()))
-    unknown = set(claims) - {c.key for c in CLAIMS}
-    if unknown:
-        raise InputError(f"space: unknown claim(s) {', '.join(sorted(unknown))}")
+    claims = doc.get("claims", [])
+    if not isinstance(claims, list) or set(claims) - {c.key for c in CLAIMS}:
+        raise InputError(f"space: claims must be a list of claim keys; claims: {', '.join(c.key for c in CLAIMS)}")
     pop = doc.get("population")
-    return Space(tuple(choices), claims, int(pop) if pop else None)
+    if pop is not None and (isinstance(pop, bool) or not isinstance(pop, int) or pop < 2):
+        raise InputError(f"space: population = {pop!r}: a whole number >= 2")
+    return Space(tuple(choices), tuple(claims), pop)
+
+
+def check_choices(choices, known_field=None, where="--choices"):
+    """A candidate's choices (a dict, e.g. a search's best.json) checked key by key."""
+    for key, value in choices.items():
+        check_key(key, known_field, where)
+        check_value(key, value, where)
+    return dict(choices)
 
 
 def load_space(path, known_field=None):
@@ -189,7 +232,9 @@ class SearchState:
 
 
 def _config(space, claims, seeds, backend, population, seed):
-    return {"choices": [dataclasses.asdict(c) for c in space.choices], "claims": list(claims),
+    def plain(c):          # NaN bounds of categorical choices as None: JSON compares them as equal
+        return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in dataclasses.asdict(c).items()}
+    return {"choices": [plain(c) for c in space.choices], "claims": list(claims),
             "seeds": list(seeds), "backend": backend, "population": population, "seed": seed}
 
 
@@ -201,12 +246,17 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
     Returns the candidates table."""
     out = pathlib.Path(out)
     population = population or space.population or 32
+    if not 0 <= seed < 2 ** 31 // 100_003 or population < 2:
+        raise InputError(f"need 0 <= --seed < {2 ** 31 // 100_003} and a population >= 2")
     config = _config(space, [c.key for c in claims], seeds, backend, population, seed)
+    from cmsweep.engine import determinism
+    if determinism.active():            # XLA's deterministic GPU ops: a cut generation reruns to the bit
+        config["deterministic"] = True
     out.mkdir(parents=True, exist_ok=True)
     cfg_path, state_path, table_path = out / "search.json", out / "state.pkl", out / "candidates.parquet"
     if cfg_path.exists() and not overwrite:
         saved = json.loads(cfg_path.read_text())
-        if saved != json.loads(json.dumps(config)):
+        if json.dumps(saved, sort_keys=True) != json.dumps(json.loads(json.dumps(config)), sort_keys=True):
             raise InputError(f"{out} holds a search of another configuration; use another --out or --overwrite")
     else:
         for p in (state_path, table_path):
@@ -242,15 +292,30 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
         table = pd.concat([table, rows], ignore_index=True)
         state.generation = g + 1
         write_parquet(table, table_path, config)
-        write_atomic(state_path, lambda tmp: pathlib.Path(tmp).write_bytes(pickle.dumps(state)))
-        best = table.loc[table["score"].idxmax()]
+        blob = pickle.dumps(state)
+        write_atomic(state_path, lambda tmp: pathlib.Path(tmp).write_bytes(blob))
+        # go on from the pickled state, as a resumed search does (cmaes rebuilds its covariance
+        # from one triangle on unpickling: a few ulps that chaos would make a different search)
+        state = pickle.loads(blob)
+        best = best_row(table)
         log(f"search: generation {g} ({len(table)} candidates, {seconds:.0f} s): best score {rows['score'].max():.2f} "
             f"(so far {best['score']:.2f}, {int(best['n_reproduced'])}/{len(keys)} claims reproduced)")
     return table
 
 
-def best_candidates(table, space, n=1):
-    """The n best rows of a candidates table (score, then the mean share), as candidate dicts."""
+def ranked(table):
+    """The candidates table best first: by score, then the mean share, then the earlier candidate."""
     shares = table[[c for c in table.columns if c.startswith("share.")]]
-    order = table.assign(_mean=shares.mean(axis=1)).sort_values(["score", "_mean"], ascending=False)
-    return [{c.key: row[c.key] for c in space.choices} for _, row in order.head(n).iterrows()]
+    return (table.assign(_mean=shares.mean(axis=1)).sort_values(["score", "_mean", "candidate"],
+                                                                ascending=[False, False, True], kind="stable")
+            .drop(columns="_mean"))
+
+
+def best_row(table):
+    return ranked(table).iloc[0]
+
+
+def best_candidates(table, space, n=1):
+    """The n best candidates (ranked()) as candidate dicts of plain Python values."""
+    return [{c.key: (row[c.key] if c.categorical else float(row[c.key])) for c in space.choices}
+            for _, row in ranked(table).head(n).iterrows()]

@@ -17,7 +17,7 @@ All take the (x, y) trace of one run (n_steps, 2), sampled every chaos step.
 import numpy as np
 
 from cmsweep.measures import order
-from cmsweep.measures.order import run_patterns, same_pattern
+from cmsweep.measures.order import run_patterns
 from cmsweep.measures.rhythm import rhythmicity
 
 STILL = 1e-3          # m: a peak-to-peak swing below 1 mm is no motion
@@ -38,12 +38,21 @@ def straightness(xy):
     return float(1.0 - np.sqrt(max(evals[0], 0.0) / max(evals[1], 1e-30)))
 
 
+def changes_direction(p, q, rule=None):
+    """Whether the motion's direction changes from pattern p to q: a swing along another axis
+    (at least the rule's angle tolerance apart), a swing becoming a rotation or back, or the
+    sense of rotation reversing. A change of period or amplitude alone is not one."""
+    rule = rule or order.RULE
+    if p.sense != q.sense:
+        return True
+    return p.sense == 0 and order.angle_between(p.axis, q.axis) >= rule.angle_tol
+
+
 def direction_switches(xy, start=10):
-    """Number of changes of pattern (period, direction or sense of turning) from one rhythmic
-    stretch of the run to the next, counting those whose later stretch starts at chaos step
-    `start` or after."""
+    """Number of changes of direction (changes_direction) from one rhythmic stretch of the run to
+    the next, counting those whose later stretch starts at chaos step `start` or after."""
     pats = run_patterns(np.asarray(xy)[None])[0]
-    return sum(not same_pattern(p, q) for p, q in zip(pats, pats[1:]) if q.start >= start)
+    return sum(changes_direction(p, q) for p, q in zip(pats, pats[1:]) if q.start >= start)
 
 
 def rotation(xy):

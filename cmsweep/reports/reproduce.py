@@ -147,11 +147,25 @@ class ClaimJob:
 
 
 def _cells(grid):
+    """A Fig. 7 grid's cells: the muscle joint over a x eps (eps1 = eps2) and nothing else varied."""
+    from cmsweep.experiments.spec import GRID_KEYS
     grid = pathlib.Path(grid)
-    for name, read in (("cells.parquet", pd.read_parquet), ("cells.csv", pd.read_csv)):
-        if (grid / name).exists():
-            return read(grid / name)
-    raise InputError(f"--grid {grid}: no cells.parquet or cells.csv there (give a grid's output directory)")
+    found = [(grid / n, read) for n, read in (("cells.parquet", pd.read_parquet), ("cells.csv", pd.read_csv))
+             if (grid / n).exists()]
+    if not found:
+        raise InputError(f"--grid {grid}: no cells.parquet or cells.csv there (give a grid's output directory)")
+    path, read = found[0]
+    cells = read(path)
+    need = {"a", "eps1", "eps2", "p_ordered", "p_true_ordered", "class_score", "majority_class"}
+    if need - set(cells.columns):
+        raise InputError(f"--grid {path}: not a sweep's cells (no {', '.join(sorted(need - set(cells.columns)))})")
+    varied = {k for k in GRID_KEYS if k in cells and cells[k].nunique() > 1} | \
+        {k for k in cells.columns if k.startswith("body.") and cells[k].nunique() > 1}
+    if varied != {"a", "eps1", "eps2"} or not (cells["eps1"] == cells["eps2"]).all() or \
+            ("model" in cells and set(cells["model"]) != {"muscle_joint"}):
+        raise InputError(f"--grid {path}: the map claims need Fig. 7's grid (the muscle joint over a and "
+                         f"eps1 = eps2 alone); this one varies {', '.join(sorted(varied)) or 'nothing'}")
+    return cells
 
 
 def judge_maps(out, grid, cells):

@@ -1,6 +1,6 @@
 """What a search found, from its candidates table alone: DIR/best.json (the best candidate's
-free choices, which `reproduce --choices` takes), DIR/fig7_best.toml (its body quantities and
-reading as a sweep spec of the Fig. 7 grid, for `grid --spec`), DIR/summary.md (the volume
+free choices, which `reproduce --choices` takes), DIR/fig7_best.toml (for a muscle-joint search:
+its body quantities and reading as a sweep spec of the Fig. 7 grid, for `grid --spec`), DIR/summary.md (the volume
 searched and the best trade-off per claim) and DIR/tradeoffs.png (which claims exclude each other).
 """
 
@@ -10,8 +10,8 @@ import pathlib
 import numpy as np
 import pandas as pd
 
-from cmsweep.experiments.claims import REPRODUCED
-from cmsweep.experiments.search import best_candidates
+from cmsweep.experiments.claims import CLAIMS, REPRODUCED
+from cmsweep.experiments.search import best_candidates, best_row, check_choices
 from cmsweep.pipeline.output import write_atomic, write_json
 
 
@@ -70,12 +70,13 @@ def write_summary(out, space, table, config):
     """best.json, tradeoffs.png and summary.md of the search in DIR `out`."""
     out = pathlib.Path(out)
     cols = share_columns(table)
-    best = best_candidates(table, space)[0]
-    row = table.loc[table["score"].idxmax()]
-    write_json(out / "best.json", {"choices": best, "shares": {c[6:]: float(row[c]) for c in cols},
+    best, row = best_candidates(table, space)[0], best_row(table)          # one candidate, both ways
+    write_json(out / "best.json", {"choices": best, "candidate": int(row["candidate"]),
+                                   "shares": {c[6:]: float(row[c]) for c in cols},
                                    "score": float(row["score"]), "seeds": config["seeds"]}, indent=1)
     tradeoff_figure(table, out / "tradeoffs.png")
-    write_atomic(out / "fig7_best.toml", lambda tmp: pathlib.Path(tmp).write_text(best_spec(best, out)))
+    if all(c.experiment().model.startswith("muscle_joint") for c in CLAIMS if c.key in config["claims"]):
+        write_atomic(out / "fig7_best.toml", lambda tmp: pathlib.Path(tmp).write_text(best_spec(best, out)))
     per_claim = ["| claim | best share | candidates reproducing it | best share with the overall best |",
                  "|---|---|---|---|"]
     for c in cols:
@@ -92,7 +93,8 @@ def write_summary(out, space, table, config):
 
 def best_spec(choices, out):
     """A sweep spec of the Fig. 7 grid with a candidate's body quantities and reading (the claim
-    settings, CLAIM.rule and so on, concern single claims and are left out)."""
+    settings, CLAIM.rule and so on, concern single claims and are left out; so is tc, which the
+    Fig. 7 caption fixes at 0.21 s)."""
     lines = [f"# The best candidate of the search in {out}: its body quantities and reading on Fig. 7's grid.",
              "#   python -m cmsweep grid --spec THIS_FILE --out DIR", 'name = "fig7_best"', 'preset = "fig7"']
     if "reading" in choices:
@@ -114,4 +116,5 @@ def load_choices(path):
     choices = doc.get("choices", doc) if isinstance(doc, dict) else None
     if not isinstance(choices, dict):
         raise InputError(f"--choices {path}: expected a JSON object of free choices")
-    return choices
+    from cmsweep.model.body_fields import template
+    return check_choices(choices, lambda name: template(name) is not None, f"--choices {path}")
