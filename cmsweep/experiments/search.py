@@ -231,10 +231,22 @@ class SearchState:
     generation: int = 0          # generations told so far
 
 
+def _plain(obj):
+    """A configuration as comparable JSON text: NaN (a categorical choice's bounds) as null, lists
+    for tuples, keys sorted."""
+    def walk(o):
+        if isinstance(o, float) and math.isnan(o):
+            return None
+        if isinstance(o, dict):
+            return {k: walk(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [walk(v) for v in o]
+        return o
+    return json.dumps(walk(obj), sort_keys=True)
+
+
 def _config(space, claims, seeds, backend, population, seed):
-    def plain(c):          # NaN bounds of categorical choices as None: JSON compares them as equal
-        return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in dataclasses.asdict(c).items()}
-    return {"choices": [plain(c) for c in space.choices], "claims": list(claims),
+    return {"choices": [dataclasses.asdict(c) for c in space.choices], "claims": list(claims),
             "seeds": list(seeds), "backend": backend, "population": population, "seed": seed}
 
 
@@ -256,7 +268,7 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
     cfg_path, state_path, table_path = out / "search.json", out / "state.pkl", out / "candidates.parquet"
     if cfg_path.exists() and not overwrite:
         saved = json.loads(cfg_path.read_text())
-        if json.dumps(saved, sort_keys=True) != json.dumps(json.loads(json.dumps(config)), sort_keys=True):
+        if _plain(saved) != _plain(config):
             raise InputError(f"{out} holds a search of another configuration; use another --out or --overwrite")
     else:
         for p in (state_path, table_path):
