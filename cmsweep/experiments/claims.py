@@ -114,12 +114,12 @@ def along_diagonal_straighter(body, runs, baseline):
     straightness above the baseline's median)."""
     dirs = [direction(t.xy[SETTLED_STEP:]) for t in runs]
     st = np.array([straightness(t.xy[SETTLED_STEP:]) for t in runs])
-    st_base = np.median([straightness(t.xy[SETTLED_STEP:]) for t in baseline])
+    st_base = np.median([straightness(t.xy[SETTLED_STEP:]) for t in baseline])   # NaN (a baseline run diverged): unmet
     along = [c == "A" and angle_between(d, 135.0) < 20.0 for (c, _), d in zip(_classes(body, runs), dirs)]
     ok = np.array(along) & (st > st_base)
     return np.mean(ok), (f"rhythmic along 135 +- 20 deg in {sum(along)}/{len(runs)} ICs, and straighter than the "
                          f"body without the added fibres (median {st_base:.2f}) in {int(ok.sum())}/{len(runs)}; "
-                         f"median straightness {np.median(st):.2f}")
+                         f"median straightness {np.nanmedian(st):.2f}")
 
 
 def recovery_time(trace, tc, t_event=OBSTACLE_S):
