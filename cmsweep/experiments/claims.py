@@ -37,6 +37,8 @@ RECOVERY_S = 4.0
 # Fig. 4: "chaotic for the initial several steps" before the rhythm: the lasting rhythm starts
 # after at least this many chaos steps (several: three or more)
 FIG4_CHAOTIC_STEPS = 3
+# Sec. 4.1's differentiated leg roles: at most this many groups of legs moving alike (half the legs)
+MAX_ROLES = 6
 # Fig. 10: direction and straightness from this chaos step on, past the start
 SETTLED_STEP = 150
 
@@ -183,6 +185,19 @@ def steady_locomotion(body, runs, baseline):
                          f"median {int(np.median(loc['largest_leg_group']))}")
 
 
+def legs_differentiate(body, runs, baseline):
+    """Sec. 4.1: the legs of the symmetric robot settle into different roles: between 2 and
+    MAX_ROLES groups of legs that move alike over the late window (1: all alike; near 12: no
+    coordination)."""
+    batch = stack_traces(runs)
+    roles = legs.analyse_legs(batch.xy, batch.u_out, body.tc, legs.leg_azimuth(body),
+                              np.asarray(batch.diverged, bool), yaw=batch.yaw)["n_leg_roles"]
+    ok = (roles >= 2) & (roles <= MAX_ROLES)
+    counts = {int(k): int(v) for k, v in zip(*np.unique(roles[np.isfinite(roles)], return_counts=True))}
+    return np.mean(ok), (f"2-{MAX_ROLES} leg roles in {int(ok.sum())}/{len(runs)} ICs (ICs by number of roles: "
+                         f"{counts})")
+
+
 def reaches_goal(body, runs, baseline):
     """Fig. 16: within the goal's radius before the run ends."""
     g = locomotion.analyse_goal(body.goal, np.stack([t.xy for t in runs]), body.tc)
@@ -219,6 +234,8 @@ CLAIMS = (
           "struggling around the same spot", "insect_nofb", no_locomotion, steps=353),
     Claim("insect_nofb_1.6", "Sec. 3.2.2", "insect, no sensor feedback, a = 1.6 (the paper gives no a): "
           "no net locomotion", "insect_nofb", no_locomotion, a=1.6, steps=353),
+    Claim("insect_roles", "Sec. 4.1", "insect, Type-C feedback: the roles of the symmetric robot's legs "
+          "differentiate", "fig14", legs_differentiate, steps=353),
     Claim("fig14", "Fig. 14", "insect, Type-C feedback: after a few seconds steady locomotion in a "
           "stable direction", "fig14", steady_locomotion, steps=353),
     # the paper gives no duration for Fig. 16; 1765 chaos steps = 300 s (7.07 m at the 0.02-0.06 m/s
