@@ -54,6 +54,17 @@ def write_parquet(df, path, metadata):
     write_atomic(path, lambda tmp: pq.write_table(table, tmp))
 
 
+def read_sweep_parquet(path, what):
+    """A parquet file of a sweep's output directory, or a one-line InputError naming what it is."""
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise InputError(f"{path.parent} has no {path.name} ({what}); is it a sweep's output directory?")
+    try:
+        return pd.read_parquet(path)
+    except (OSError, ValueError, pa.ArrowException) as err:
+        raise InputError(f"cannot read {path}: {str(err).splitlines()[0]}") from None
+
+
 def read_metadata(path):
     return json.loads(pq.read_schema(path).metadata[b"cmsweep"])
 

@@ -32,7 +32,7 @@ from cmsweep.engine import BACKENDS
 from cmsweep.errors import InputError
 from cmsweep.experiments.spec import GRID_KEYS
 from cmsweep.pipeline import traces as trace_files
-from cmsweep.pipeline.output import write_atomic
+from cmsweep.pipeline.output import read_sweep_parquet, write_atomic
 
 HERE = pathlib.Path(__file__).resolve().parent
 CLASS_COLOURS = {"A": "#1a9850", "B": "#fee08b", "C": "#d73027"}   # as reports/plots.py
@@ -60,10 +60,10 @@ def write_explorer(out, instances=None, cells=None, traces=None, config=None, pa
     configuration."""
     out = pathlib.Path(out)
     if instances is None:
-        instances = _read_parquet(out / "instances.parquet", "the sweep's instances")
+        instances = read_sweep_parquet(out / "instances.parquet", "the sweep's instances")
     if cells is None:
         if (out / "cells.parquet").exists():
-            cells = _read_parquet(out / "cells.parquet", "the sweep's cells")
+            cells = read_sweep_parquet(out / "cells.parquet", "the sweep's cells")
         else:
             from cmsweep.pipeline.cells import cell_table
             cells = cell_table(instances)
@@ -86,15 +86,6 @@ def write_explorer(out, instances=None, cells=None, traces=None, config=None, pa
     path = pathlib.Path(path or out / "explore.html")
     write_atomic(path, lambda tmp: pathlib.Path(tmp).write_text(html, encoding="utf-8"))
     return path, info
-
-
-def _read_parquet(path, what):
-    if not path.exists():
-        raise InputError(f"{path.parent} has no {path.name} ({what}); is it a sweep's output directory?")
-    try:
-        return pd.read_parquet(path)
-    except (OSError, ValueError, pa.ArrowException) as err:
-        raise InputError(f"cannot read {path}: {str(err).splitlines()[0]}") from None
 
 
 def page(instances, cells, traces, meta, config):
