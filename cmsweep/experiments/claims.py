@@ -150,14 +150,14 @@ def recovers_from_obstacle(body, runs, baseline):
                          f"{RECOVERY_S:.0f} s in {int(ok.sum())}/{len(runs)}{med}")
 
 
-def _locomotion(body, runs):
-    batch = stack_traces(runs)
+def _locomotion(body, batch):
+    """locomotion's columns of a batched Trace (stack_traces of a claim's runs)."""
     return locomotion.analyse_locomotion(batch.xy, batch.u_out, body.tc, np.asarray(batch.diverged, bool))
 
 
 def no_locomotion(body, runs, baseline):
     """Sec. 3.2.2 without feedback: no net locomotion, struggling around the same spot."""
-    loc = _locomotion(body, runs)
+    loc = _locomotion(body, stack_traces(runs))
     ok = (loc["speed"] < locomotion.MIN_SPEED) & ~np.isfinite(loc["locomotion_onset_s"])
     return np.mean(ok), (f"net speed < {locomotion.MIN_SPEED} m/s and no steady locomotion in "
                          f"{int(ok.sum())}/{len(runs)} ICs; median speed {np.median(loc['speed']):.3f} m/s")
@@ -166,11 +166,11 @@ def no_locomotion(body, runs, baseline):
 def steady_locomotion(body, runs, baseline):
     """Fig. 14: steady locomotion in a stable direction after a few seconds."""
     n = len(runs)
-    loc = _locomotion(body, runs)
+    batch = stack_traces(runs)
+    loc = _locomotion(body, batch)
     onset = loc["locomotion_onset_s"]
     ok = onset <= INSECT_ONSET_S
     steady = np.isfinite(onset)
-    batch = stack_traces(runs)
     kick = legs.analyse_legs(batch.xy, batch.u_out, body.tc, legs.leg_azimuth(body), np.asarray(batch.diverged, bool),
                              yaw=batch.yaw)
     hind = kick["n_hind_sync"][steady]

@@ -7,9 +7,15 @@ from cmsweep.experiments.spec import GRID_KEYS
 CLASS_SCORE = {"A": 2, "B": 1, "C": 0}      # order classes, most ordered first
 
 
+def parameter_columns(table):
+    """A sweep's parameter columns in a table of instances or cells: the grid keys it holds, then
+    the swept body quantities (body.NAME)."""
+    return [k for k in GRID_KEYS if k in table] + sorted(c for c in table.columns if c.startswith("body."))
+
+
 def cell_table(instances):
     """One row per parameter cell: counts, probabilities, the class distribution and means."""
-    keys = ["cell"] + list(GRID_KEYS) + [c for c in instances.columns if c.startswith("body.")]   # a cell's axes
+    keys = ["cell"] + parameter_columns(instances)      # a cell's axes
     # P(true exponent <= delta) over the instances that have one: NaN, not 0, under --no-tangent
     true_known = instances["true_ordered"].where(np.isfinite(instances["lyap_true"])).astype(float)
     g = instances.assign(_true_known=true_known).groupby(keys, sort=True)

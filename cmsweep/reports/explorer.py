@@ -32,6 +32,7 @@ from cmsweep.engine import BACKENDS
 from cmsweep.errors import InputError
 from cmsweep.experiments.spec import GRID_KEYS
 from cmsweep.pipeline import traces as trace_files
+from cmsweep.pipeline.cells import parameter_columns
 from cmsweep.pipeline.output import read_sweep_parquet, write_atomic
 
 HERE = pathlib.Path(__file__).resolve().parent
@@ -113,12 +114,12 @@ def page(instances, cells, traces, meta, config):
         record, blob = encode_traces(instances, cells, traces, meta)
     numeric = [c for c in cells.columns if c not in ("cell", "_first", "_n")
                and pd.api.types.is_numeric_dtype(cells[c]) and not pd.api.types.is_bool_dtype(cells[c])
-               and c not in param_keys(cells)]
+               and c not in parameter_columns(cells)]
     menu = [c for c in numeric if cells[c].nunique(dropna=True) > 0] + ["majority_class"]
     data = {
         "setup": setup,
         "axes": axes,
-        "params": param_keys(cells),
+        "params": parameter_columns(cells),
         "cells": _columns(cells),
         "instances": _columns(instances[_instance_columns(instances)]),
         "maps": [{"column": c, "title": t} for c, t in MAPS if c in cells],
@@ -148,7 +149,7 @@ def page(instances, cells, traces, meta, config):
 def swept_axes(cells):
     """The quantities that vary over the cells, each {key, label, values}; eps1 and eps2 that are
     equal in every cell are one axis (key eps1, label eps1 = eps2)."""
-    varied = [k for k in param_keys(cells) if cells[k].nunique() > 1]
+    varied = [k for k in parameter_columns(cells) if cells[k].nunique() > 1]
     tied = "eps1" in varied and "eps2" in varied and bool((cells["eps1"] == cells["eps2"]).all())
     axes = []
     for k in varied:
@@ -169,11 +170,6 @@ def _constant(df, col):
         return None
     v = df[col].iloc[0]
     return v.item() if hasattr(v, "item") else v
-
-
-def param_keys(cells):
-    """The parameters of a sweep's cells: the grid keys and the swept body quantities (body.NAME)."""
-    return [k for k in GRID_KEYS if k in cells] + sorted(c for c in cells.columns if c.startswith("body."))
 
 
 def placeholder(key):
@@ -279,7 +275,7 @@ def commands(config, axes, cells):
     """Command-line templates that re-run one instance: {run, render}, with {name} placeholders
     for the cell's parameters, {seed}, {ic} and {cell}, filled in by the page (and by str.format).
     The fixed parameters are written out, so the command needs no spec file."""
-    params = param_keys(cells)
+    params = parameter_columns(cells)
     varied = {k for k in params if cells[k].nunique() > 1}
 
     def value(k):

@@ -148,7 +148,7 @@ class ClaimJob:
 
 def _cells(grid):
     """A Fig. 7 grid's cells: the muscle joint over a x eps (eps1 = eps2) and nothing else varied."""
-    from cmsweep.experiments.spec import GRID_KEYS
+    from cmsweep.pipeline.cells import parameter_columns
     grid = pathlib.Path(grid)
     found = [(grid / n, read) for n, read in (("cells.parquet", pd.read_parquet), ("cells.csv", pd.read_csv))
              if (grid / n).exists()]
@@ -159,8 +159,7 @@ def _cells(grid):
     need = {"a", "eps1", "eps2", "p_ordered", "p_true_ordered", "class_score", "majority_class"}
     if need - set(cells.columns):
         raise InputError(f"--grid {path}: not a sweep's cells (no {', '.join(sorted(need - set(cells.columns)))})")
-    varied = {k for k in GRID_KEYS if k in cells and cells[k].nunique() > 1} | \
-        {k for k in cells.columns if k.startswith("body.") and cells[k].nunique() > 1}
+    varied = {k for k in parameter_columns(cells) if cells[k].nunique() > 1}
     if varied != {"a", "eps1", "eps2"} or not (cells["eps1"] == cells["eps2"]).all() or \
             ("model" in cells and set(cells["model"]) != {"muscle_joint"}):
         raise InputError(f"--grid {path}: the map claims need Fig. 7's grid (the muscle joint over a and "
@@ -183,7 +182,7 @@ def _map_rows(out):
     if not path.exists():
         return ""
     saved = json.loads(path.read_text())
-    lines = ["", f"## The (a, eps) maps", "", f"Judged on the cells of the grid in `{saved['grid']}`.", "",
+    lines = ["", "## The (a, eps) maps", "", f"Judged on the cells of the grid in `{saved['grid']}`.", "",
              "| claim | paper | measured | verdict |", "|---|---|---|---|"]
     lines += [f"| {r['text']} | {r['figure']} | {r['measured']} | {r['verdict']} |" for r in saved["claims"]]
     return "\n".join(lines) + "\n"
