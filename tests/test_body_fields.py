@@ -20,6 +20,13 @@ STEPS = 8
 XML = pathlib.Path(load_body("muscle_joint").mjcf_path).read_text()
 
 
+@pytest.fixture(scope="module")
+def body():
+    """The muscle joint as its MJCF is written (no [body] table): the fields here are compared
+    with XMLs that have a value written in."""
+    return load_body("muscle_joint", as_written=True)
+
+
 def baked(body, tmp_path, old, new, count=1):
     """The body with its MJCF text edited (old -> new, `count` times) and compiled on its own, the
     sensor normalisation resolved from that model: what a hand-written variant would be."""
@@ -131,7 +138,7 @@ def test_sensor_fields(body):
     ("muscle_joint", {"dampin": 0.2}, "unknown body field 'dampin'"),
     ("muscle_joint", {"damping": -1.0}, "outside its range"),
     ("muscle_joint", {"damping": "x"}, "is not a number"),
-    ("muscle_joint", {"muscle.range_lo": 1.2}, "must be below muscle.range_hi"),
+    ("muscle_joint", {"muscle.range_lo": 1.3}, "must be below muscle.range_hi"),
     ("muscle_joint", {"sensor.length.zero": 0.0, "sensor.length.offset": 1.0}, "give one"),
     ("muscle_joint", {"sensor.angle.scale": 2.0}, "has no sensor 'angle'"),
     ("insect", {"muscle.force": 50.0}, "has no muscles"),
@@ -216,3 +223,34 @@ def test_grid_refuses_a_bad_body_field_in_one_line(tmp_path, capsys, args, messa
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
     assert not (tmp_path / "g").exists()
+
+
+def test_a_description_body_table_is_the_mjcf_with_those_fields(body, tmp_path, monkeypatch):
+    """A description's [body] table (Body.chosen) makes the body its MJCF with those fields, as a
+    sweep applies them: the same bits on MuJoCo C; a field given on top replaces one choice and
+    keeps the rest; a sensor's offset given replaces the table's zero."""
+    from cmsweep.model import body as body_module
+    table = {"damping": 0.31, "fibre.height": 0.27, "sensor.length.zero": 0.5}
+    desc = (body_module.MJCF_DIR / "muscle_joint.toml").read_text()
+    (tmp_path / "chosen_joint.toml").write_text(
+        desc.replace('mjcf = "muscle_joint.xml"', f'mjcf = "{body.mjcf_path}"')
+        + "\n[body]\n" + "".join(f'"{k}" = {v}\n' for k, v in table.items()))
+    monkeypatch.setattr(body_module, "MJCF_DIR", tmp_path)
+    chosen = load_body("chosen_joint")
+    assert dict(chosen.chosen) == table
+    e = PRESETS["fig5"]
+    setup = Setup("chosen_joint", e.rule, e.sensor, STEPS)
+    plist = [e.params(s, body.n_elements) for s in range(2)]
+    own = simulate(chosen, setup, plist, "mujoco")
+    swept = simulate(body, setup, [dataclasses.replace(p, body=table) for p in plist], "mujoco")
+    np.testing.assert_array_equal(own.xy, swept.xy)
+    np.testing.assert_array_equal(own.u_out, swept.u_out)
+    on_top = simulate(chosen, setup, [dataclasses.replace(plist[0], body={"damping": 0.4})], "mujoco")
+    want = simulate(body, setup, [dataclasses.replace(plist[0], body={**table, "damping": 0.4})], "mujoco")
+    np.testing.assert_array_equal(on_top.xy, want.xy)
+    key = dict(body_fields.check(chosen, {"sensor.length.offset": 1.0}))
+    assert "sensor.length.zero" not in key and key["damping"] == 0.31
+    with pytest.raises(Exception, match=r"\[body\]"):       # a bad table is the description's error
+        (tmp_path / "bad_joint.toml").write_text(desc.replace('mjcf = "muscle_joint.xml"', f'mjcf = "{body.mjcf_path}"')
+                                                 + '\n[body]\n"dampin" = 0.3\n')
+        load_body("bad_joint")

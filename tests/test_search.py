@@ -46,6 +46,25 @@ def test_the_optimiser_improves_a_toy_objective(tmp_path):
     assert abs(np.log(best["body.mass_scale"] / 2.0)) < 0.2
 
 
+def test_a_body_that_diverges_is_neither_sought_nor_best(tmp_path):
+    """The toy's optimum diverges in some runs: the optimiser settles off it, and best_candidates
+    never names a candidate with a diverged run while one without exists."""
+    def judge(cands):
+        out = toy_judge(cands)
+        for c, s in zip(cands, out):
+            s["_diverged"] = 0.25 if c["body.damping"] > 0.6 else 0.0
+        return out
+    space = parse_space(TOY)
+    table = run_search(space, CLAIMS2, [0], budget=16 * 20, out=tmp_path, population=16, seed=3,
+                       judge=judge, log=lambda *_: None)
+    assert (table["diverged"] > 0).any() and (table["diverged"] == 0).any()
+    last = table[table.generation == table.generation.max()]
+    assert (last["diverged"] == 0).mean() > 0.8                  # steered off the diverging optimum
+    best = best_candidates(table, space)[0]
+    assert best["body.damping"] <= 0.6
+    assert table["score"].max() > table[table["diverged"] == 0]["score"].max()   # it did pass a better-scoring one by
+
+
 def test_a_search_resumes_where_it_stopped(tmp_path):
     space = parse_space(TOY)
     whole = run_search(space, CLAIMS2, [0], 8 * 10, tmp_path / "a", population=8, judge=toy_judge, log=lambda *_: None)

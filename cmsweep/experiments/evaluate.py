@@ -68,6 +68,7 @@ class Judged:
     share: float
     measured: str
     runs: list          # the single-instance Traces of the claim's ICs (kept only when asked)
+    diverged: float = 0.0   # share of the claim's runs (its baseline's too) that diverged
 
 
 def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False):
@@ -102,8 +103,10 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False):
         for ci, claim in enumerate(claims):
             _, setup, _ = configure(claim, cand)
             body = load_body(setup.model, setup.tc)
-            share, measured = claim.predicate(body, runs[ci, "main", k], runs.get((ci, "baseline", k)))
-            judged[claim.key] = Judged(float(share), measured, runs[ci, "main", k] if keep_runs else [])
+            main, baseline = runs[ci, "main", k], runs.get((ci, "baseline", k))
+            share, measured = claim.predicate(body, main, baseline)
+            diverged = float(np.mean([bool(t.diverged) for t in main + (baseline or [])]))
+            judged[claim.key] = Judged(float(share), measured, main if keep_runs else [], diverged)
         out.append(judged)
     return out
 

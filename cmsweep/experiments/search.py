@@ -247,7 +247,8 @@ def _plain(obj):
 
 def _config(space, claims, seeds, backend, population, seed):
     return {"choices": [dataclasses.asdict(c) for c in space.choices], "claims": list(claims),
-            "seeds": list(seeds), "backend": backend, "population": population, "seed": seed}
+            "seeds": list(seeds), "backend": backend, "population": population, "seed": seed,
+            "objective": "claims less divergence"}       # search.fitness
 
 
 def run_search(space, claims, seeds, budget, out, backend="mujoco", population=None, seed=0, overwrite=False,
@@ -286,7 +287,9 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
     else:
         state, table = SearchState(make_optimiser(space, population, seed)), pd.DataFrame()
     keys = [c.key for c in claims]
-    judge = judge or (lambda cands: [{k: j.share for k, j in r.items()} for r in evaluate(claims, cands, seeds, backend)])
+    judge = judge or (lambda cands: [{**{k: j.share for k, j in r.items()},
+                                      DIVERGED: float(np.mean([j.diverged for j in r.values()]))}
+                                     for r in evaluate(claims, cands, seeds, backend)])
     while state.generation * population < budget:
         g = state.generation
         state.optimiser.reseed_rng(seed * 100_003 + g)
@@ -296,11 +299,13 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
         shares = judge(cands)
         seconds = time.perf_counter() - t0
         scores = [score([s[k] for k in keys], REPRODUCED) for s in shares]
-        state.optimiser.tell([(xc if space.categorical else xc[0], -sc) for xc, sc in zip(asked, scores)])
+        diverged = [s.get(DIVERGED, 0.0) for s in shares]
+        state.optimiser.tell([(xc if space.categorical else xc[0], -fitness(sc, dv, len(keys)))
+                              for xc, sc, dv in zip(asked, scores, diverged)])
         rows = pd.DataFrame([{"generation": g, "candidate": g * population + i, **cand,
-                              **{f"share.{k}": s[k] for k in keys}, "score": sc,
+                              **{f"share.{k}": s[k] for k in keys}, "score": sc, "diverged": dv,
                               "n_reproduced": sum(s[k] >= REPRODUCED for k in keys)}
-                             for i, (cand, s, sc) in enumerate(zip(cands, shares, scores))])
+                             for i, (cand, s, sc, dv) in enumerate(zip(cands, shares, scores, diverged))])
         table = pd.concat([table, rows], ignore_index=True)
         state.generation = g + 1
         write_parquet(table, table_path, config)
@@ -315,12 +320,26 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
     return table
 
 
+# The key of a judged candidate's share of diverged runs (over all its claims' runs).
+DIVERGED = "_diverged"
+
+
+def fitness(claim_score, diverged, n_claims):
+    """What the optimiser maximises: the claims' score less n_claims per unit share of diverged
+    runs, so that any divergence costs more than a reproduced claim earns: a body that blows up
+    in some runs is no body to adopt, however many claims its other runs meet."""
+    return claim_score - n_claims * diverged
+
+
 def ranked(table):
-    """The candidates table best first: by score, then the mean share, then the earlier candidate."""
+    """The candidates table best first: those whose runs never diverged before the rest, then by
+    score, the mean share, the earlier candidate. (Tables without a diverged column, from searches
+    that did not record it, rank by score alone.)"""
     shares = table[[c for c in table.columns if c.startswith("share.")]]
-    return (table.assign(_mean=shares.mean(axis=1)).sort_values(["score", "_mean", "candidate"],
-                                                                ascending=[False, False, True], kind="stable")
-            .drop(columns="_mean"))
+    bad = table["diverged"] > 0 if "diverged" in table else pd.Series(False, index=table.index)
+    return (table.assign(_mean=shares.mean(axis=1), _bad=bad)
+            .sort_values(["_bad", "score", "_mean", "candidate"], ascending=[True, False, False, True], kind="stable")
+            .drop(columns=["_mean", "_bad"]))
 
 
 def best_row(table):

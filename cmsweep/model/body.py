@@ -71,6 +71,9 @@ class Body:
     events: tuple = ()                 # Event, in time order
     mjcf_path: str = ""
     goal: object = None                # goal.Goal for goal-directed bodies (section 3.2.3), else None
+    # body quantities the description chooses (its [body] table, a model.body_fields key), applied
+    # on the MJCF as written: mj_model and the sensors' normalisation are the body with them
+    chosen: tuple = ()
 
     @property
     def n_elements(self):
@@ -130,8 +133,10 @@ def resolve_constant(model, act_ids, expr, factor=None):
 
 
 @functools.lru_cache(maxsize=None)
-def load_body(name, tc=None):
-    """Load mjcf/NAME.toml and its MJCF. tc overrides the description's chaos period.
+def load_body(name, tc=None, as_written=False):
+    """Load mjcf/NAME.toml and its MJCF. tc overrides the description's chaos period; as_written
+    leaves out the description's [body] table (the MJCF as written, which the table's choices are
+    relative to).
 
     Cached: the same (name, tc) gives the same Body, so compiled rollouts are shared. Treat the
     Body and its mj_model as read-only."""
@@ -181,9 +186,29 @@ def load_body(name, tc=None):
     limited = model.actuator_ctrllimited[act_ids].astype(bool)
     low = np.where(limited, model.actuator_ctrlrange[act_ids, 0], -np.inf)
     high = np.where(limited, model.actuator_ctrlrange[act_ids, 1], np.inf)
-    return Body(name, model, tc, substeps, act_ids, low, high, sensors, gbody,
+    body = Body(name, model, tc, substeps, act_ids, low, high, sensors, gbody,
                 np.asarray(desc["global"].get("origin", [0.0, 0.0]), dtype=np.float64),
                 tuple(sorted(events, key=lambda e: e.t)), str(MJCF_DIR / desc["mjcf"]), goal)
+    return body if as_written else _with_chosen(body, desc.get("body", {}))
+
+
+def _with_chosen(body, table):
+    """The body with its description's [body] table applied as a sweep applies body fields
+    (model.instance_models.build): the same model and normalisation, so that an instance of this
+    body equals one of the MJCF as written with those fields."""
+    if not table:
+        return body
+    from cmsweep.errors import InputError
+    from cmsweep.model import body_fields, instance_models
+    try:
+        key = body_fields.check(body, table)
+    except InputError as err:
+        raise BodyError(f"{body.name}: [body] {err}") from None
+    sensors = {}
+    for kind, spec in body.sensors.items():
+        offset, scale = instance_models.sensor_norm(body, kind, key)
+        sensors[kind] = dataclasses.replace(spec, offset=offset, scale=scale)
+    return dataclasses.replace(body, mj_model=instance_models.build(body, key), sensors=sensors, chosen=key)
 
 
 def _goal(name, model, spec, act_ids):

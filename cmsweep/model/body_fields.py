@@ -220,10 +220,13 @@ def insect_legs(body):
 # --- checking a set of values ------------------------------------------------------------------
 
 def check(body, values):
-    """A validated, hashable key of a value dict: sorted (name, float) pairs. InputError (one
-    line) for an unknown name, a value out of range, or a field this body cannot express."""
-    key = []
-    for name, v in dict(values).items():
+    """A validated, hashable key of a value dict: sorted (name, float) pairs, with the body's own
+    choices (Body.chosen, its description's [body] table) for the fields not given, so that a key
+    always says the whole instance relative to the MJCF as written. InputError (one line) for an
+    unknown name, a value out of range, or a field this body cannot express."""
+    values = dict(values)
+    key = [(n, v) for n, v in body.chosen if n not in values and n not in _replaced_by(values)]
+    for name, v in values.items():
         field = template(name)
         try:
             v = float(v)
@@ -238,6 +241,17 @@ def check(body, values):
     key = tuple(sorted(key))
     _check_together(body, dict(key))
     return key
+
+
+def _replaced_by(values):
+    """The fields that given values supersede besides their own: a sensor's zero and offset both
+    set its offset."""
+    out = set()
+    for n in values:
+        parts = n.split(".")
+        if len(parts) == 3 and parts[0] == "sensor" and parts[2] in ("zero", "offset"):
+            out.add(f"sensor.{parts[1]}.{'offset' if parts[2] == 'zero' else 'zero'}")
+    return out
 
 
 def _applies(body, name, field):

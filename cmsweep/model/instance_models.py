@@ -132,7 +132,7 @@ def instance_model(body, key):
     """The body's MjModel with the values of `key` (check()) applied; the body's own model when
     none changes it. Cached: treat it as read-only."""
     key = physical(key)
-    return body.mj_model if not key else build(body, key)
+    return body.mj_model if not key or key == physical(body.chosen) else build(body, key)
 
 
 def build(body, key, edit_spec=None):
@@ -140,7 +140,9 @@ def build(body, key, edit_spec=None):
     edit_spec(spec), if given, also edits the MJCF before its compile (engine.mujoco_batch adds
     its sensors); the length ranges are then given to the compiler as those of instance_model, so
     that the edit cannot move them and the compiler skips their simulation (0.13 -> 0.002 s for
-    the muscle joint)."""
+    the muscle joint). An empty key is the body's own choices (Body.chosen); every key is applied
+    on the MJCF as written."""
+    key = key or body.chosen
     stages = {"spec": [], "model": []}
     for n, v in physical(key):
         stages[template(n).stage].append((n, v))
@@ -162,13 +164,19 @@ def build(body, key, edit_spec=None):
         if edit_spec:                  # whatever the compiler's lengthrange options say
             m.actuator_lengthrange[:] = ranges
     else:
-        m = copy.deepcopy(body.mj_model)
+        m = copy.deepcopy(as_written(body))
     if stages["model"]:
         for n, v in stages["model"]:
             APPLY[n](body, m, v)
         mujoco.mj_setConst(m, mujoco.MjData(m))
         _set_statistics(m)
     return m
+
+
+@functools.lru_cache(maxsize=None)
+def as_written(body):
+    """The body's MJCF compiled as written, before its own choices (Body.chosen)."""
+    return body.mj_model if not body.chosen else mujoco.MjModel.from_xml_path(body.mjcf_path)
 
 
 def _set_statistics(m):
