@@ -10,6 +10,14 @@ from cmsweep.experiments.presets import PRESETS
 SHORT = 12
 
 
+@pytest.fixture(scope="session", autouse=True)
+def own_fastest_table(tmp_path_factory):
+    """bench's record of the fastest backends (engine.fastest) goes to a file of the test run,
+    never to the user's cache."""
+    import os
+    os.environ["CMSWEEP_FASTEST"] = str(tmp_path_factory.mktemp("fastest") / "fastest.json")
+
+
 @pytest.fixture(scope="session")
 def body():
     return load_body("muscle_joint")

@@ -91,7 +91,7 @@ def test_bench_table_and_files(tmp_path, capsys):
     """The bench prints its table and writes the same rows as CSV and JSON; --skip leaves
     workloads out; the lyap rate is series per second."""
     out = tmp_path / "bench"
-    assert main(["bench", "--quick", "--skip", "reference,mujoco,rollout,tangent,elements,analyse,insect", "--out", str(out)]) == 0
+    assert main(["bench", "--quick", "--skip", "reference,mujoco,rollout,tangent,elements,analyse,insect,warp", "--out", str(out)]) == 0
     table = capsys.readouterr().out
     assert "lyap m=2 k=30" in table and "series/s" in table and "XLA cost" in table
     rows = pd.read_csv(f"{out}.csv")
@@ -99,7 +99,7 @@ def test_bench_table_and_files(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--skip", "rollout,warp"], "unknown workload(s) warp"),
+    (["--skip", "rollout,gpu"], "unknown workload(s) gpu"),
     (["--sizes", "4,x"], "comma list of integers"),
     (["--steps", "0"], "must be positive"),
 ])

@@ -147,3 +147,23 @@ def test_the_open_loop_bench_replays_the_closed_loops_physics():
         np.testing.assert_array_equal(_bits(one_period), _bits(starts[:, 5]))
         seconds, _ = replay_open_loop(body, setup, controls, starts, nthread=2, segment=4)
         assert seconds > 0
+
+
+def test_a_batch_split_into_thread_groups_gives_the_same_bits(body):
+    """With many cores the batch runs as two groups of lanes in two threads (engine.mujoco_batch
+    groups): lanes are independent, so the result is the one-group result to the bit, body fields,
+    twins and all."""
+    import dataclasses
+
+    from cmsweep.engine import mujoco_batch
+    from cmsweep.model import body_fields
+    e = PRESETS["fig4"]
+    setup = Setup("muscle_joint", e.rule, e.sensor, 14)
+    plist = [e.params(s, body.n_elements) for s in range(5)]
+    plist[3] = dataclasses.replace(plist[3], body={"damping": 0.3})
+    keys = body_fields.keys(body, plist)
+    assert mujoco_batch.groups(5, 8) == 2 and mujoco_batch.groups(5, 2) == 1
+    split = mujoco_batch.run_batch(body, setup, plist, True, nthread=8, keys=keys)
+    whole = mujoco_batch.run_batch(body, setup, plist, True, nthread=2, keys=keys)
+    for f in ("xy", "u_out", "contact", "diverged", "lyap_true", "yaw"):
+        np.testing.assert_array_equal(getattr(split, f), getattr(whole, f))

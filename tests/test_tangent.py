@@ -53,3 +53,22 @@ def test_jvp_exponent_equals_the_exact_paths_twin_trajectory_estimate(body):
     np.testing.assert_allclose(out.xy[0], exact[0].xy, atol=1e-4)
     assert out.lyap_true[0] == pytest.approx(exact[0].lyap_true, abs=0.01) and out.lyap_true[0] < -0.5
     assert out.lyap_true[1] == pytest.approx(exact[1].lyap_true, abs=0.05) and exact[1].lyap_true > 0.3
+
+
+def test_the_twin_trajectory_exponent_of_known_maps():
+    """engine.tangent.twin (the warp backend's exponent, no derivatives) in float32: ln 2 for the
+    logistic map at a = 2, 0.419 for the Henon map (a = 1.4, b = 0.3), as the jvp gives."""
+    from cmsweep.engine.tangent import twin
+
+    def logistic(aux, z):
+        return chaos.logistic(z, 2.0), (aux, None)
+
+    def henon(aux, z):
+        x, y = z
+        return (1 - 1.4 * x * x + y, 0.3 * x), (aux, None)
+
+    for f, z0, want in ((logistic, jnp.float32(0.3), np.log(2)), (henon, (jnp.float32(0.1), jnp.float32(0.1)), 0.419)):
+        lam_twin, _, _ = jax.jit(lambda z: twin(f, None, z, 3000, 100))(z0)
+        lam_jvp, _, _ = jax.jit(lambda z: benettin(f, None, z, 3000, 100))(z0)
+        assert float(lam_twin) == pytest.approx(want, abs=0.03)
+        assert float(lam_twin) == pytest.approx(float(lam_jvp), abs=0.03)

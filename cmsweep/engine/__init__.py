@@ -3,6 +3,8 @@
 Backends (the closed loop itself, the order of a chaos step, is engine.loop's):
   mjx        MJX on the default JAX device(s), float32, jit(vmap(lax.scan)); the whole system's
              exponent by jvp (engine.mjx)
+  warp       the same loop with MuJoCo Warp stepping the physics (engine.mjx, impl "warp"; the
+             warp extra), for bodies with contacts; float32, one device, twin-trajectory exponent
   mujoco     MuJoCo C on all cores through mujoco.rollout, float64; twin-trajectory exponent
              (engine.mujoco_batch)
   reference  one mjData per instance, mj_step, element-by-element NumPy float64 (engine.reference):
@@ -15,15 +17,16 @@ from cmsweep.errors import InputError
 from cmsweep.model.params import Params, stack
 from cmsweep.model.trace import Trace, unstack_trace
 
-BACKENDS = ("mjx", "mujoco", "reference")
+BACKENDS = ("mjx", "warp", "mujoco", "reference")
 
 
-def resolve_backend(backend):
-    """A backend name as the user gave it -> one of BACKENDS ("auto": mjx on a GPU or TPU,
-    mujoco on a CPU)."""
+def resolve_backend(backend, model=None):
+    """A backend name as the user gave it -> one of BACKENDS. "auto": the fastest that `bench`
+    measured for this body on this kind of device (engine.fastest), else mjx on a GPU or TPU and
+    mujoco on a CPU."""
     if backend == "auto":
-        import jax
-        return "mjx" if jax.default_backend() != "cpu" else "mujoco"
+        from cmsweep.engine import fastest
+        return fastest.choose(model)
     if backend == "cpu":
         raise InputError("backend 'cpu' is now two: 'mujoco' (MuJoCo C on all cores, batched) "
                          "or 'reference' (one instance at a time, float64)")
@@ -54,15 +57,15 @@ def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, 
         raise InputError("simulate needs at least one instance")
     if setup.reading not in READINGS:
         raise InputError(f"unknown reading {setup.reading!r}; expected one of {', '.join(READINGS)}")
-    backend = resolve_backend(backend)
+    backend = resolve_backend(backend, body.name)
     keys = body_fields.keys(body, plist)
     keys = keys if any(keys) else None           # None: every instance is the body as compiled
     compile_s = 0.0
-    if backend == "mjx":
+    if backend in ("mjx", "warp"):
         import jax
         from cmsweep.engine.mjx import make_rollout
         pad = max(0, (pad_to or 0) - len(plist))
-        run = make_rollout(body, setup, tangent)
+        run = make_rollout(body, setup, tangent, impl="warp" if backend == "warp" else "jax")
         trace = run(stack(plist + [plist[-1]] * pad), keys and keys + [keys[-1]] * pad)
         trace = jax.tree_util.tree_map(lambda x: x[: len(plist)] if x.ndim else x, trace)
         compile_s = run.compile_s

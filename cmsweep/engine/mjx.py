@@ -14,6 +14,7 @@ are batched (`variation`); every other leaf stays shared (vmap's in_axes None). 
 sensor normalisation is batched the same way when it differs.
 """
 
+import dataclasses
 import functools
 import time
 
@@ -27,33 +28,61 @@ from cmsweep.engine import compile_cache
 from cmsweep.engine import mjx_physics as physics
 from cmsweep.engine._mjx import mjx
 from cmsweep.engine.loop import TANGENT_SKIP, chaos_step, no_reading
-from cmsweep.engine.tangent import benettin
+from cmsweep.engine.tangent import benettin, twin
 from cmsweep.errors import InputError
 from cmsweep.model import body_fields, chaos, goal, instance_models
 from cmsweep.model.trace import Trace
 
 
-def in_contact(d):
-    """Whether any contact penetrates (dist < 0) in this state; False for bodies without contacts."""
+IMPLS = ("jax", "warp")
+# MuJoCo Warp keeps the contacts of all instances of a batch in one pool (each tagged with its
+# instance's world id) and the constraint rows per instance: room for this many per instance.
+WARP_CONTACTS, WARP_ROWS = 48, 256
+
+
+@dataclasses.dataclass(frozen=True)
+class Impl:
+    """Which MJX implementation steps the physics: "jax" (MJX's own, differentiable; the muscle
+    term of engine.mjx_physics) or "warp" (MuJoCo Warp's kernels through MJX, for bodies with
+    contacts; not differentiable). batch: instances per call (warp sizes its contact pool by it)."""
+
+    name: str = "jax"
+    batch: int = 0
+
+
+def in_contact(d, impl, lane):
+    """Whether any contact of this instance penetrates (dist < 0); False for bodies without
+    contacts. Warp's pool holds every instance's contacts: this lane's are those of its world."""
+    if impl.name == "warp":
+        w = d._impl
+        live = jnp.arange(w.contact__dist.shape[0]) < w.nacon[0]
+        return jnp.any(live & (w.contact__worldid == lane) & (w.contact__dist < 0))
     dist = d._impl.contact.dist
     return jnp.any(dist < 0) if dist.size else jnp.array(False)
 
 
-def physics_chaos_step(mx, body, d, ctrl):
+def physics_step(mx, d, impl):
+    return mjx.step(mx, d) if impl.name == "warp" else physics.step(mx, d)
+
+
+def physics_chaos_step(mx, body, d, ctrl, impl=Impl(), lane=0):
     """Hold ctrl for body.substeps MJX steps (zero-order hold). Returns (data, substeps in contact)."""
     ctrl = jnp.clip(ctrl, body.ctrl_low, body.ctrl_high)
     d = d.replace(ctrl=d.ctrl.at[body.actuator_ids].set(ctrl))
 
     def substep(d, _):
-        d = physics.step(mx, d)
-        return d, in_contact(d)
+        d = physics_step(mx, d, impl)
+        return d, in_contact(d, impl, lane)
 
     d, touching = jax.lax.scan(substep, d, None, length=body.substeps)
     return d, jnp.sum(touching, dtype=jnp.int32)
 
 
-def initial_data(mx):
-    """The model's reference pose, at rest, with float32 leaves (no weak types)."""
+def initial_data(mx, impl=Impl(), mj_model=None):
+    """The model's reference pose, at rest, with float32 leaves (no weak types). Warp's Data is
+    made from the MjModel (mj_model) and sized for the batch."""
+    if impl.name == "warp":
+        return mjx.make_data(mj_model, impl="warp", naconmax=WARP_CONTACTS * max(impl.batch, 1), njmax=WARP_ROWS)
     d = mjx.make_data(mx)
     return jax.tree_util.tree_map(lambda x: x.astype(jnp.float32) if jnp.issubdtype(x.dtype, jnp.floating) else x, d)
 
@@ -66,8 +95,8 @@ class MjxPhysics:
     xp = jnp
     update = staticmethod(chaos.update)
 
-    def __init__(self, mx, body, norm=None):
-        self.mx, self.body, self.norm = mx, body, norm
+    def __init__(self, mx, body, norm=None, impl=Impl(), lane=0):
+        self.mx, self.body, self.norm, self.impl, self.lane = mx, body, norm, impl, lane
 
     def sensor_norm(self, kind):
         if self.norm is not None:
@@ -96,7 +125,7 @@ class MjxPhysics:
         return d.replace(ctrl=d.ctrl.at[goal.servo].set(target).at[goal.locks].set(lock))
 
     def hold(self, d, ctrl):
-        return physics_chaos_step(self.mx, self.body, d, ctrl)
+        return physics_chaos_step(self.mx, self.body, d, ctrl, self.impl, self.lane)
 
     def actuator_quantity(self, d, quantity):
         return getattr(d, quantity)[self.body.actuator_ids]
@@ -115,15 +144,17 @@ def with_leaves(mx, changed, leaves):
     return jax.tree_util.tree_unflatten(tree, flat)
 
 
-def rollout_one(body, setup, tangent, mx, params, varied=None, changed=()):
+def rollout_one(body, setup, tangent, mx, params, varied=None, changed=(), impl=Impl(), lane=0):
     """The closed loop of one instance: lax.scan of engine.loop.chaos_step. A diverging instance
     keeps running (its NaNs stay in its own lane of the batch) and is flagged. varied: this
     instance's (model leaves, sensor norm or None) from `variation`, its leaves numbered `changed`.
-    With reading "older" the previous reading is carried, and is part of the tangent's state."""
+    With reading "older" the previous reading is carried, and is part of the tangent's state.
+    The exponent is the jvp's (tangent.benettin), or on warp, which has no derivatives, the twin
+    trajectory's (tangent.twin) of the same chaos map. lane: the instance's place in the batch."""
     leaves, norm = varied if varied is not None else ((), None)
     mx = with_leaves(mx, changed, leaves)
-    phys = MjxPhysics(mx, body, norm)
-    d0 = initial_data(mx)
+    phys = MjxPhysics(mx, body, norm, impl, lane)
+    d0 = initial_data(mx, impl, body.mj_model)
     u0 = jnp.asarray(params.u0, jnp.float32)
     s0 = no_reading(jnp, u0.shape).astype(jnp.float32)
     no_flag = jnp.array(False)
@@ -147,21 +178,23 @@ def rollout_one(body, setup, tangent, mx, params, varied=None, changed=()):
         return (d1.qpos, d1.qvel, d1.act, u1) + ((s1,) if older else ()), ((d1, s1, bad1), record)
 
     z0 = (d0.qpos, d0.qvel, d0.act, u0) + ((s0,) if older else ())
-    lam, (_, _, bad), (xy, u_out, contact, yaw) = benettin(chaos_map, (d0, s0, no_flag), z0, setup.n_steps,
+    exponent = twin if impl.name == "warp" else benettin
+    lam, (_, _, bad), (xy, u_out, contact, yaw) = exponent(chaos_map, (d0, s0, no_flag), z0, setup.n_steps,
                                                            TANGENT_SKIP)
     return Trace(xy=xy, u_out=u_out, contact=contact, diverged=bad, lyap_true=jnp.where(bad, jnp.nan, lam), yaw=yaw)
 
 
 @functools.lru_cache(maxsize=None)
-def _compiled(body, setup, tangent, changed=()):
-    one = functools.partial(rollout_one, body, setup, tangent, changed=changed)
-    batched = jax.vmap(one, in_axes=(None, 0, 0))
+def _compiled(body, setup, tangent, changed=(), impl=Impl()):
+    one = functools.partial(rollout_one, body, setup, tangent, changed=changed, impl=impl)
+    batched = jax.vmap(lambda mx, params, varied, lane: one(mx, params, varied, lane=lane), in_axes=(None, 0, 0, 0))
 
     def run(mx, batch, varied):
+        lanes = jnp.arange(len(jax.tree_util.tree_leaves(batch)[0]), dtype=jnp.int32)
         # full float32 matrix products: on GPUs JAX's default lets XLA use TF32 (10-bit mantissa),
         # which put one chaos step of MJX 1.8e-4 away from MuJoCo C on an H100
         with jax.default_matmul_precision("highest"):
-            return batched(mx, batch, varied)
+            return batched(mx, batch, varied, lanes)
 
     return jax.jit(run)
 
@@ -250,7 +283,7 @@ def _executable(fn, key, *args):
     return *_EXECUTABLES[key], time.perf_counter() - t
 
 
-def make_rollout(body, setup, tangent=False, devices=None):
+def make_rollout(body, setup, tangent=False, devices=None, impl="jax"):
     """A function run(batch_params, keys=None) -> Trace (NumPy arrays), compiled once per (body,
     setup, tangent), batch shape and set of varied model leaves; `run.compile_s` adds up the
     seconds this function spent compiling. keys: each instance's body fields
@@ -258,18 +291,29 @@ def make_rollout(body, setup, tangent=False, devices=None):
 
     The batch is split over all local devices (or `devices`), so a machine with several GPUs uses
     all of them with no change to the caller; each instance's lane is independent, so the result
-    does not depend on the split beyond float32 rounding of differently fused kernels."""
+    does not depend on the split beyond float32 rounding of differently fused kernels.
+
+    impl "warp" steps the physics with MuJoCo Warp (Impl): one device, and the body as compiled
+    (body fields are swept on the jax implementation or MuJoCo C)."""
+    if impl not in IMPLS:
+        raise InputError(f"unknown MJX implementation {impl!r}; expected one of {', '.join(IMPLS)}")
     devices = list(devices or jax.local_devices())
-    mx = mjx.put_model(body.mj_model)
+    if impl == "warp":
+        _require_warp()
+        devices = devices[:1]
+    mx = mjx.put_model(body.mj_model, impl=impl)
 
     def call(changed, mx_, args):
         shapes = tuple((x.shape, str(x.dtype)) for x in jax.tree_util.tree_leaves(args))
-        key = (body, setup, tangent, changed, shapes, tuple(str(d) for d in devices))
-        exe, run.memory_bytes, seconds = _executable(_compiled(body, setup, tangent, changed), key, mx_, *args)
+        key = (body, setup, tangent, changed, shapes, tuple(str(d) for d in devices), impl)
+        how = Impl(impl, len(jax.tree_util.tree_leaves(args[0])[0]) if impl == "warp" else 0)
+        exe, run.memory_bytes, seconds = _executable(_compiled(body, setup, tangent, changed, how), key, mx_, *args)
         run.compile_s += seconds
         return exe(mx_, *args)
 
     def run(batch, keys=None):
+        if impl == "warp" and keys and any(keys):
+            raise InputError("body fields are not swept on the warp backend; use mjx or mujoco")
         changed, varied = variation(body, setup.sensor, keys) if keys and any(keys) else ((), ((), None))
         args = jax.tree_util.tree_map(np.asarray, (batch, varied))
         if len(devices) == 1:
@@ -283,6 +327,15 @@ def make_rollout(body, setup, tangent=False, devices=None):
     run.compile_s = 0.0
     run.memory_bytes = float("nan")     # device memory of the last call's executable (set by call)
     return run
+
+
+def _require_warp():
+    """InputError (one line) where MuJoCo Warp cannot run: warp-lang missing (the warp extra)."""
+    try:
+        import warp  # noqa: F401
+        from mujoco.mjx.third_party import mujoco_warp  # noqa: F401
+    except Exception as err:
+        raise InputError(f"the warp backend needs warp-lang (pip install -e \".[warp]\"): {err}") from None
 
 
 def _memory_bytes(exe):

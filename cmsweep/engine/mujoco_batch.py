@@ -262,9 +262,37 @@ def setup_quantities(body, setup):
     return (body.sensors[setup.sensor].quantity,)
 
 
+# The batch runs as this many groups of lanes, each its own closed loop in its own Python thread
+# with its share of the cores: mujoco.rollout releases the GIL, so while one group's chaos update
+# runs in NumPy (one core) the other group's physics keeps the rest busy. With one group the
+# cores wait for every update (docs/performance.md#the-batched-mujoco-c-loop). Lanes are
+# independent, so the grouping changes no result.
+MIN_THREADS_PER_GROUP = 4
+
+
+def groups(n_instances, nthread):
+    return max(1, min(2, nthread // MIN_THREADS_PER_GROUP, n_instances))
+
+
 def run_batch(body, setup, params_list, tangent=False, nthread=None, keys=None):
     """All instances of params_list at once; returns a batched Trace (NumPy, float64). keys: the
     instances' body fields (model.body_fields.keys), None for the body as compiled."""
+    nthread = nthread or os.cpu_count()
+    k = groups(len(params_list), nthread)
+    if k == 1:
+        return _run_group(body, setup, params_list, tangent, nthread, keys)
+    import concurrent.futures
+
+    bounds = np.linspace(0, len(params_list), k + 1).astype(int)
+    parts = [(params_list[a:b], keys and keys[a:b], nthread // k + (i < nthread % k))
+             for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:]))]
+    with concurrent.futures.ThreadPoolExecutor(k) as pool:
+        traces = list(pool.map(lambda p: _run_group(body, setup, p[0], tangent, p[2], p[1]), parts))
+    return type(traces[0])(**{f.name: np.concatenate([getattr(t, f.name) for t in traces])
+                              for f in dataclasses.fields(traces[0])})
+
+
+def _run_group(body, setup, params_list, tangent, nthread, keys):
     phys = BatchPhysics(body, nthread, setup_quantities(body, setup), keys)
     try:
         return run_lanes(phys, body, setup, params_list, tangent)

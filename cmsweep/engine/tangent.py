@@ -16,6 +16,10 @@ branch taken):
   while_loop); the solver warm start is carried as a constant.
 Away from these switching sets, which a trajectory crosses at isolated instants, the derivative
 is exact.
+
+`twin` estimates the same exponent without derivatives (for MuJoCo Warp, which has none): a
+second trajectory TWIN_DISTANCE away along the same fixed direction, renormalised back after every
+step, the finite-difference form of Benettin's method that engine.loop runs on the NumPy backends.
 """
 
 import functools
@@ -52,4 +56,39 @@ def benettin(chaos_map, aux0, z0, n_steps, skip, seed=0):
         return (aux1, z1, v1), (jnp.log(growth), record)
 
     (aux, _, _), (logs, records) = jax.lax.scan(step, (aux0, z0, random_unit(z0, seed)), None, length=n_steps)
+    return jnp.mean(logs[skip:]), aux, records
+
+
+# The twin's distance in float32: far above the rounding of states of order 1 (6e-8) and the
+# contact solver's tolerance, far below the scale on which the chaos map bends (the NumPy
+# backends' float64 twin uses 1e-8). Measured on the walking insect through MuJoCo Warp (8 ICs,
+# 120 chaos steps; MuJoCo C's float64 twin: mean 0.555): 1e-5 gave 0.98 (the solver's float32
+# residuals, not the dynamics, set the stretch), 1e-4 0.572, 1e-3 0.588.
+TWIN_DISTANCE = 1e-4
+FLOOR = 1e-3          # the smallest stretch a float32 twin resolves at that distance (~6e-8 / 1e-4)
+
+
+def twin(chaos_map, aux0, z0, n_steps, skip, seed=0, distance=TWIN_DISTANCE):
+    """Maximal exponent of z -> chaos_map(aux, z) = (z', (aux', record)) from a twin trajectory
+    (the module docstring), the same signature and return as `benettin`: (lambda, final aux of
+    the main trajectory, its stacked records)."""
+
+    v = random_unit(z0, seed)
+
+    def step(carry, _):
+        aux, z, aux_t, z_t = carry
+        z1, (aux1, record) = chaos_map(aux, z)
+        z1_t, (aux1_t, _) = chaos_map(aux_t, z_t)
+        dz = jax.tree_util.tree_map(lambda a, b: b - a, z1, z1_t)
+        dist = tree_norm(dz)
+        # a twin that float32 rounds onto its trajectory (where the map contracts hard) starts
+        # again along v; that step's stretch counts as the rounding floor
+        merged = dist <= 0
+        dz = jax.tree_util.tree_map(lambda d, w: jnp.where(merged, w * distance, d), dz, v)
+        dist = jnp.where(merged, distance * FLOOR, dist)
+        z1_t = jax.tree_util.tree_map(lambda a, d: a + d * (distance / jnp.where(merged, distance, dist)), z1, dz)
+        return (aux1, z1, aux1_t, z1_t), (jnp.log(dist / distance), record)
+
+    z0_t = jax.tree_util.tree_map(lambda a, d: a + distance * d, z0, v)
+    (aux, _, _, _), (logs, records) = jax.lax.scan(step, (aux0, z0, aux0, z0_t), None, length=n_steps)
     return jnp.mean(logs[skip:]), aux, records

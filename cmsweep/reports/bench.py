@@ -6,7 +6,9 @@ Workloads (each timed after a warm-up call that compiles; compile time reported 
   rollout+tan  the same with the tangent-space exponent (jvp) in the scan
   rollout N=24, N=48   the muscle joint with 24 and 48 fibres (analysis/make_fibres.py): cost
                against the number of elements, at the largest batch size
-  insect       the insect robot (contacts), Fig. 14 setup
+  insect       the insect robot (contacts), Fig. 14 setup; on MJX and, with warp-lang installed, on
+               MuJoCo Warp (the warp backend)
+  warp         the muscle joint on MuJoCo Warp at the largest batch size (warp-lang installed)
   lyap         the batched TISEAN-style estimator on 300-point series (series/s)
   analyse      measures.table.analyse, every column of a grid row, on a synthetic Fig. 7-like
                batch (instances/s; reports/bench_analyse.py), and its host NumPy columns alone
@@ -22,7 +24,8 @@ Workloads (each timed after a warm-up call that compiles; compile time reported 
                give closed loop / open loop per core
 Memory: `call MiB` is the device memory one compiled rollout call needs (XLA's memory analysis),
 `peak MiB` the device's peak so far in this process (so it carries over from earlier rows).
-The table goes to stdout and, with --out, to CSV and JSON.
+The table goes to stdout and, with --out, to CSV and JSON; every body's fastest backend on this
+device is recorded for --backend auto (engine.fastest).
 """
 
 import json
@@ -31,7 +34,8 @@ import time
 
 import numpy as np
 
-from cmsweep.engine import compile_cache, determinism
+from cmsweep.engine import compile_cache, determinism, fastest
+from cmsweep.engine.fastest import RUNNABLE
 
 
 def _device(all_local=False):
@@ -53,7 +57,7 @@ def _peak_mem():
         return float("nan")
 
 
-def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fig7", model=None):
+def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fig7", model=None, impl="jax"):
     from cmsweep.model.body import load_body
     from cmsweep.model.params import Setup, stack
     from cmsweep.experiments.presets import PRESETS
@@ -65,7 +69,7 @@ def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fi
     rows = []
     for B in batch_sizes:
         batch = stack([e.params(s, body.n_elements) for s in range(B)])
-        run = make_rollout(body, setup, tangent)
+        run = make_rollout(body, setup, tangent, impl=impl)
         run(batch)                       # compiles (ahead of time, counted in run.compile_s)
         times = []
         for _ in range(repeats):
@@ -74,7 +78,9 @@ def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fi
             times.append(time.perf_counter() - t)
         wall = min(times)
         steps = B * n_steps * body.substeps
-        rows.append({"workload": _workload(preset, tangent, body.n_elements if model else None), "backend": "mjx", "device": _device(all_local=True),
+        rows.append({"workload": _workload(preset, tangent, body.n_elements if model else None),
+                     "backend": "warp" if impl == "warp" else "mjx", "model": body.name, "tangent": tangent,
+                     "device": _device(all_local=impl != "warp"),
                      "batch": B, "wall_s": wall, "compile_s": run.compile_s,
                      "rate": steps / wall, "unit": "instance-steps/s", "peak_mem_mib": _peak_mem(),
                      "call_mem_mib": run.memory_bytes / 2**20})
@@ -129,7 +135,8 @@ def bench_numpy(backend, n_instances, n_steps=310, preset="fig7", model=None):
     simulate(body, dataclasses.replace(setup, n_steps=2), plist, backend)     # warm-up, untimed
     wall = _timed(lambda: simulate(body, setup, plist, backend))
     return [{"workload": _workload(preset, n_elements=body.n_elements if model else None),
-             "backend": "reference (1 core)" if one else f"mujoco ({os.cpu_count()} cores)", "device": "cpu",
+             "backend": "reference (1 core)" if one else f"mujoco ({os.cpu_count()} cores)", "model": body.name,
+             "device": "cpu",
              "batch": 1 if one else n_instances, "wall_s": wall / n_instances if one else wall, "compile_s": compile_s,
              "rate": n_instances * n_steps * body.substeps / wall, "unit": "instance-steps/s",
              "peak_mem_mib": float("nan"), "threads": 1 if one else os.cpu_count()}]
@@ -288,7 +295,7 @@ def format_table(rows):
     return "\n".join(lines)
 
 
-WORKLOADS = ("reference", "mujoco", "mujoco-open", "rollout", "tangent", "elements", "lyap", "analyse", "insect")
+WORKLOADS = ("reference", "mujoco", "mujoco-open", "rollout", "tangent", "elements", "lyap", "analyse", "insect", "warp")
 FIBRE_MODELS = ("muscle_joint_24", "muscle_joint_48")   # cost against the number of elements
 
 
@@ -342,7 +349,14 @@ def run_bench(quick, out=None, steps=None, sizes=None, skip=(), analyse_sizes=No
         if "mujoco-open" in want:
             rows += bench_open_loop(64 if quick or not gpu else 1024, insect_steps, "fig14")
         rows += bench_rollout(insect, insect_steps, preset="fig14")
+        if RUNNABLE["warp"]():
+            rows += bench_rollout(insect, insect_steps, preset="fig14", impl="warp")
+    if "warp" in want and RUNNABLE["warp"]():   # the muscle joint on MuJoCo Warp, beside the rollout rows
+        rows += bench_rollout(sizes[-1:], n_steps, impl="warp")
     table = format_table(rows)
+    chosen = fastest.record(rows)
+    table += "\n--backend auto on this device now picks: " + ", ".join(f"{m} {b}" for m, b in sorted(chosen.items()))
+    table += f" ({fastest.path()})"
     cost = step_cost(4096 if gpu else 64)
     table += (f"\nXLA cost of one batched physics step (batch {cost['batch']}): "
               f"{cost['flops_per_step']:.4g} FLOP and {cost['bytes_per_step']:.4g} bytes per instance-step")

@@ -1,0 +1,80 @@
+"""The warp backend (MuJoCo Warp through MJX, engine.mjx impl "warp") against MuJoCo C on the
+insect, the body it is for: one chaos step, the horizon of the closed loop, the contact count and
+the whole system's exponent (the twin trajectory on warp, MuJoCo C's float64 twin). Warp's
+kernels run here on the CPU (LLVM), slowly: short runs, few instances."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+pytest.importorskip("warp", reason="the warp extra (pip install -e '.[warp]') is not installed")
+
+from cmsweep.engine import simulate                      # noqa: E402
+from cmsweep.errors import InputError                    # noqa: E402
+from cmsweep.experiments.presets import PRESETS          # noqa: E402
+from cmsweep.model.body import load_body                 # noqa: E402
+from cmsweep.model.params import Setup                   # noqa: E402
+from cmsweep.reports.verify import XY_TOL, horizon       # noqa: E402
+
+STEPS = 40
+
+
+@pytest.fixture(scope="module")
+def insect_runs():
+    e = PRESETS["fig14"]
+    body = load_body(e.model)
+    setup = Setup(e.model, e.rule, e.sensor, STEPS)
+    plist = [e.params(s, body.n_elements) for s in range(4)]
+    warp = simulate(body, setup, plist, "warp", tangent=True)
+    c = simulate(body, setup, plist, "mujoco", tangent=True)
+    return body, setup, plist, warp, c
+
+
+def test_warp_follows_mujoco_c_through_contacts(insect_runs):
+    body, setup, plist, warp, c = insect_runs
+    assert not warp.diverged.any()
+    # float32 through the contact solve: the first chaos step within 1e-4 m, then the closed loops
+    # stay within 1 mm for >= 10 chaos steps (measured 16-27)
+    np.testing.assert_allclose(warp.xy[:, 0], c.xy[:, 0], atol=1e-4)
+    assert min(horizon(c.xy[k], warp.xy[k], XY_TOL) for k in range(len(plist))) >= 10
+    # contacts are counted per instance out of warp's pooled contact list: MuJoCo C's counts
+    np.testing.assert_array_equal(warp.contact[:, :5], c.contact[:, :5])
+    assert (warp.contact > 0).all()
+
+
+def test_warp_twin_exponent_agrees_with_mujoco_c(insect_runs):
+    """Two independent twin estimates of the walking robot's exponent (float32 twin 1e-4 away
+    through MuJoCo Warp, float64 twin 1e-8 away through MuJoCo C): the same sign and, over the
+    instances, the same mean within 0.15 (measured on 8 ICs of 120 steps: 0.57 against 0.56)."""
+    *_, warp, c = insect_runs
+    assert np.all(np.isfinite(warp.lyap_true))
+    assert np.all(warp.lyap_true > 0) and np.all(c.lyap_true > 0)
+    assert np.mean(warp.lyap_true) == pytest.approx(np.mean(c.lyap_true), abs=0.15)
+
+
+def test_the_plain_warp_run_is_the_tangent_runs_trace(insect_runs):
+    body, setup, plist, warp, _ = insect_runs
+    plain = simulate(body, setup, plist[:2], "warp")
+    np.testing.assert_allclose(plain.xy[:, :10], warp.xy[:2, :10], atol=1e-5)
+
+
+def test_body_fields_on_warp_are_refused_in_one_line(insect_runs):
+    body, setup, plist, *_ = insect_runs
+    with pytest.raises(InputError, match="not swept on the warp backend"):
+        simulate(body, setup, [dataclasses.replace(plist[0], body={"damping": 0.1})], "warp")
+
+
+def test_without_warp_lang_the_backend_is_a_one_line_error(monkeypatch):
+    import builtins
+    real = builtins.__import__
+
+    def no_warp(name, *args, **kwargs):
+        if name == "warp" or name.startswith("warp."):
+            raise ImportError("No module named 'warp'")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_warp)
+    from cmsweep.engine.mjx import _require_warp
+    with pytest.raises(InputError, match=r"needs warp-lang \(pip install"):
+        _require_warp()
