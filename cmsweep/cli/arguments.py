@@ -179,6 +179,7 @@ def _add_bench(sub):
     p.add_argument("--out", help="also write OUT.csv and OUT.json")
     p.add_argument("--steps", type=int, help="chaos steps per rollout (default 310; the insect 353)")
     p.add_argument("--sizes", help="comma list of rollout batch sizes (default by device)")
+    p.add_argument("--insect-sizes", help="comma list of the insect's MJX and warp batch sizes (default by device)")
     p.add_argument("--skip", default="", help="comma list of workloads to leave out: " + ", ".join(WORKLOADS))
     p.add_argument("--deterministic", action="store_true", help=DETERMINISTIC_HELP)
 

@@ -171,13 +171,20 @@ def _cmd_behaviour(args):
 def _cmd_bench(args):
     from cmsweep.reports.bench import run_bench
 
-    try:
-        sizes = [int(v) for v in args.sizes.split(",")] if args.sizes else None
-    except ValueError:
-        raise InputError(f"--sizes {args.sizes!r}: expected a comma list of integers") from None
-    if args.steps is not None and args.steps < 1 or sizes and min(sizes) < 1:
-        raise InputError("--steps and --sizes must be positive")
-    print(run_bench(args.quick, args.out, args.steps, sizes, [w for w in args.skip.split(",") if w]))
+    def sizes_of(flag, text):
+        try:
+            sizes = [int(v) for v in text.split(",")] if text else None
+        except ValueError:
+            raise InputError(f"{flag} {text!r}: expected a comma list of integers") from None
+        if sizes and min(sizes) < 1:
+            raise InputError(f"{flag} must be positive")
+        return sizes
+
+    sizes, insect_sizes = sizes_of("--sizes", args.sizes), sizes_of("--insect-sizes", args.insect_sizes)
+    if args.steps is not None and args.steps < 1:
+        raise InputError("--steps must be positive")
+    print(run_bench(args.quick, args.out, args.steps, sizes, [w for w in args.skip.split(",") if w],
+                    insect_sizes=insect_sizes))
     return 0
 
 

@@ -299,7 +299,7 @@ WORKLOADS = ("reference", "mujoco", "mujoco-open", "rollout", "tangent", "elemen
 FIBRE_MODELS = ("muscle_joint_24", "muscle_joint_48")   # cost against the number of elements
 
 
-def run_bench(quick, out=None, steps=None, sizes=None, skip=(), analyse_sizes=None):
+def run_bench(quick, out=None, steps=None, sizes=None, skip=(), analyse_sizes=None, insect_sizes=None):
     """The table. steps: chaos steps of the rollout workloads (default 310, the insect 353; the
     rate per instance-step does not depend on it, the wall time does); sizes: rollout batch
     sizes; skip: names of WORKLOADS to leave out; analyse_sizes: batch sizes of "analyse"."""
@@ -343,7 +343,7 @@ def run_bench(quick, out=None, steps=None, sizes=None, skip=(), analyse_sizes=No
         rows += [r | {"device": "host cpu" + (f" + {_device()}" if gpu else ""), "peak_mem_mib": _peak_mem()}
                  for r in bench_analyse(analyse_sizes or ([1024, 8192, 26010] if gpu else [256, 1024]))]
     if "insect" in want:                      # the insect (contacts), Fig. 14
-        insect = ([1024] if quick else [256, 1024, 4096]) if gpu else [4]
+        insect = insect_sizes or (([1024] if quick else [256, 1024, 4096]) if gpu else [4])
         rows += bench_numpy("reference", 2, insect_steps, "fig14")
         rows += bench_numpy("mujoco", 64 if quick or not gpu else 1024, insect_steps, "fig14")
         if "mujoco-open" in want:
