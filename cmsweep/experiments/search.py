@@ -316,7 +316,7 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
         state = pickle.loads(blob)
         best = best_row(table)
         log(f"search: generation {g} ({len(table)} candidates, {seconds:.0f} s): best score {rows['score'].max():.2f} "
-            f"(so far {best['score']:.2f}, {int(best['n_reproduced'])}/{len(keys)} claims reproduced)")
+            f"(best so far, never diverging: {best['score']:.2f}, {int(best['n_reproduced'])}/{len(keys)} claims reproduced)")
     return table
 
 
