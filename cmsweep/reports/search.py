@@ -61,9 +61,12 @@ def _volume(space, table, config):
     for c in space.choices:
         lines.append(f"| `{c.key}` | {', '.join(map(str, c.values)) if c.categorical else f'{c.low:g} .. {c.high:g}' + (' (log)' if c.log else '')} |")
     seeds = config["seeds"]
+    diverging = (f" {int((table['diverged'] > 0).sum())} of them had runs that diverged (never the best: "
+                 f"the objective pays {len(share_columns(table))} per unit share of diverged runs)."
+                 if "diverged" in table else "")
     return [f"{len(table)} candidates in {table['generation'].nunique()} generations of {config['population']} "
             f"(CatCMA), each judged on {len(seeds)} ICs (seeds {seeds[0]}..{seeds[-1]}) on backend "
-            f"`{config['backend']}`, over {len(space.choices)} free choices:", "", *lines]
+            f"`{config['backend']}`, over {len(space.choices)} free choices.{diverging}", "", *lines]
 
 
 def write_summary(out, space, table, config):
