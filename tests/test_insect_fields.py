@@ -16,7 +16,8 @@ from cmsweep.engine import simulate
 from cmsweep.errors import InputError
 from cmsweep.experiments.presets import PRESETS
 from cmsweep.model import body_fields, instance_models
-from cmsweep.model.body import MJCF_DIR, load_body, resolve_constant
+from cmsweep.model.body import MJCF_DIR, load_body
+from cmsweep.model.normalisation import resolve_constant
 from cmsweep.model.params import Setup
 
 STEPS = 6

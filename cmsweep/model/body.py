@@ -14,7 +14,9 @@ import tomllib
 import mujoco
 import numpy as np
 
-from cmsweep.errors import BodyError
+from cmsweep.errors import BodyError, InputError
+from cmsweep.model import body_fields, instance_models
+from cmsweep.model.normalisation import resolve_constant
 
 MJCF_DIR = pathlib.Path(__file__).resolve().parents[2] / "mjcf"
 SENSOR_QUANTITIES = ("actuator_length", "actuator_force")
@@ -104,34 +106,6 @@ def body_sensors(name):
     return tuple(tomllib.loads((MJCF_DIR / f"{name}.toml").read_text()).get("sensors", {}))
 
 
-def actuator_quantity(model, act_id, name):
-    lmin, lmax = model.actuator_lengthrange[act_id]
-    values = {"lmin": lmin, "lmax": lmax, "lspan": lmax - lmin,
-              "force": model.actuator_gainprm[act_id, 2]}
-    if name not in values:
-        raise BodyError(f"unknown quantity {name!r} in sensor normalisation; expected one of {sorted(values)}")
-    return values[name]
-
-
-def parse_constant(expr):
-    """A normalisation constant of a description -> (factor, quantity name or None): a number,
-    'name' (factor 1) or 'number * name'."""
-    if isinstance(expr, (int, float)):
-        return float(expr), None
-    factor, _, name = expr.rpartition("*")
-    return (float(factor) if factor.strip() else 1.0), name.strip()
-
-
-def resolve_constant(model, act_ids, expr, factor=None):
-    """A normalisation constant per element from `model`; factor, if given, replaces the
-    expression's number (a sweep of body_fields' sensor.KIND.offset / .scale)."""
-    own, name = parse_constant(expr)
-    factor = own if factor is None else float(factor)
-    if name is None:
-        return np.full(len(act_ids), factor)
-    return np.array([factor * actuator_quantity(model, i, name) for i in act_ids])
-
-
 @functools.lru_cache(maxsize=None)
 def load_body(name, tc=None, as_written=False):
     """Load mjcf/NAME.toml and its MJCF. tc overrides the description's chaos period; as_written
@@ -198,8 +172,6 @@ def _with_chosen(body, table):
     body equals one of the MJCF as written with those fields."""
     if not table:
         return body
-    from cmsweep.errors import InputError
-    from cmsweep.model import body_fields, instance_models
     try:
         key = body_fields.check(body, table)
     except InputError as err:

@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 
 from cmsweep.errors import InputError
-from cmsweep.model.body import resolve_constant
+from cmsweep.model.normalisation import resolve_constant
 from cmsweep.model.body_fields import element_targets, insect_legs, physical, template
 
 
