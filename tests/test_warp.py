@@ -59,10 +59,20 @@ def test_the_plain_warp_run_is_the_tangent_runs_trace(insect_runs):
     np.testing.assert_allclose(plain.xy[:, :10], warp.xy[:2, :10], atol=1e-5)
 
 
-def test_body_fields_on_warp_are_refused_in_one_line(insect_runs):
-    body, setup, plist, *_ = insect_runs
-    with pytest.raises(InputError, match="not swept on the warp backend"):
-        simulate(body, setup, [dataclasses.replace(plist[0], body={"damping": 0.1})], "warp")
+def test_body_fields_on_warp_run_as_on_mujoco_c(insect_runs):
+    """A batch with body fields per instance (a dof field, a geometry field that recompiles the
+    MJCF, the sensor's scale): each instance's first chaos step as MuJoCo C's with the same fields,
+    and the instance without fields as in the batch without any."""
+    body, setup, plist, warp, _ = insect_runs
+    short = dataclasses.replace(setup, n_steps=3)
+    fields = [{}, {"damping": 0.3}, {"leg.length": 0.17, "sensor.angle.scale": 0.9}]
+    batch = [dataclasses.replace(p, body=f) for p, f in zip(plist, fields)]
+    got = simulate(body, short, batch, "warp")
+    want = simulate(body, short, batch, "mujoco")
+    np.testing.assert_allclose(got.xy[:, 0], want.xy[:, 0], atol=1e-4)
+    np.testing.assert_allclose(got.u_out[:, :2], want.u_out[:, :2], atol=1e-3)
+    assert np.abs(got.xy[1, 0] - got.xy[0, 0]).max() > 1e-4      # the fields do change the runs
+    np.testing.assert_allclose(got.xy[0], warp.xy[0, :3], atol=1e-6)
 
 
 def test_without_warp_lang_the_backend_is_a_one_line_error(monkeypatch):

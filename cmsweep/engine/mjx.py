@@ -80,9 +80,17 @@ def physics_chaos_step(mx, body, d, ctrl, impl=Impl(), lane=0):
 
 def initial_data(mx, impl=Impl(), mj_model=None):
     """The model's reference pose, at rest, with float32 leaves (no weak types). Warp's Data is
-    made from the MjModel (mj_model) and sized for the batch."""
+    made from the MjModel (mj_model) and sized for the batch, then given this instance's reference
+    pose and mocap places from mx (body fields move them: a longer leg lifts the torso)."""
     if impl.name == "warp":
-        return mjx.make_data(mj_model, impl="warp", naconmax=WARP_CONTACTS * max(impl.batch, 1), njmax=WARP_ROWS)
+        d = mjx.make_data(mj_model, impl="warp", naconmax=WARP_CONTACTS * max(impl.batch, 1), njmax=WARP_ROWS)
+        d = d.replace(qpos=jnp.asarray(mx.qpos0, jnp.float32))
+        if mj_model.nmocap:               # as MuJoCo C and MJX's make_data: the mocap bodies' own places
+            bodies = np.flatnonzero(mj_model.body_mocapid >= 0)
+            order = bodies[np.argsort(mj_model.body_mocapid[bodies])]
+            d = d.replace(mocap_pos=jnp.asarray(mx.body_pos[order], jnp.float32),
+                          mocap_quat=jnp.asarray(mx.body_quat[order], jnp.float32))
+        return d
     d = mjx.make_data(mx)
     return jax.tree_util.tree_map(lambda x: x.astype(jnp.float32) if jnp.issubdtype(x.dtype, jnp.floating) else x, d)
 
@@ -200,18 +208,29 @@ def _compiled(body, setup, tangent, changed=(), impl=Impl()):
 
 
 @functools.lru_cache(maxsize=1024)
-def _model_leaves(body, key):
-    """(leaves as NumPy arrays, tree structure) of the mjx.Model of an instance's physical key."""
-    mx = mjx.put_model(instance_models.instance_model(body, key))
-    if key and not _has_hfield(body.mj_model):
+def _model_leaves(body, key, impl="jax"):
+    """(leaves as NumPy arrays, tree structure) of the mjx.Model (of MJX implementation `impl`) of
+    an instance's physical key."""
+    mx = mjx.put_model(instance_models.instance_model(body, key), impl=impl)
+    if key and impl == "jax" and not _has_hfield(body.mj_model):
         # MJX keeps a static copy of geom_rbound (the geoms' bounding radii), read only to size the
         # grid of a heightfield collision; a body without heightfields never reads it, so the
         # body's own copy stands in and a geometry field (leg.length, torso.radius) stays a batched
         # leaf (geom_rbound itself, a traced leaf, is the instance's)
-        own = mjx.put_model(body.mj_model)._impl.geom_rbound_hfield
+        own = mjx.put_model(body.mj_model, impl=impl)._impl.geom_rbound_hfield
         mx = mx.replace(_impl=mx._impl.replace(geom_rbound_hfield=own))
+    if key and impl == "warp" and not m_sleeps(body.mj_model):
+        # MuJoCo Warp keeps a static copy of dof_length (a geometry field changes it), read only to
+        # weigh velocities when bodies may sleep (mjENBL_SLEEP, off in these bodies): the body's own
+        # copy stands in, so that a geometry field stays a batched field
+        own = mjx.put_model(body.mj_model, impl=impl)._impl.dof_length
+        mx = mx.replace(_impl=mx._impl.replace(dof_length=own))
     flat, tree = jax.tree_util.tree_flatten(mx)
     return tuple(np.asarray(x) for x in flat), tree
+
+
+def m_sleeps(m):
+    return bool(m.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP))
 
 
 def _has_hfield(m):
@@ -222,18 +241,18 @@ def _same(a, b):
     return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
 
 
-def variation(body, kind, keys):
+def variation(body, kind, keys, impl="jax"):
     """What differs between the instances of `keys` (model.body_fields.keys): (changed: numbers of
     the mjx.Model leaves that differ from the body's, varied: (those leaves per instance, the
     sensor norm per instance or None when every instance has the body's)). A field that changes
     the model's structure (a static field of mjx.Model, which selects code) is refused."""
-    base, tree = _model_leaves(body, ())
+    base, tree = _model_leaves(body, (), impl)
     number = {k: i for i, k in enumerate(dict.fromkeys(keys))}
     distinct = list(number)
     index = np.array([number[k] for k in keys])
     per = []
     for k in distinct:
-        leaves, t = _model_leaves(body, body_fields.physical(k))
+        leaves, t = _model_leaves(body, body_fields.physical(k), impl)
         try:
             same_tree = t == tree
         except ValueError:                    # static NumPy fields that differ compare ambiguously
@@ -293,8 +312,9 @@ def make_rollout(body, setup, tangent=False, devices=None, impl="jax"):
     all of them with no change to the caller; each instance's lane is independent, so the result
     does not depend on the split beyond float32 rounding of differently fused kernels.
 
-    impl "warp" steps the physics with MuJoCo Warp (Impl): one device, and the body as compiled
-    (body fields are swept on the jax implementation or MuJoCo C)."""
+    impl "warp" steps the physics with MuJoCo Warp (Impl), on one device; body fields batch the
+    differing leaves of its mjx.Model as on the jax implementation (MJX's warp vmap takes batched
+    model fields: measured the same bits as one instance at a time)."""
     if impl not in IMPLS:
         raise InputError(f"unknown MJX implementation {impl!r}; expected one of {', '.join(IMPLS)}")
     devices = list(devices or jax.local_devices())
@@ -312,9 +332,7 @@ def make_rollout(body, setup, tangent=False, devices=None, impl="jax"):
         return exe(mx_, *args)
 
     def run(batch, keys=None):
-        if impl == "warp" and keys and any(keys):
-            raise InputError("body fields are not swept on the warp backend; use mjx or mujoco")
-        changed, varied = variation(body, setup.sensor, keys) if keys and any(keys) else ((), ((), None))
+        changed, varied = variation(body, setup.sensor, keys, impl) if keys and any(keys) else ((), ((), None))
         args = jax.tree_util.tree_map(np.asarray, (batch, varied))
         if len(devices) == 1:
             out = call(changed, jax.device_put(mx, devices[0]), jax.device_put(args, devices[0]))
