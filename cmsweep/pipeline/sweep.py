@@ -68,6 +68,8 @@ GPU_CHUNK_PER_DEVICE, CPU_CHUNK = 32768, 256
 def default_chunk(backend, platform=None, n_devices=None):
     """platform and n_devices default to this process's JAX backend and local devices."""
     platform = platform or jax.default_backend()
+    if backend == "warp" and platform != "cpu":          # one device
+        return GPU_CHUNK_PER_DEVICE
     if backend == "mjx" and platform != "cpu":
         return GPU_CHUNK_PER_DEVICE * (n_devices or jax.local_device_count())
     return CPU_CHUNK
@@ -189,7 +191,7 @@ def _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=Fal
     if chunk < 1:
         raise InputError("--chunk must be at least 1")
     config = sweep.config() | {"backend": backend, "chunk": chunk}
-    if backend == "mjx" and determinism.active():   # a resume without --deterministic would mix the two
+    if backend in ("mjx", "warp") and determinism.active():   # a resume without --deterministic would mix the two
         config["deterministic_ops"] = True
     _prepare_dir(out, config, overwrite)
 
