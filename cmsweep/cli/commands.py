@@ -90,8 +90,10 @@ def _cmd_search(args):
         raise InputError("need --budget >= 1 and --population >= 2")
     backend = resolve_backend(args.backend)
     claims = [c for c in CLAIMS if c.key in keys]
+    # summary.md, best.json and tradeoffs.png after every generation: a long search can be read as it runs
     table = run_search(space, claims, list(parse_seeds(args.seeds)), args.budget, args.out, backend,
-                       args.population, args.seed, args.overwrite)
+                       args.population, args.seed, args.overwrite,
+                       after=lambda table, config: write_summary(args.out, space, table, config))
     config = json.loads((pathlib.Path(args.out) / "search.json").read_text())
     best = write_summary(args.out, space, table, config)
     print(f"wrote {args.out}/candidates.parquet ({len(table)} candidates), summary.md, tradeoffs.png, best.json: "

@@ -252,10 +252,11 @@ def _config(space, claims, seeds, backend, population, seed):
 
 
 def run_search(space, claims, seeds, budget, out, backend="mujoco", population=None, seed=0, overwrite=False,
-               judge=None, log=print):
+               judge=None, log=print, after=None):
     """Search `space` for `budget` candidates (whole generations) against `claims` (Claim
     objects) on ICs `seeds`, writing into DIR `out`; resumes a search of the same configuration.
-    judge(candidates) -> list of {claim key: share} replaces the real evaluation (tests).
+    judge(candidates) -> list of {claim key: share} replaces the real evaluation (tests);
+    after(table, config), if given, runs after each generation is saved (the command's summary).
     Returns the candidates table."""
     out = pathlib.Path(out)
     population = population or space.population or 32
@@ -314,6 +315,8 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
         # go on from the pickled state, as a resumed search does (cmaes rebuilds its covariance
         # from one triangle on unpickling: a few ulps that chaos would make a different search)
         state = pickle.loads(blob)
+        if after is not None:
+            after(table, config)
         best = best_row(table)
         log(f"search: generation {g} ({len(table)} candidates, {seconds:.0f} s): best score {rows['score'].max():.2f} "
             f"(best so far, never diverging: {best['score']:.2f}, {int(best['n_reproduced'])}/{len(keys)} claims reproduced)")
