@@ -88,3 +88,13 @@ def test_without_warp_lang_the_backend_is_a_one_line_error(monkeypatch):
     from cmsweep.engine.mjx import _require_warp
     with pytest.raises(InputError, match=r"needs warp-lang \(pip install"):
         _require_warp()
+
+
+def test_one_chaos_step_from_a_shared_state_is_mujoco_cs(insect_runs):
+    """verify's one-step check on warp: from the reference backend's state after 5 chaos steps and
+    the same commands, one chaos step (21 substeps in contact) within verify's contact-free
+    tolerance 1e-4 (measured 2.5e-5 and 7.6e-6 on seeds 0 and 1; MJX's own implementation 9.5e-5
+    and 1.7e-3)."""
+    from cmsweep.reports.verify import ONE_STEP_TOL, one_step_error
+    body, setup, plist, *_ = insect_runs
+    assert one_step_error(body, setup, plist[0], backend="warp") <= ONE_STEP_TOL

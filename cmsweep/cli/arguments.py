@@ -154,12 +154,13 @@ def _add_render(sub):
 
 
 def _add_verify(sub):
-    p = sub.add_parser("verify", help="MJX against the float64 reference on a set of presets; exit 1 on failure",
+    p = sub.add_parser("verify", help="MJX (or warp) against the float64 reference on a set of presets; exit 1 on failure",
                        description="One chaos step from a shared state, the horizon of agreement of the "
                                    "closed loops, and ensemble statistics.")
     p.add_argument("--cases", default="fig3,fig4,fig5,fig6", help="comma list of presets")
     p.add_argument("--seeds", type=int, default=4)
     p.add_argument("--steps", type=int, default=310)
+    p.add_argument("--backend", default="mjx", choices=("mjx", "warp"), help="which MJX implementation (default mjx)")
 
 
 def _add_behaviour(sub):

@@ -150,7 +150,7 @@ def _cmd_verify(args):
         raise InputError(f"unknown case(s) {unknown}; presets: {', '.join(sorted(PRESETS))}")
     if args.seeds < 1 or args.steps < 1:
         raise InputError("--seeds and --steps must be at least 1")
-    results = verify(cases, tuple(range(args.seeds)), args.steps)
+    results = verify(cases, tuple(range(args.seeds)), args.steps, args.backend)
     print(format_table(results))
     ok = all_ok(results)
     print("agreement: " + ("PASS" if ok else "FAIL"))

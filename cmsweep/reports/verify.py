@@ -1,4 +1,5 @@
-"""Agreement of the batched MJX engine with the reference backend (MuJoCo C, float64).
+"""Agreement of the batched MJX engine (its jax or warp implementation) with the reference backend
+(MuJoCo C, float64).
 
 Three checks per instance:
   one_step   from the same state (reached by the reference backend after `warmup` chaos steps) and the
@@ -28,7 +29,7 @@ from cmsweep.model.trace import unstack_trace
 from cmsweep.experiments.presets import PRESETS
 from cmsweep.measures.rhythm import rhythm_peak
 from cmsweep.engine import simulate
-from cmsweep.engine.mjx import physics_chaos_step
+from cmsweep.engine.mjx import WARP_CONTACTS, WARP_ROWS, Impl, physics_chaos_step
 
 # Thresholds: float32 physics over one chaos step stays within ~1e-5 of float64 (measured);
 # 1e-4 leaves room for other cards. xy_tol = 1 mm is ~1 % of the link's swing.
@@ -101,14 +102,14 @@ def all_ok(results):
 
 
 @functools.lru_cache(maxsize=None)
-def _mjx_chaos_step(body):
+def _mjx_chaos_step(body, impl=Impl()):
     def step(mx, d, ctrl):
         with jax.default_matmul_precision("highest"):
-            return physics_chaos_step(mx, body, d, ctrl)[0]
+            return physics_chaos_step(mx, body, d, ctrl, impl)[0]
     return jax.jit(step)
 
 
-def one_step_error(body, setup, params, warmup=5):
+def one_step_error(body, setup, params, warmup=5, backend="mjx"):
     """Max abs difference of (qpos, qvel, act) after one chaos step from a shared state."""
     data = reference.new_data(body)
     u = np.asarray(params.u0, np.float64)
@@ -117,9 +118,11 @@ def one_step_error(body, setup, params, warmup=5):
         reference.physics_chaos_step(body, data, motor_command(u, g))
         u = 1.0 - params.a * u**2
     ctrl = motor_command(u, g)
-    mx = mjx.put_model(body.mj_model)
-    dx = mjx.put_data(body.mj_model, data)
-    dx = _mjx_chaos_step(body)(mx, dx, np.asarray(ctrl, np.float32))
+    impl = Impl("warp", 1) if backend == "warp" else Impl()
+    mx = mjx.put_model(body.mj_model, impl=impl.name)
+    sizes = dict(naconmax=WARP_CONTACTS, njmax=WARP_ROWS) if backend == "warp" else {}
+    dx = mjx.put_data(body.mj_model, data, impl=impl.name, **sizes)
+    dx = _mjx_chaos_step(body, impl)(mx, dx, np.asarray(ctrl, np.float32))
     reference.physics_chaos_step(body, data, ctrl)
     return max(float(np.max(np.abs(np.asarray(getattr(dx, f)) - getattr(data, f))))
                for f in ("qpos", "qvel", "act") if getattr(data, f).size)
@@ -130,8 +133,9 @@ def horizon(xy_a, xy_b, tol=XY_TOL):
     return int(bad[0]) if len(bad) else len(xy_a)
 
 
-def verify(presets=("fig3", "fig4", "fig5", "fig6"), seeds=(0, 1), n_steps=310):
-    """Run every (preset, seed) on both backends; MJX runs each preset as one batch."""
+def verify(presets=("fig3", "fig4", "fig5", "fig6"), seeds=(0, 1), n_steps=310, backend="mjx"):
+    """Run every (preset, seed) on the reference and on `backend` (mjx or warp), which runs each
+    preset as one batch."""
     results = []
     for name in presets:
         e = PRESETS[name]
@@ -139,12 +143,12 @@ def verify(presets=("fig3", "fig4", "fig5", "fig6"), seeds=(0, 1), n_steps=310):
         body = load_body(e.model)
         contacts = bool(np.any((body.mj_model.geom_contype | body.mj_model.geom_conaffinity) != 0))
         plist = [e.params(s, body.n_elements) for s in seeds]
-        batch = simulate(body, setup, plist, "mjx")
+        batch = simulate(body, setup, plist, backend)
         for k, (seed, p) in enumerate(zip(seeds, plist)):
             ref = simulate(body, setup, p, "reference")
             mjx_run = unstack_trace(batch, k)
             sc, sm = run_statistics(ref.xy), run_statistics(mjx_run.xy)
-            results.append(Agreement(name, seed, one_step_error(body, setup, p), horizon(ref.xy, mjx_run.xy),
+            results.append(Agreement(name, seed, one_step_error(body, setup, p, backend=backend), horizon(ref.xy, mjx_run.xy),
                                      n_steps, sc, sm, contacts))
     return results
 
