@@ -50,13 +50,22 @@ class Impl:
     batch: int = 0
 
 
-def in_contact(d, impl, lane):
+_CONTACT_ROWS = tuple(int(c) for c in (mujoco.mjtConstraint.mjCNSTR_CONTACT_FRICTIONLESS,
+                                        mujoco.mjtConstraint.mjCNSTR_CONTACT_PYRAMIDAL,
+                                        mujoco.mjtConstraint.mjCNSTR_CONTACT_ELLIPTIC))
+
+
+def in_contact(d, impl):
     """Whether any contact of this instance penetrates (dist < 0); False for bodies without
-    contacts. Warp's pool holds every instance's contacts: this lane's are those of its world."""
+    contacts. Warp pools the whole batch's contacts (a lane would have to search all of them), but
+    its constraint rows are per instance: a contact's rows carry its distance in efc_pos (the
+    normal row's, for elliptic cones), so a penetrating contact is a live contact row with
+    efc_pos < 0."""
     if impl.name == "warp":
         w = d._impl
-        live = jnp.arange(w.contact__dist.shape[0]) < w.nacon[0]
-        return jnp.any(live & (w.contact__worldid == lane) & (w.contact__dist < 0))
+        live = jnp.arange(w.efc__pos.shape[0]) < w.nefc
+        rows = jnp.isin(w.efc__type, jnp.array(_CONTACT_ROWS))
+        return jnp.any(live & rows & (w.efc__pos < 0))
     dist = d._impl.contact.dist
     return jnp.any(dist < 0) if dist.size else jnp.array(False)
 
@@ -65,14 +74,14 @@ def physics_step(mx, d, impl):
     return mjx.step(mx, d) if impl.name == "warp" else physics.step(mx, d)
 
 
-def physics_chaos_step(mx, body, d, ctrl, impl=Impl(), lane=0):
+def physics_chaos_step(mx, body, d, ctrl, impl=Impl()):
     """Hold ctrl for body.substeps MJX steps (zero-order hold). Returns (data, substeps in contact)."""
     ctrl = jnp.clip(ctrl, body.ctrl_low, body.ctrl_high)
     d = d.replace(ctrl=d.ctrl.at[body.actuator_ids].set(ctrl))
 
     def substep(d, _):
         d = physics_step(mx, d, impl)
-        return d, in_contact(d, impl, lane)
+        return d, in_contact(d, impl)
 
     d, touching = jax.lax.scan(substep, d, None, length=body.substeps)
     return d, jnp.sum(touching, dtype=jnp.int32)
@@ -103,8 +112,8 @@ class MjxPhysics:
     xp = jnp
     update = staticmethod(chaos.update)
 
-    def __init__(self, mx, body, norm=None, impl=Impl(), lane=0):
-        self.mx, self.body, self.norm, self.impl, self.lane = mx, body, norm, impl, lane
+    def __init__(self, mx, body, norm=None, impl=Impl()):
+        self.mx, self.body, self.norm, self.impl = mx, body, norm, impl
 
     def sensor_norm(self, kind):
         if self.norm is not None:
@@ -133,7 +142,7 @@ class MjxPhysics:
         return d.replace(ctrl=d.ctrl.at[goal.servo].set(target).at[goal.locks].set(lock))
 
     def hold(self, d, ctrl):
-        return physics_chaos_step(self.mx, self.body, d, ctrl, self.impl, self.lane)
+        return physics_chaos_step(self.mx, self.body, d, ctrl, self.impl)
 
     def actuator_quantity(self, d, quantity):
         return getattr(d, quantity)[self.body.actuator_ids]
@@ -152,16 +161,16 @@ def with_leaves(mx, changed, leaves):
     return jax.tree_util.tree_unflatten(tree, flat)
 
 
-def rollout_one(body, setup, tangent, mx, params, varied=None, changed=(), impl=Impl(), lane=0):
+def rollout_one(body, setup, tangent, mx, params, varied=None, changed=(), impl=Impl()):
     """The closed loop of one instance: lax.scan of engine.loop.chaos_step. A diverging instance
     keeps running (its NaNs stay in its own lane of the batch) and is flagged. varied: this
     instance's (model leaves, sensor norm or None) from `variation`, its leaves numbered `changed`.
     With reading "older" the previous reading is carried, and is part of the tangent's state.
     The exponent is the jvp's (tangent.benettin), or on warp, which has no derivatives, the twin
-    trajectory's (tangent.twin) of the same chaos map. lane: the instance's place in the batch."""
+    trajectory's (tangent.twin) of the same chaos map."""
     leaves, norm = varied if varied is not None else ((), None)
     mx = with_leaves(mx, changed, leaves)
-    phys = MjxPhysics(mx, body, norm, impl, lane)
+    phys = MjxPhysics(mx, body, norm, impl)
     d0 = initial_data(mx, impl, body.mj_model)
     u0 = jnp.asarray(params.u0, jnp.float32)
     s0 = no_reading(jnp, u0.shape).astype(jnp.float32)
@@ -195,14 +204,13 @@ def rollout_one(body, setup, tangent, mx, params, varied=None, changed=(), impl=
 @functools.lru_cache(maxsize=None)
 def _compiled(body, setup, tangent, changed=(), impl=Impl()):
     one = functools.partial(rollout_one, body, setup, tangent, changed=changed, impl=impl)
-    batched = jax.vmap(lambda mx, params, varied, lane: one(mx, params, varied, lane=lane), in_axes=(None, 0, 0, 0))
+    batched = jax.vmap(one, in_axes=(None, 0, 0))
 
     def run(mx, batch, varied):
-        lanes = jnp.arange(len(jax.tree_util.tree_leaves(batch)[0]), dtype=jnp.int32)
         # full float32 matrix products: on GPUs JAX's default lets XLA use TF32 (10-bit mantissa),
         # which put one chaos step of MJX 1.8e-4 away from MuJoCo C on an H100
         with jax.default_matmul_precision("highest"):
-            return batched(mx, batch, varied, lanes)
+            return batched(mx, batch, varied)
 
     return jax.jit(run)
 
