@@ -18,6 +18,7 @@ from cmsweep.model.params import Params, stack
 from cmsweep.model.trace import Trace, unstack_trace
 
 BACKENDS = ("mjx", "warp", "mujoco", "reference")
+JAX_BACKENDS = ("mjx", "warp")       # the JAX loop of engine.mjx: batched, compiled per shape
 
 
 def resolve_backend(backend, model=None):
@@ -61,7 +62,7 @@ def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, 
     keys = body_fields.keys(body, plist)
     keys = keys if any(keys) else None           # None: every instance is the body as compiled
     compile_s = 0.0
-    if backend in ("mjx", "warp"):
+    if backend in JAX_BACKENDS:
         import jax
         from cmsweep.engine.mjx import make_rollout
         pad = max(0, (pad_to or 0) - len(plist))
@@ -80,4 +81,4 @@ def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, 
     return unstack_trace(trace, 0) if single else trace
 
 
-__all__ = ["BACKENDS", "Trace", "resolve_backend", "simulate"]
+__all__ = ["BACKENDS", "JAX_BACKENDS", "Trace", "resolve_backend", "simulate"]

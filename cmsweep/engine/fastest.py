@@ -57,11 +57,8 @@ def record(rows):
 
 
 def _warp_installed():
-    try:
-        import warp  # noqa: F401
-        return True
-    except Exception:
-        return False
+    from cmsweep.engine.mjx import warp_missing
+    return warp_missing() is None
 
 
 RUNNABLE = {"mjx": lambda: True, "warp": _warp_installed, "mujoco": lambda: True, "reference": lambda: True}

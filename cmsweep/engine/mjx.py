@@ -40,6 +40,11 @@ IMPLS = ("jax", "warp")
 WARP_CONTACTS, WARP_ROWS = 48, 256
 
 
+def warp_sizes(batch):
+    """make_data / put_data's sizes for MuJoCo Warp with `batch` instances per call."""
+    return {"naconmax": WARP_CONTACTS * max(batch, 1), "njmax": WARP_ROWS}
+
+
 @dataclasses.dataclass(frozen=True)
 class Impl:
     """Which MJX implementation steps the physics: "jax" (MJX's own, differentiable; the muscle
@@ -92,7 +97,7 @@ def initial_data(mx, impl=Impl(), mj_model=None):
     made from the MjModel (mj_model) and sized for the batch, then given this instance's reference
     pose and mocap places from mx (body fields move them: a longer leg lifts the torso)."""
     if impl.name == "warp":
-        d = mjx.make_data(mj_model, impl="warp", naconmax=WARP_CONTACTS * max(impl.batch, 1), njmax=WARP_ROWS)
+        d = mjx.make_data(mj_model, impl="warp", **warp_sizes(impl.batch))
         d = d.replace(qpos=jnp.asarray(mx.qpos0, jnp.float32))
         if mj_model.nmocap:               # as MuJoCo C and MJX's make_data: the mocap bodies' own places
             bodies = np.flatnonzero(mj_model.body_mocapid >= 0)
@@ -220,29 +225,29 @@ def _model_leaves(body, key, impl="jax"):
     """(leaves as NumPy arrays, tree structure) of the mjx.Model (of MJX implementation `impl`) of
     an instance's physical key."""
     mx = mjx.put_model(instance_models.instance_model(body, key), impl=impl)
-    if key and impl == "jax" and not _has_hfield(body.mj_model):
-        # MJX keeps a static copy of geom_rbound (the geoms' bounding radii), read only to size the
-        # grid of a heightfield collision; a body without heightfields never reads it, so the
-        # body's own copy stands in and a geometry field (leg.length, torso.radius) stays a batched
-        # leaf (geom_rbound itself, a traced leaf, is the instance's)
-        own = mjx.put_model(body.mj_model, impl=impl)._impl.geom_rbound_hfield
-        mx = mx.replace(_impl=mx._impl.replace(geom_rbound_hfield=own))
-    if key and impl == "warp" and not m_sleeps(body.mj_model):
-        # MuJoCo Warp keeps a static copy of dof_length (a geometry field changes it), read only to
-        # weigh velocities when bodies may sleep (mjENBL_SLEEP, off in these bodies): the body's own
-        # copy stands in, so that a geometry field stays a batched field
-        own = mjx.put_model(body.mj_model, impl=impl)._impl.dof_length
-        mx = mx.replace(_impl=mx._impl.replace(dof_length=own))
+    field, reads = UNREAD_STATIC[impl]
+    if key and not reads(body.mj_model):
+        own = getattr(mjx.put_model(body.mj_model, impl=impl)._impl, field)
+        mx = mx.replace(_impl=mx._impl.replace(**{field: own}))
     flat, tree = jax.tree_util.tree_flatten(mx)
     return tuple(np.asarray(x) for x in flat), tree
 
 
-def m_sleeps(m):
+def _has_hfield(m):
+    return bool(np.any(m.geom_type == int(mujoco.mjtGeom.mjGEOM_HFIELD)))
+
+
+def _sleeps(m):
     return bool(m.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP))
 
 
-def _has_hfield(m):
-    return bool(np.any(m.geom_type == int(mujoco.mjtGeom.mjGEOM_HFIELD)))
+# Static (structure-selecting) copies that an implementation keeps of quantities a geometry field
+# (leg.length, torso.radius) changes, each read only by a feature these bodies may lack: where the
+# body lacks it, the body's own copy stands in, so that the field stays a batched leaf (the traced
+# quantity itself is the instance's). impl -> (field of mjx.Model._impl, whether a body reads it).
+#   jax   geom_rbound_hfield (the geoms' bounding radii), sizing a heightfield collision's grid
+#   warp  dof_length, weighing velocities when bodies may sleep (mjENBL_SLEEP)
+UNREAD_STATIC = {"jax": ("geom_rbound_hfield", _has_hfield), "warp": ("dof_length", _sleeps)}
 
 
 def _same(a, b):
@@ -355,13 +360,21 @@ def make_rollout(body, setup, tangent=False, devices=None, impl="jax"):
     return run
 
 
-def _require_warp():
-    """InputError (one line) where MuJoCo Warp cannot run: warp-lang missing (the warp extra)."""
+def warp_missing():
+    """Why MuJoCo Warp cannot run in this process (warp-lang, the warp extra, missing), or None."""
     try:
         import warp  # noqa: F401
         from mujoco.mjx.third_party import mujoco_warp  # noqa: F401
     except Exception as err:
-        raise InputError(f"the warp backend needs warp-lang (pip install -e \".[warp]\"): {err}") from None
+        return str(err)
+    return None
+
+
+def _require_warp():
+    """InputError (one line) where MuJoCo Warp cannot run."""
+    why = warp_missing()
+    if why:
+        raise InputError(f"the warp backend needs warp-lang (pip install -e \".[warp]\"): {why}")
 
 
 def _memory_bytes(exe):

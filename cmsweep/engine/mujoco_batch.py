@@ -33,6 +33,7 @@ import mujoco.rollout
 import numpy as np
 
 from cmsweep.engine.loop import run_lanes
+from cmsweep.model.trace import concat_traces
 from cmsweep.model import body_fields, chaos, goal, instance_models
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS   # what mujoco.rollout takes and returns (no warm start)
@@ -288,8 +289,7 @@ def run_batch(body, setup, params_list, tangent=False, nthread=None, keys=None):
              for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:]))]
     with concurrent.futures.ThreadPoolExecutor(k) as pool:
         traces = list(pool.map(lambda p: _run_group(body, setup, p[0], tangent, p[2], p[1]), parts))
-    return type(traces[0])(**{f.name: np.concatenate([getattr(t, f.name) for t in traces])
-                              for f in dataclasses.fields(traces[0])})
+    return concat_traces(traces)
 
 
 def _run_group(body, setup, params_list, tangent, nthread, keys):

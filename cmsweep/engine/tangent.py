@@ -84,10 +84,10 @@ def twin(chaos_map, aux0, z0, n_steps, skip, seed=0, distance=TWIN_DISTANCE):
         # a twin that float32 rounds onto its trajectory (where the map contracts hard) starts
         # again along v; that step's stretch counts as the rounding floor
         merged = dist <= 0
-        dz = jax.tree_util.tree_map(lambda d, w: jnp.where(merged, w * distance, d), dz, v)
-        dist = jnp.where(merged, distance * FLOOR, dist)
-        z1_t = jax.tree_util.tree_map(lambda a, d: a + d * (distance / jnp.where(merged, distance, dist)), z1, dz)
-        return (aux1, z1, aux1_t, z1_t), (jnp.log(dist / distance), record)
+        unit = jax.tree_util.tree_map(lambda d, w: jnp.where(merged, w, d / jnp.where(merged, 1.0, dist)), dz, v)
+        z1_t = jax.tree_util.tree_map(lambda a, u: a + distance * u, z1, unit)
+        stretch = jnp.where(merged, FLOOR, dist / distance)
+        return (aux1, z1, aux1_t, z1_t), (jnp.log(stretch), record)
 
     z0_t = jax.tree_util.tree_map(lambda a, d: a + distance * d, z0, v)
     (aux, _, _, _), (logs, records) = jax.lax.scan(step, (aux0, z0, aux0, z0_t), None, length=n_steps)

@@ -20,7 +20,7 @@ import dataclasses
 
 import numpy as np
 
-from cmsweep.engine import resolve_backend, simulate
+from cmsweep.engine import JAX_BACKENDS, resolve_backend, simulate
 from cmsweep.errors import InputError
 from cmsweep.model.body import load_body
 from cmsweep.model.params import Setup
@@ -90,7 +90,7 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False):
                     (ci, role, k, [_with_body(e.params(s, n), body_values) for s in seeds]))
     # mjx: every batch padded to one size, a power of two, so that generations whose groups split
     # differently (by reading, rule or Tc) reuse a few compiled shapes
-    pad = 1 << (max(len(items) for items in groups.values()) * len(seeds) - 1).bit_length() if backend in ("mjx", "warp") else None
+    pad = 1 << (max(len(items) for items in groups.values()) * len(seeds) - 1).bit_length() if backend in JAX_BACKENDS else None
     runs = {}
     for setup, items in groups.items():
         body = load_body(setup.model, setup.tc)

@@ -112,7 +112,7 @@ def load_body(name, tc=None, as_written=False):
     leaves out the description's [body] table (the MJCF as written, which the table's choices are
     relative to).
 
-    Cached: the same (name, tc) gives the same Body, so compiled rollouts are shared. Treat the
+    Cached: the same (name, tc, as_written) gives the same Body, so compiled rollouts are shared. Treat the
     Body and its mj_model as read-only."""
     desc_path = MJCF_DIR / f"{name}.toml"
     if not desc_path.exists():

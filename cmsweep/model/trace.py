@@ -30,6 +30,11 @@ def stack_traces(traces):
     return jax.tree_util.tree_map(lambda *xs: np.stack(xs), *traces)
 
 
+def concat_traces(traces):
+    """Batched Traces -> one batched Trace, instances in order."""
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs) if np.ndim(xs[0]) else xs[0], *traces)
+
+
 def unstack_trace(trace, i):
     """Instance i of a batched Trace."""
     return jax.tree_util.tree_map(lambda x: np.asarray(x)[i] if np.ndim(x) else np.asarray(x), trace)

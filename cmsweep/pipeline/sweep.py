@@ -36,7 +36,7 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from cmsweep.engine import determinism, resolve_backend, simulate
+from cmsweep.engine import JAX_BACKENDS, determinism, resolve_backend, simulate
 from cmsweep.errors import InputError
 from cmsweep.experiments.spec import Sweep, instance_count
 from cmsweep.measures.table import analyse
@@ -191,7 +191,7 @@ def _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=Fal
     if chunk < 1:
         raise InputError("--chunk must be at least 1")
     config = sweep.config() | {"backend": backend, "chunk": chunk}
-    if backend in ("mjx", "warp") and determinism.active():   # a resume without --deterministic would mix the two
+    if backend in JAX_BACKENDS and determinism.active():   # a resume without --deterministic would mix the two
         config["deterministic_ops"] = True
     _prepare_dir(out, config, overwrite)
 

@@ -29,7 +29,7 @@ from cmsweep.model.trace import unstack_trace
 from cmsweep.experiments.presets import PRESETS
 from cmsweep.measures.rhythm import rhythm_peak
 from cmsweep.engine import simulate
-from cmsweep.engine.mjx import WARP_CONTACTS, WARP_ROWS, Impl, physics_chaos_step
+from cmsweep.engine.mjx import Impl, physics_chaos_step, warp_sizes
 
 # Thresholds: float32 physics over one chaos step stays within ~1e-5 of float64 (measured);
 # 1e-4 leaves room for other cards. xy_tol = 1 mm is ~1 % of the link's swing.
@@ -120,7 +120,7 @@ def one_step_error(body, setup, params, warmup=5, backend="mjx"):
     ctrl = motor_command(u, g)
     impl = Impl("warp", 1) if backend == "warp" else Impl()
     mx = mjx.put_model(body.mj_model, impl=impl.name)
-    sizes = dict(naconmax=WARP_CONTACTS, njmax=WARP_ROWS) if backend == "warp" else {}
+    sizes = warp_sizes(1) if backend == "warp" else {}
     dx = mjx.put_data(body.mj_model, data, impl=impl.name, **sizes)
     dx = _mjx_chaos_step(body, impl)(mx, dx, np.asarray(ctrl, np.float32))
     reference.physics_chaos_step(body, data, ctrl)
