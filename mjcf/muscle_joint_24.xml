@@ -16,15 +16,17 @@
   <!-- angles in radians everywhere: the 0.5 rad joint limit is written as 0.5 -->
   <compiler angle="radian" autolimits="true"/>
 
-  <!-- Physics step 0.01 s as in the paper (ODE step 0.01). implicitfast integrates the joint
-       damping implicitly; the explicit Euler integrator lost the ordered regimes in the
+  <!-- Physics step 0.005 s, half the paper's ODE step (0.01): at 0.01 the verdicts of stronger,
+       lighter bodies change when the step is halved (Fig. 5 from 27/32 ICs to 0/32 for the best body
+       of a search), while 0.005 and 0.0025 give the same verdicts (docs/model.md, "Time step"). implicitfast
+       integrates the joint damping implicitly; the explicit Euler integrator lost the ordered regimes in the
        feasibility search. Gravity is off: the body is a horizontal-table muscle joint whose
        motion is set by the muscles alone (with F0 ~ 100 N the gravity torque on the 0.13 kg link
        is about 3 % of one muscle's torque, but it biases every run toward the joint limit). -->
   <!-- Solver: at most 4 Newton iterations and 8 line-search steps (MuJoCo defaults 100 / 50). The
        only constraint is the joint limit; Newton converges within 4 iterations here, so MJX gave
        bitwise the same 310-step trajectories (128 instances) 1.42x faster on CPU (docs/performance.md, "Tuning"). -->
-  <option timestep="0.01" integrator="implicitfast" gravity="0 0 0" iterations="4" ls_iterations="8"/>
+  <option timestep="0.005" integrator="implicitfast" gravity="0 0 0" iterations="4" ls_iterations="8"/>
 
   <!-- rendering only (python -m cmsweep render): a brighter headlight -->
   <visual>

@@ -12,8 +12,8 @@ from cmsweep.experiments.presets import PRESETS
 
 def test_muscle_joint_structure(body):
     m = body.mj_model
-    assert body.n_elements == 12 and body.substeps == 21
-    assert m.opt.timestep == 0.01
+    assert body.n_elements == 12 and body.substeps == 42
+    assert m.opt.timestep == 0.005
     assert m.jnt_type[0] == mujoco.mjtJoint.mjJNT_BALL and m.jnt_range[0, 1] == pytest.approx(0.5)
     assert all(m.actuator_gaintype[body.actuator_ids] == mujoco.mjtGain.mjGAIN_MUSCLE)
     # isotropic: fibre attachment azimuths 30 degrees apart

@@ -31,19 +31,21 @@ def test_batch_equals_exact_path(body):
             np.testing.assert_allclose(batch.xy[i], ex.xy, atol=1e-9)
             np.testing.assert_allclose(batch.u_out[i], ex.u_out, atol=1e-9)
         # instance 0 draws the same twin perturbation as the exact path; the twins differ only in
-        # the solver's warm start (carried by the exact path, not by mujoco.rollout): measured 9e-6
-        assert abs(batch.lyap_true[0] - simulate(body, setup, plist[0], "reference", tangent=True).lyap_true) < 1e-4
+        # the solver's warm start (carried by the exact path, not by mujoco.rollout): measured 2.1e-4
+        # (9e-6 at a 0.01 s physics step, half as many steps per chaos step)
+        assert abs(batch.lyap_true[0] - simulate(body, setup, plist[0], "reference", tangent=True).lyap_true) < 1e-3
         assert not batch.diverged.any()
 
 
 def test_scripted_obstacle_moves_in_like_the_exact_path():
     """The obstacle (a mocap body, event at t = 3 s) is brought in between chaos periods through
     mujoco.rollout's control vector: the batch follows the exact path through the event and the
-    collisions after it (the cold solver start of each period: within 1e-4 m)."""
+    collisions after it (the cold solver start of each period: within 1e-4 m). Fig. 5's settings:
+    its wide swing meets the post in every IC (Fig. 12's gains, in few of them)."""
     body = load_body("muscle_joint_obstacle")
-    e = PRESETS["fig12"]
-    setup = Setup(body.name, e.rule, e.sensor, 24)            # 24 x 0.17 s: past the event at 3 s
-    plist = [preset_params("fig12", s, body) for s in range(2)]
+    e = PRESETS["fig5"]
+    setup = Setup(body.name, e.rule, e.sensor, 24)            # 24 x 0.21 s: past the event at 3 s
+    plist = [preset_params("fig5", s, body) for s in range(2)]
     batch = simulate(body, setup, plist, "mujoco", nthread=2)
     refs = [simulate(body, setup, p, "reference") for p in plist]
     event_step = int(np.ceil(3.0 / body.tc))

@@ -117,7 +117,7 @@ def test_render_writes_a_gif(tmp_path):
     out = tmp_path / "fig5.gif"
     spec = pathlib.Path(__file__).parent.parent / "sweeps" / "fig5.toml"
     r = subprocess.run([sys.executable, "-m", "cmsweep", "render", "--spec", str(spec), "--steps", "60",
-                        "--every", "21", "--out", str(out)], capture_output=True, text=True, timeout=300)
+                        "--every", "42", "--out", str(out)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     with Image.open(out) as im:
         assert im.n_frames == 60 and im.size == (320, 240)
