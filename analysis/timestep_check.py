@@ -1,13 +1,15 @@
-"""The muscle-joint claims judged at other physics time steps: is a verdict the body's, or the
-integrator's?
+"""The claims of one body family judged at other physics time steps: is a verdict the body's, or
+the integrator's?
 
     python -m analysis.timestep_check --dt 0.01,0.005,0.0025 --seeds 0:32 --out analysis/timestep
+    python -m analysis.timestep_check --family insect --dt 0.01,0.005 --out analysis/timestep_insect
 
-For each time step the muscle-joint MJCFs (all variants) are copied with that `timestep` into a
-scratch folder of body descriptions, and each candidate (the committed body; the best of a search,
-given with --choices) is judged on the ten muscle-joint claims there, MuJoCo C float64 (`mujoco`).
-Tc stays 0.21 s, so a chaos step is 0.21 / dt physics steps. One JSON per (dt, candidate, claim),
-kept: the command resumes.
+For each time step the family's MJCFs (muscle_joint*: all variants; insect*: the robot and the goal
+robot) are copied with that `timestep` into a scratch folder of body descriptions, and each
+candidate (the committed body; for the muscle joint also the best of the search at 0.01 s) is
+judged on the family's claims there, MuJoCo C float64 (`mujoco`). Tc stays the description's, so
+a chaos step is Tc / dt physics steps. One JSON per (dt, candidate, claim), kept: the command
+resumes.
 """
 
 import argparse
@@ -22,14 +24,15 @@ from cmsweep.reports.reproduce import parse_seeds
 CANDIDATE_FILES = {"best_dt0.01": "analysis/searches/muscle_joint_stable/best.json"}
 
 
-def _descriptions_at(dt, folder):
+def _descriptions_at(dt, folder, family):
     import cmsweep.model.body as body_module
-    src = body_module.MJCF_DIR
-    shutil.copytree(src, folder)
-    for f in folder.glob("muscle_joint*.xml"):
+    shutil.copytree(body_module.MJCF_DIR, folder)
+    changed = 0
+    for f in folder.glob(f"{family}*.xml"):       # included files (insect_legs.xml) hold no option
         text, n = re.subn(r'<option timestep="[0-9.e-]+"', f'<option timestep="{dt}"', f.read_text())
-        assert n == 1, f
         f.write_text(text)
+        changed += n
+    assert changed, family
     return folder
 
 
@@ -38,21 +41,24 @@ def main():
     p.add_argument("--dt", default="0.01,0.005,0.0025")
     p.add_argument("--seeds", default="0:32")
     p.add_argument("--out", default="analysis/timestep")
+    p.add_argument("--family", choices=("muscle_joint", "insect"), default="muscle_joint")
     args = p.parse_args()
     import cmsweep.model.body as body_module
-    from cmsweep.experiments.claims import MUSCLE_CLAIMS
+    from cmsweep.experiments.claims import INSECT_CLAIMS, MUSCLE_CLAIMS
     from cmsweep.experiments.evaluate import evaluate
     from cmsweep.reports.reproduce import CLAIMS
 
     seeds = parse_seeds(args.seeds)
     out = pathlib.Path(args.out)
-    candidates = {"committed": {}} | {k: json.loads(pathlib.Path(v).read_text())["choices"]
-                                       for k, v in CANDIDATE_FILES.items()}
-    claims = [c for c in CLAIMS if c.key in MUSCLE_CLAIMS]
+    candidates = {"committed": {}}
+    if args.family == "muscle_joint":
+        candidates |= {k: json.loads(pathlib.Path(v).read_text())["choices"] for k, v in CANDIDATE_FILES.items()}
+    keys = MUSCLE_CLAIMS if args.family == "muscle_joint" else INSECT_CLAIMS + ("insect_nofb_1.6", "fig16_2legs")
+    claims = [c for c in CLAIMS if c.key in keys]
     own_dir = body_module.MJCF_DIR
     for dt in args.dt.split(","):
         with tempfile.TemporaryDirectory() as tmp:
-            body_module.MJCF_DIR = _descriptions_at(dt, pathlib.Path(tmp) / "mjcf")
+            body_module.MJCF_DIR = _descriptions_at(dt, pathlib.Path(tmp) / "mjcf", args.family)
             body_module.load_body.cache_clear()
             for name, cand in candidates.items():
                 for c in claims:
