@@ -30,7 +30,9 @@ print(json.dumps({"hits": events.count("/jax/compilation_cache/cache_hits"),
 
 def _env(**values):
     env = {k: v for k, v in os.environ.items() if not k.startswith(("CMSWEEP_COMPILE_CACHE", "JAX_COMPILATION_CACHE"))}
-    return env | {"JAX_PLATFORMS": "cpu"} | values
+    # every program written, however fast it compiled: with JAX's 1 s floor a program that compiles
+    # in about a second is written by one process and not the other, as the machine's load has it
+    return env | {"JAX_PLATFORMS": "cpu", "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"} | values
 
 
 def _grid(tmp_path, name, env):
