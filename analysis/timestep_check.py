@@ -42,6 +42,8 @@ def main():
     p.add_argument("--seeds", default="0:32")
     p.add_argument("--out", default="analysis/timestep")
     p.add_argument("--family", choices=("muscle_joint", "insect"), default="muscle_joint")
+    p.add_argument("--candidate", action="append", default=[], metavar="NAME=PATH",
+                   help="also judge the choices of a search's best.json under NAME (repeatable)")
     args = p.parse_args()
     import cmsweep.model.body as body_module
     from cmsweep.experiments.claims import INSECT_CLAIMS, MUSCLE_CLAIMS
@@ -53,6 +55,9 @@ def main():
     candidates = {"committed": {}}
     if args.family == "muscle_joint":
         candidates |= {k: json.loads(pathlib.Path(v).read_text())["choices"] for k, v in CANDIDATE_FILES.items()}
+    for item in args.candidate:
+        name, _, path = item.partition("=")
+        candidates[name] = json.loads(pathlib.Path(path).read_text())["choices"]
     keys = MUSCLE_CLAIMS if args.family == "muscle_joint" else INSECT_CLAIMS + ("insect_nofb_1.6", "fig16_2legs")
     claims = [c for c in CLAIMS if c.key in keys]
     own_dir = body_module.MJCF_DIR
