@@ -20,6 +20,16 @@ def own_fastest_table(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def body():
+    """The muscle joint as its MJCF is written, without the description's chosen body quantities
+    (its [body] table): the engine and measure tests compare backends and references on it, and
+    their seeds and tolerances were measured on it. Tests of the body cmsweep runs take
+    `chosen_body`."""
+    return load_body("muscle_joint", as_written=True)
+
+
+@pytest.fixture(scope="session")
+def chosen_body():
+    """The muscle joint as cmsweep runs it: the MJCF with its description's [body] choices."""
     return load_body("muscle_joint")
 
 

@@ -233,6 +233,7 @@ def test_a_description_body_table_is_the_mjcf_with_those_fields(body, tmp_path, 
     from cmsweep.model import body as body_module
     table = {"damping": 0.31, "fibre.height": 0.27, "sensor.length.zero": 0.5}
     desc = (body_module.MJCF_DIR / "muscle_joint.toml").read_text()
+    desc = desc[:desc.index("\n[body]")] if "\n[body]" in desc else desc      # the MJCF's own values
     (tmp_path / "chosen_joint.toml").write_text(
         desc.replace('mjcf = "muscle_joint.xml"', f'mjcf = "{body.mjcf_path}"')
         + "\n[body]\n" + "".join(f'"{k}" = {v}\n' for k, v in table.items()))

@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 
 from cmsweep.errors import InputError
+from cmsweep.model.body import load_body
 from cmsweep.experiments.claims import CLAIMS
 from cmsweep.experiments.evaluate import configure, split_key
 from cmsweep.experiments.search import best_candidates, parse_space, run_search
@@ -227,8 +228,9 @@ def test_a_candidate_is_judged_the_same_alone_or_in_a_generation():
     alone = evaluate(claims, cands[2:], [3, 4], "mujoco")
     for key in ("fig5", "fig10"):
         assert (together[2][key].share, together[2][key].measured) == (alone[0][key].share, alone[0][key].measured)
-    committed = evaluate(claims, [{}], [3, 4], "mujoco")[0]         # the empty candidate is the committed model
-    same = evaluate(claims, [{"body.damping": 0.24, "reading": "same"}], [3, 4], "mujoco")[0]
+    committed = evaluate(claims, [{}], [3, 4], "mujoco")[0]         # the empty candidate is the committed model:
+    chosen = {f"body.{k}": v for k, v in load_body("muscle_joint").chosen}      # its description's choices
+    same = evaluate(claims, [chosen | {"reading": "same"}], [3, 4], "mujoco")[0]
     assert {k: j.measured for k, j in committed.items()} == {k: j.measured for k, j in same.items()}
 
 

@@ -22,7 +22,7 @@ CHILD = textwrap.dedent("""
     from cmsweep.model.params import Setup, stack
     from cmsweep.experiments.presets import PRESETS
     from cmsweep.engine.mjx import make_rollout
-    body = load_body("muscle_joint")
+    body = load_body("muscle_joint", as_written=True)      # the `body` fixture's
     e = PRESETS["fig4"]
     setup = Setup(e.model, e.rule, e.sensor, SHORT)
     out = make_rollout(body, setup)(stack([preset_params("fig4", s, body) for s in range(6)]))

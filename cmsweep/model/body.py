@@ -163,7 +163,20 @@ def load_body(name, tc=None, as_written=False):
     body = Body(name, model, tc, substeps, act_ids, low, high, sensors, gbody,
                 np.asarray(desc["global"].get("origin", [0.0, 0.0]), dtype=np.float64),
                 tuple(sorted(events, key=lambda e: e.t)), str(MJCF_DIR / desc["mjcf"]), goal)
-    return body if as_written else _with_chosen(body, desc.get("body", {}))
+    return body if as_written else _with_chosen(body, _body_table(name, desc))
+
+
+def _body_table(name, desc):
+    """The description's [body] table; `base = "OTHER"` in it takes OTHER's [body] choices first
+    (a variant built on a base body shares its choices), keys of its own replacing theirs."""
+    table = dict(desc.get("body", {}))
+    base = table.pop("base", None)
+    if base is None:
+        return table
+    path = MJCF_DIR / f"{base}.toml"
+    if base == name or not path.exists():
+        raise BodyError(f"{name}: [body] base {base!r} is not another body description")
+    return {**_body_table(base, tomllib.loads(path.read_text())), **table}
 
 
 def _with_chosen(body, table):
