@@ -1,7 +1,14 @@
 """Results do not move when the code is restructured: rows and traces of fixed small runs equal
 those recorded in tests/fixtures/regression (its README says which command made each file).
 
-The float64 backends must give them to the bit; the MJX rows (float32) within a tolerance."""
+The float64 backends must give them to float64's rounding: one program gives the same bits on one
+machine, but MuJoCo's and NumPy's vector code differs between processors (AVX-512 or not), which
+moves the last bits (1e-13 m in x after 60 chaos steps of the insect, measured between an Intel
+and an AMD machine). Columns that come from float32 (the rhythm, computed in JAX) or from a twin
+started 1e-8 away (lyap_true) get their own tolerances; integer, boolean and text columns are
+equal. The MJX path (float32) is compared over its first chaos steps, before chaos has grown the
+processors' rounding differences (a whole 60-step run of a chaotic body on another processor is
+another sample)."""
 
 import json
 import pathlib
@@ -24,6 +31,30 @@ RUNS = {"fig4": 3, "fig12": 1, "fig16": 1}
 MODEL = {"fig16": "insect_goal_2legs"}          # the body a fixture was recorded on, where not the preset's
 
 
+FLOAT64 = (1e-9, 1e-12)       # (rtol, atol)
+TWIN = (1e-5, 1e-9)            # lyap_true, from a twin 1e-8 away
+FLOAT32 = (1e-5, 1e-5)         # the rhythm's scores and periods
+
+
+def _tolerance(column):
+    if "lyap_true" in column:
+        return TWIN
+    return FLOAT32 if "rhythm" in column or "period" in column else FLOAT64
+
+MJX_STEPS = 8       # chaos steps of the MJX trace compared: exponents near 0.5 grow 1e-7 to 1e-5
+
+
+def _assert_rows_equal(got, want):
+    """Rows equal to float64's rounding (_tolerance), non-float columns exactly."""
+    for c in want.columns:
+        if want[c].dtype.kind == "f":
+            rtol, atol = _tolerance(c)
+            np.testing.assert_allclose(got[c].to_numpy(), want[c].to_numpy(), rtol=rtol, atol=atol,
+                                       equal_nan=True, err_msg=c)
+        else:
+            pd.testing.assert_series_equal(got[c], want[c], check_exact=True)
+
+
 def _grid(tmp_path, name, args, backend):
     out = tmp_path / name
     assert main(["grid", *args, "--ics", "2", "--steps", "60", "--backend", backend, "--quiet", "--out", str(out)]) == 0
@@ -31,24 +62,20 @@ def _grid(tmp_path, name, args, backend):
 
 
 @pytest.mark.parametrize("name", GRIDS)
-def test_float64_grid_rows_equal_the_fixture_to_the_bit(tmp_path, name):
+def test_float64_grid_rows_equal_the_fixture(tmp_path, name):
     out = _grid(tmp_path, name, GRIDS[name], "mujoco")
-    want = pd.read_parquet(FIXTURES / f"{name}.parquet")
-    got = pd.read_parquet(out / "instances.parquet")
-    pd.testing.assert_frame_equal(got[want.columns], want, check_exact=True)
+    _assert_rows_equal(pd.read_parquet(out / "instances.parquet"), pd.read_parquet(FIXTURES / f"{name}.parquet"))
     if name == "grid_fig4":
-        cells = pd.read_parquet(FIXTURES / "grid_fig4_cells.parquet")
-        pd.testing.assert_frame_equal(pd.read_parquet(out / "cells.parquet")[cells.columns], cells, check_exact=True)
+        _assert_rows_equal(pd.read_parquet(out / "cells.parquet"), pd.read_parquet(FIXTURES / "grid_fig4_cells.parquet"))
 
 
 @pytest.mark.parametrize("preset", RUNS)
-def test_reference_run_trace_equals_the_fixture_to_the_bit(tmp_path, preset):
+def test_reference_run_trace_equals_the_fixture(tmp_path, preset):
     out = tmp_path / "run.parquet"
     model = ["--model", MODEL[preset]] if preset in MODEL else []
     assert main(["run", "--preset", preset, *model, "--seed", str(RUNS[preset]), "--steps", "60", "--backend",
                  "reference", "--no-plot", "--out", str(out)]) == 0
-    pd.testing.assert_frame_equal(pd.read_parquet(out), pd.read_parquet(FIXTURES / f"run_{preset}.parquet"),
-                                  check_exact=True)
+    _assert_rows_equal(pd.read_parquet(out), pd.read_parquet(FIXTURES / f"run_{preset}.parquet"))
 
 
 def test_reference_twin_exponent_matches_the_fixture():
@@ -67,16 +94,18 @@ def test_reference_twin_exponent_matches_the_fixture():
         assert float(trace.lyap_true) == pytest.approx(want[name], rel=1e-6)
 
 
-def test_mjx_grid_rows_match_the_fixture_within_float32(tmp_path):
+def test_mjx_grid_matches_the_fixture_within_float32(tmp_path):
     out = _grid(tmp_path, "mjx", ["--preset", "fig4", "--a", "1.5,1.6", "--eps", "0.3"], "mjx")
-    want = pd.read_parquet(FIXTURES / "grid_fig4_mjx.parquet")
-    got = pd.read_parquet(out / "instances.parquet")[want.columns]
-    floats = [c for c in want.columns if want[c].dtype.kind == "f"]
-    # 60 chaos steps of float32 MJX from the same inputs: the same program gives the same bits on
-    # one machine; another XLA may fuse differently, within the tolerances of tests/test_rollout.py
-    np.testing.assert_allclose(got[floats].to_numpy(), want[floats].to_numpy(), rtol=1e-3, atol=2e-4)
-    others = [c for c in want.columns if c not in floats]
-    pd.testing.assert_frame_equal(got[others], want[others])
+    want = pd.read_parquet(FIXTURES / "grid_fig4_mjx_trace.parquet")
+    got = pd.read_parquet(out / "traces.parquet")
+    pd.testing.assert_frame_equal(got[["cell", "ic"]], want[["cell", "ic"]])
+    for c in ("x", "y"):     # within tests/test_rollout.py's tolerances of MJX against MuJoCo C
+        early = np.stack([np.asarray(v)[:MJX_STEPS] for v in got[c]])
+        np.testing.assert_allclose(early, np.stack(want[c]), rtol=1e-3, atol=1e-5, err_msg=c)
+    rows = pd.read_parquet(out / "instances.parquet")
+    want_rows = pd.read_parquet(FIXTURES / "grid_fig4_mjx.parquet")
+    inputs = list(want_rows.columns[:list(want_rows.columns).index("lyap_x")])     # the instances' parameters
+    pd.testing.assert_frame_equal(rows[inputs], want_rows[inputs])
 
 
 def test_rows_do_not_depend_on_the_chunk_size(tmp_path):
