@@ -142,3 +142,22 @@ def test_a_body_at_rest_is_still_not_rhythmic():
     cols = analyse(trace, TC)
     assert cols["still"].tolist() == [False, True, True]
     assert cols["order_class"].tolist() == ["A", "C", "A"]      # a small swing is still a rhythm
+
+
+def test_float32_rhythm_agrees_with_the_float64_reference():
+    """The engine's JAX float32 rhythm (block differences) against NumPy float64 (prefix sums, by
+    another route: tests/rhythm_reference.py) on swings, rotations, turns, breaks, chaos, noise and
+    resting bodies, and on a swing of 1 mm riding 5 m from the origin after a walk: the same
+    verdicts and periods, the rhythmicity to float32's precision."""
+    import rhythm_reference as ref
+    from cmsweep.reports.bench_analyse import synthetic_batch
+    xy = synthetic_batch(256, seed=3).xy
+    walk = 5.0 + np.linspace(0, 1, T)[:, None] * np.array([1.0, 0.5]) * (np.arange(T) < 100)[:, None]
+    xy = np.concatenate([xy, (walk + 0.01 * swing(7.3))[None]])
+    for new, old in ((rhythm_windows(xy), ref.rhythm_windows(xy)), ((None,) + rhythm_peak(xy, 150), (None,) + ref.rhythm_peak(xy, 150))):
+        (r1, p1), (r2, p2) = new[1:], old[1:]
+        np.testing.assert_array_equal(np.isnan(r1), np.isnan(r2))
+        np.testing.assert_allclose(r1, r2, atol=2e-5, equal_nan=True)
+        np.testing.assert_array_equal(r1 >= RHYTHMIC, r2 >= RHYTHMIC)
+        np.testing.assert_allclose(p1, p2, rtol=1e-4, equal_nan=True)
+    assert rhythm_peak(xy[-1], 150)[1] == pytest.approx(7.3, rel=0.03)   # the walker's swing is found

@@ -35,7 +35,7 @@ import numpy as np
 
 from cmsweep.measures.batch import row_sums
 from cmsweep.measures.lyapunov import lyap_spec_start
-from cmsweep.measures.rhythm import FIRST, HOP, MAX_LAG, RHYTHMIC, WINDOW, rhythm_windows
+from cmsweep.measures.rhythm import FIRST, HOP, MAX_LAG, RHYTHMIC, WINDOW, rhythm_windows, window_starts
 
 DELTA = 0.02
 LYAP_START, LYAP_STOP = 10, 310
@@ -94,11 +94,16 @@ class WindowFeatures:
     amplitude: np.ndarray    # sqrt(2 var) along the major axis (a sine's amplitude), metres
 
 
-def window_features(xy, rule=None, window=WINDOW, hop=HOP, first=FIRST, max_lag=MAX_LAG):
-    """Features of (x, y) (..., n_steps, 2) in sliding windows; any batch axes."""
+def window_features(xy, rule=None, window=WINDOW, hop=HOP, first=FIRST, max_lag=MAX_LAG, rhythm=None):
+    """Features of (x, y) (..., n_steps, 2) in sliding windows; any batch axes. rhythm: the
+    windows' (rhythmicity, period) of these xy by rhythm_windows with this rule's threshold, where
+    already computed."""
     rule = rule or RULE
     xy = np.asarray(xy, np.float64)
-    starts, r, period = rhythm_windows(xy, window, hop, first, max_lag, rule.threshold)
+    if rhythm is None:
+        starts, r, period = rhythm_windows(xy, window, hop, first, max_lag, rule.threshold)
+    else:
+        starts, (r, period) = window_starts(xy.shape[-2], window, hop, first), rhythm
     W = xy[..., starts[:, None] + np.arange(window), :]               # (..., W, window, 2)
     c = W - W.mean(axis=-2, keepdims=True)
     cov = np.einsum("...ti,...tj->...ij", c, c) / window
@@ -282,15 +287,16 @@ def classify(xy, tc, rule=None):
     return str(cls[0]), float(onset[0])
 
 
-def batch_stretches(xy, rule=None):
+def batch_stretches(xy, rule=None, rhythm=None):
     """The Stretches of each run of a batch xy (B, n_steps, 2); none where a run is not finite
-    or shorter than one window."""
+    or shorter than one window. rhythm: as for window_features (of xy with its non-finite runs
+    set to 0)."""
     xy = np.asarray(xy, np.float64)
     finite = np.isfinite(xy).all(axis=(1, 2))
     if xy.shape[1] < WINDOW + FIRST:          # shorter than one window: no rhythm can be seen
         z = np.zeros((len(xy), 1))
         return Stretches(np.zeros(len(xy), int), z.astype(int), z.astype(int), z.astype(bool), z, z, z.astype(int), z)
-    s = stretches(window_features(np.where(finite[:, None, None], xy, 0.0), rule), rule)
+    s = stretches(window_features(np.where(finite[:, None, None], xy, 0.0), rule, rhythm=rhythm), rule)
     return dataclasses.replace(s, count=np.where(finite, s.count, 0))
 
 
@@ -329,11 +335,12 @@ def _describe(s, tc, rule=None):
             "axis_deg": np.where(has, take(s.axis), np.nan), "rotation": np.where(has, take(s.sense), 0).astype(np.int64)}
 
 
-def describe_batch(xy, tc, rule=None):
+def describe_batch(xy, tc, rule=None, rhythm=None):
     """Table 2 and the patterns of a batch xy (B, n_steps, 2) as columns (B,): order_class,
     order_onset_s, n_patterns (distinct), n_switches, mean_dwell_s, and period_steps, axis_deg,
-    rotation of the main pattern (the longest stretch: for an A run its only one)."""
-    return _describe(batch_stretches(xy, rule), tc, rule)
+    rotation of the main pattern (the longest stretch: for an A run its only one). rhythm: as for
+    batch_stretches."""
+    return _describe(batch_stretches(xy, rule, rhythm), tc, rule)
 
 
 def classify_batch(xy, tc, rule=None):

@@ -30,13 +30,18 @@ through its neighbours; that lag may be a multiple m of a non-integer period, so
 whole number of periods of the window's spectral peak in it (accepted when within PERIOD_TOL)
 and the period is lag / m.
 
-Everything is vectorised over any leading batch axes (NumPy, float64).
+Implementation: JAX, float32, all windows and lags of a batch of runs at once (on the GPU where
+the sweep ran, in chunks of CHUNK runs); the differences are taken block against block, not from
+prefix sums of the run, so float32 loses nothing to cancellation, and each run is centred (in
+float64) before it is rounded. tests/rhythm_reference.py is the same measure in NumPy float64 by
+the prefix-sum route, the tests' reference. Everything takes any leading batch axes.
 """
 
-import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
+import functools
 
-from cmsweep.measures.batch import map_runs
+import jax
+import jax.numpy as jnp
+import numpy as np
 
 RHYTHMIC = 0.9
 MAX_LAG = 60
@@ -46,129 +51,160 @@ PERIOD_TOL = 0.15                        # relative agreement of the lag / m wit
 # the Fig. 7 grid's resting runs); that residue recurs in its own way and is no rhythm, so a block
 # whose pooled standard deviation is below MOTION_FLOOR (metres) counts as motionless.
 MOTION_FLOOR = 1e-6
+N_FFT = 256          # spectral period: zero padding to 256, with the parabola periods to well under 1 %
+CHUNK = 2048         # runs per compiled call (a run's lag differences are ~0.2 MB)
 
 
-def _prefix(series):
-    """Prefix sums (..., T + 1) of series (..., T), for sums over any block in O(1)."""
-    return np.concatenate([np.zeros(series.shape[:-1] + (1,)), np.cumsum(series, axis=-1)], axis=-1)
+def _window_sums(x, L):
+    """Sums over every window of L consecutive entries of the last axis of x (..., T) -> (...,
+    T - L + 1), each a direct sum (sums of 1, 2, 4, ... entries combined by L's binary digits),
+    never a difference of running sums, which float32 would lose to cancellation."""
+    out, power, width, offset = None, x, 1, 0
+    while width <= L:
+        if L & width:
+            n = x.shape[-1] - L + 1
+            piece = power[..., offset:offset + n]
+            out, offset = (piece if out is None else out + piece), offset + width
+        power = power[..., :-width] + power[..., width:] if width * 2 <= L else power
+        width *= 2
+    return out
 
 
-def _block_sums(prefix, starts, length):
-    """Sums over [s, s + length) for each s of starts (any shape) from prefix sums (B, T + 1);
-    NaN where the block leaves the series."""
-    T = prefix.shape[-1] - 1
-    ok = (starts >= 0) & (starts + length <= T)
-    s = np.clip(starts, 0, max(T - length, 0))
-    e = np.clip(s + length, 0, T)
-    return np.where(ok, prefix[:, e] - prefix[:, s], np.nan)
+def _blocks(p, L):
+    """Every block of L steps of p (T, 2): (T - L + 1, L, 2)."""
+    n = p.shape[0] - L + 1
+    return p[np.arange(n)[:, None] + np.arange(L)]
 
 
-def lag_scores(xy, starts, length, max_lag=MAX_LAG):
-    """Scores (..., W, max_lag + 1) of lags 0..max_lag for the blocks [s, s + length) of xy
-    (..., T, 2), the better of the forward and backward comparison; NaN where neither fits in the
-    run or the block does not move (lags 0 and 1 are NaN: a period is at least 2 steps)."""
-    xy = np.asarray(xy, np.float64)
-    flat = xy.reshape(-1, *xy.shape[-2:])
-    (scores,) = map_runs(lambda c: (_lag_scores(c, np.asarray(starts), length, max_lag),), [flat])
-    return scores.reshape(xy.shape[:-2] + scores.shape[1:])
+def _pooled_var(blocks):
+    """Variance of x plus variance of y over the block axis (-2) of blocks (..., L, 2)."""
+    c = blocks - blocks.mean(axis=-2, keepdims=True)
+    return (c * c).sum(axis=(-2, -1)) / blocks.shape[-2]
 
 
-def _lag_scores(xy, starts, L, max_lag):
-    """lag_scores of a chunk of runs xy (b, T, 2), all lags at once."""
-    b, T = xy.shape[:2]
+def _lag_scores(p, starts, L, max_lag):
+    """Scores (W, max_lag + 1) of lags 0..max_lag of the blocks [s, s + L) of one run p (T, 2),
+    the better of the forward and backward comparison; NaN where neither fits in the run or the
+    block does not move (lags 0 and 1 are NaN: a period is at least 2 steps).
+
+    For each lag k the squared step differences D_k(t) = |p(t) - p(t + k)|^2 are summed over every
+    block of L steps (S_k(u), u the block's first step); the block at s is compared with the one at
+    s + k (S_k(s)) and the one at s - k (S_k(s - k))."""
+    T = p.shape[0]
     K = min(max_lag, T - 1)                              # longer lags do not fit in the run
-    x, y = xy[..., 0], xy[..., 1]
-    px, py, psq = _prefix(x), _prefix(y), _prefix(x * x + y * y)
+    lags = np.arange(1, K + 1)
+    t = lags[:, None] + np.arange(T)
+    ahead = jnp.where((t < T)[..., None], p[np.minimum(t, T - 1)], 0.0)   # (K, T, 2): p(t + k), 0 past the end
+    S = _window_sums(((p[None] - ahead) ** 2).sum(axis=-1), L)          # (K, T - L + 1)
+    var = _pooled_var(_blocks(p, L))                                     # (T - L + 1,) of every block
+    var_a = var[starts]
+    best = []
+    for direction in (1, -1):
+        first = starts[:, None] + direction * lags                      # (W, K) the lagged blocks
+        fits = (first >= 0) & (first + L <= T)
+        u = np.clip(np.minimum(starts[:, None], first), 0, T - L)       # the earlier block of the pair
+        ssd = S[lags - 1, u]
+        d = jnp.where(fits, ssd / L / (var_a[:, None] + var[np.clip(first, 0, T - L)]), jnp.nan)
+        d = jnp.concatenate([d, jnp.full((len(starts), max_lag - K), jnp.nan)], axis=-1)
+        cmnd = d * np.arange(1, max_lag + 1) / jnp.cumsum(d, axis=-1)
+        best.append(1.0 - jnp.fmax(d, cmnd))             # NaN-safe max: both must be small
+    scores = jnp.concatenate([jnp.full((len(starts), 2), jnp.nan), jnp.fmax(best[0], best[1])[:, 1:]], axis=-1)
+    return jnp.where((var_a >= MOTION_FLOOR ** 2)[:, None], scores, jnp.nan)
 
-    def sq_and_var(block_starts):     # sum of |p|^2 and the pooled variance of the blocks
-        sq = _block_sums(psq, block_starts, L)
-        mx, my = _block_sums(px, block_starts, L) / L, _block_sums(py, block_starts, L) / L
-        return sq, sq / L - mx * mx - my * my
 
-    own, var_a = sq_and_var(starts)
-    moving = var_a >= MOTION_FLOOR ** 2
-    scores = np.full((b, len(starts), max_lag + 1), np.nan)
-    if K >= 1:
-        # p(t) . p(t + k) for every lag k = 1..K, (b, T, K), zero past the run's end (t >= T - k):
-        # the prefix sums up to T - k, the only ones a block of lag k reads, are those of the
-        # products of that lag alone
-        lags = np.arange(1, K + 1)
-        ahead = lambda v: sliding_window_view(np.concatenate([v, np.zeros((b, K))], axis=1), K + 1, axis=1)[:, :T, 1:]
-        prods = np.multiply(x[:, :, None], ahead(x))
-        prods += np.multiply(y[:, :, None], ahead(y))
-        pprod = np.empty((b, T + 1, K))                                          # its prefix sums
-        pprod[:, 0] = 0.0
-        np.cumsum(prods, axis=1, out=pprod[:, 1:])
-        best = []
-        for direction in (1, -1):
-            other, var_b = sq_and_var(starts[:, None] + direction * lags)         # (b, W, K)
-            first = starts[:, None] - (lags if direction == -1 else 0)            # of the products
-            ok = (first >= 0) & (first + L <= T - lags)
-            s = np.clip(first, 0, T)
-            e = np.clip(first + L, 0, T)
-            cross = np.where(ok, pprod[:, e, lags - 1] - pprod[:, s, lags - 1], np.nan)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                d = np.full((b, len(starts), max_lag), np.nan)
-                d[..., :K] = (own[..., None] + other - 2.0 * cross) / L / (var_a[..., None] + var_b)
-                cmnd = d * np.arange(1, max_lag + 1) / np.cumsum(d, axis=-1)
-                best.append(1.0 - np.fmax(d, cmnd))          # NaN-safe max: both must be small
-        scores[..., 1:] = np.fmax(best[0], best[1])
-    scores[..., :2] = np.nan
-    return np.where(moving[..., None], scores, np.nan)
+def _best_lag(scores, threshold):
+    """(rhythmicity, lag) from scores (..., K + 1): the best score (at least 0; NaN where the
+    block does not move), and the first lag that is a local best scoring >= threshold, refined by
+    a parabola (NaN where none)."""
+    K = scores.shape[-1] - 1
+    s = jnp.where(jnp.isnan(scores), -jnp.inf, scores)       # (jnp.nan_to_num would make -inf finite)
+    r = jnp.max(s, axis=-1)
+    r = jnp.where(jnp.isfinite(r), jnp.maximum(r, 0.0), jnp.nan)         # 0: no recurrence at any lag
+    edge = jnp.full(s.shape[:-1] + (1,), -jnp.inf)
+    left, right = jnp.concatenate([edge, s[..., :-1]], axis=-1), jnp.concatenate([s[..., 1:], edge], axis=-1)
+    peak = (s >= threshold) & (s >= left) & (s >= right)
+    k = jnp.argmax(peak, axis=-1)
+    y0, y1, y2 = (jnp.take_along_axis(s, jnp.clip(k + o, 0, K)[..., None], axis=-1)[..., 0] for o in (-1, 0, 1))
+    off = 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2)
+    off = jnp.where(jnp.isfinite(off), jnp.clip(off, -0.5, 0.5), 0.0)
+    return r, jnp.where(peak.any(axis=-1), k + off, jnp.nan)
 
 
 def _spectral_period(blocks, max_lag):
     """Period (in steps) of the largest peak of the pooled periodogram of blocks (..., L, 2),
-    periods in [2, max_lag]; Hann window, zero padding, a parabola through the peak (log power)."""
+    periods in [2, max_lag]; Hann window, zero padding to N_FFT, a parabola through the peak (log
+    power). The periodogram is a product with the DFT matrix of its N_FFT / 2 + 1 frequencies."""
     L = blocks.shape[-2]
-    n_fft = 256                     # with the parabola, periods to well under 1 %
+    t = np.arange(L)
+    freq = np.arange(N_FFT // 2 + 1) / N_FFT
+    hann = np.hanning(L)[:, None]
+    basis = np.concatenate([np.cos(2 * np.pi * np.outer(t, freq)), np.sin(2 * np.pi * np.outer(t, freq))], axis=1) * hann
     c = blocks - blocks.mean(axis=-2, keepdims=True)
-    power = (np.abs(np.fft.rfft(c * np.hanning(L)[:, None], n=n_fft, axis=-2)) ** 2).sum(axis=-1)
-    freq = np.fft.rfftfreq(n_fft)
+    proj = jnp.einsum("...ti,tf->...if", c, basis.astype(np.float32), precision="highest")   # (..., 2, 2F)
+    F = len(freq)
+    power = (proj[..., :F] ** 2 + proj[..., F:] ** 2).sum(axis=-2)
     allowed = (freq >= 1.0 / max_lag) & (freq <= 0.5)
-    power = np.where(allowed, power, 0.0)
-    i = np.clip(np.argmax(power, axis=-1), 1, n_fft // 2 - 1)
-    lp = np.log(np.maximum(power, 1e-300))
-    y0, y1, y2 = (np.take_along_axis(lp, (i + o)[..., None], axis=-1)[..., 0] for o in (-1, 0, 1))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        off = np.clip(0.5 * (y0 - y2) / (y0 - 2 * y1 + y2), -0.5, 0.5)
-    f = (i + np.nan_to_num(off)) / n_fft
-    return 1.0 / np.maximum(f, 1.0 / max_lag)
+    power = jnp.where(allowed, power, 0.0)
+    i = jnp.clip(jnp.argmax(power, axis=-1), 1, N_FFT // 2 - 1)
+    lp = jnp.log(jnp.maximum(power, 1e-30))
+    y0, y1, y2 = (jnp.take_along_axis(lp, (i + o)[..., None], axis=-1)[..., 0] for o in (-1, 0, 1))
+    off = jnp.clip(0.5 * (y0 - y2) / (y0 - 2 * y1 + y2), -0.5, 0.5)
+    f = (i + jnp.nan_to_num(off)) / N_FFT
+    return 1.0 / jnp.maximum(f, 1.0 / max_lag)
 
 
-def best_lag(scores, threshold=RHYTHMIC):
-    """(rhythmicity, lag) from lag_scores (..., K + 1): the best score (at least 0; NaN where the
-    block does not move), and the first lag that is a local best scoring >= threshold, refined by
-    a parabola (NaN where none)."""
-    r = np.nanmax(np.where(np.isnan(scores), -np.inf, scores), axis=-1)
-    r = np.where(np.isfinite(r), np.maximum(r, 0.0), np.nan)     # 0: no recurrence at any lag
-    K = scores.shape[-1] - 1
-    s = np.nan_to_num(scores, nan=-np.inf)
-    left = np.concatenate([np.full(s.shape[:-1] + (1,), -np.inf), s[..., :-1]], axis=-1)
-    right = np.concatenate([s[..., 1:], np.full(s.shape[:-1] + (1,), -np.inf)], axis=-1)
-    peak = (s >= threshold) & (s >= left) & (s >= right)
-    has = peak.any(axis=-1)
-    k = np.argmax(peak, axis=-1)
-    y0, y1, y2 = (np.take_along_axis(s, np.clip(k + o, 0, K)[..., None], axis=-1)[..., 0] for o in (-1, 0, 1))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        off = 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2)
-    off = np.where(np.isfinite(off), np.clip(off, -0.5, 0.5), 0.0)
-    return r, np.where(has, k + off, np.nan)
-
-
-def period_from_lag(lag, blocks, max_lag=MAX_LAG):
-    """The period of a block whose motion recurs at `lag` (..., may be NaN): lag / m, m the
+def _period_from_lag(lag, blocks, max_lag):
+    """The period of a block whose motion recurs at `lag` (NaN where none): lag / m, m the
     nearest whole number of the block's spectral periods in the lag when that agrees within
-    PERIOD_TOL, else 1. The spectrum is taken only where there is a lag."""
-    lag = np.asarray(lag, np.float64)
-    period = lag.copy()
-    has = np.isfinite(lag)
-    if has.any():
-        p_spec = _spectral_period(blocks[has], max_lag)
-        m = np.maximum(np.round(lag[has] / p_spec), 1.0)
-        agree = np.abs(lag[has] / m - p_spec) <= PERIOD_TOL * p_spec
-        period[has] = np.where(agree, lag[has] / m, lag[has])
-    return period
+    PERIOD_TOL, else the lag itself."""
+    p_spec = _spectral_period(blocks, max_lag)
+    m = jnp.maximum(jnp.round(lag / p_spec), 1.0)
+    return jnp.where(jnp.abs(lag / m - p_spec) <= PERIOD_TOL * p_spec, lag / m, lag)
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled(starts, L, max_lag, threshold):
+    starts_np = np.asarray(starts)
+
+    def one(p):                                   # one run (T, 2) -> (W,) rhythmicity, period
+        r, lag = _best_lag(_lag_scores(p, starts_np, L, max_lag), threshold)
+        period = _period_from_lag(lag, p[starts_np[:, None] + np.arange(L)], max_lag)
+        return r, jnp.where(r >= threshold, period, jnp.nan)
+
+    return jax.jit(jax.vmap(one))
+
+
+def block_rhythm(xy, starts, length, max_lag=MAX_LAG, threshold=RHYTHMIC):
+    """(rhythmicity, period in chaos steps; NaN where not rhythmic) of the blocks [s, s + length)
+    for s in starts of xy (..., T, 2): two (..., W) float64 arrays. Each block must lie in the
+    run."""
+    return block_rhythm_start(xy, starts, length, max_lag, threshold)()
+
+
+def block_rhythm_start(xy, starts, length, max_lag=MAX_LAG, threshold=RHYTHMIC):
+    """block_rhythm, dispatched: returns at once (JAX computes asynchronously, on a GPU while the
+    host does other work) a function that waits for the result and returns it."""
+    xy = np.asarray(xy, np.float64)
+    starts = tuple(int(s) for s in starts)
+    T = xy.shape[-2]
+    if starts and (min(starts) < 0 or max(starts) + length > T):
+        raise ValueError(f"blocks of {length} steps from {starts[0]} to {starts[-1]} leave a run of {T}")
+    shape = xy.shape[:-2] + (len(starts),)
+    flat = xy.reshape(-1, T, 2)
+    n = len(flat)
+    if n == 0 or not starts:
+        return lambda: (np.full(shape, np.nan), np.full(shape, np.nan))
+    flat = (flat - flat.mean(axis=1, keepdims=True)).astype(np.float32)      # centred, then rounded
+    size = min(CHUNK, 1 << (n - 1).bit_length())             # a few compiled shapes: powers of two
+    run = _compiled(starts, int(length), int(max_lag), float(threshold))
+    padded = np.concatenate([flat, np.zeros(((-n) % size, T, 2), np.float32)])
+    parts = [run(padded[s:s + size]) for s in range(0, len(padded), size)]      # dispatched at once
+
+    def result():
+        r, period = (np.concatenate([np.asarray(p[i], np.float64) for p in parts])[:n] for i in (0, 1))
+        return r.reshape(shape), period.reshape(shape)
+
+    return result
 
 
 def window_starts(n_steps, window=WINDOW, hop=HOP, first=FIRST):
@@ -178,30 +214,37 @@ def window_starts(n_steps, window=WINDOW, hop=HOP, first=FIRST):
 def rhythm_windows(xy, window=WINDOW, hop=HOP, first=FIRST, max_lag=MAX_LAG, threshold=RHYTHMIC):
     """Per window of a run, xy (..., n_steps, 2): (starts (W,), rhythmicity (..., W), period in
     chaos steps (..., W), NaN where not rhythmic)."""
-    xy = np.asarray(xy, np.float64)
-    starts = window_starts(xy.shape[-2], window, hop, first)
-    scores = lag_scores(xy, starts, window, max_lag)
-    r, lag = best_lag(scores, threshold)
-    blocks = xy[..., starts[:, None] + np.arange(window), :]       # (..., W, window, 2)
-    period = period_from_lag(lag, blocks, max_lag)
-    return starts, r, np.where(r >= threshold, period, np.nan)
+    return rhythm_windows_start(xy, window, hop, first, max_lag, threshold)()
+
+
+def rhythm_windows_start(xy, window=WINDOW, hop=HOP, first=FIRST, max_lag=MAX_LAG, threshold=RHYTHMIC):
+    """rhythm_windows, dispatched (block_rhythm_start): a function that waits for it."""
+    starts = window_starts(np.shape(xy)[-2], window, hop, first)
+    wait = block_rhythm_start(xy, starts, window, max_lag, threshold)
+    return lambda: (starts, *wait())
 
 
 def rhythm_peak(xy, start=150, stop=None, max_lag=MAX_LAG):
     """(rhythmicity, period in chaos steps) of the motion in steps [start, stop) taken as one
     block, compared with itself at lags up to max_lag within the stretch: xy (..., n_steps, 2) ->
     two (...,) arrays; NaN where the stretch is too short (fewer than 2 lags) or does not move."""
+    return rhythm_peak_start(xy, start, stop, max_lag)()
+
+
+def rhythm_peak_start(xy, start=150, stop=None, max_lag=MAX_LAG):
+    """rhythm_peak, dispatched (block_rhythm_start): a function that waits for it."""
     w = np.asarray(xy, np.float64)[..., start:stop, :]
     T = w.shape[-2]
     max_lag = min(max_lag, T // 2)
     if max_lag < 2:
-        nan = np.full(w.shape[:-2], np.nan)
-        return nan, nan
-    length = T - max_lag                      # every lag compares `length` steps with their shift
-    scores = lag_scores(w, np.array([0]), length, max_lag)[..., 0, :]
-    r, lag = best_lag(scores)
-    period = period_from_lag(lag, w[..., :length, :], max_lag)
-    return r, np.where(r >= RHYTHMIC, period, np.nan)
+        return lambda: (np.full(w.shape[:-2], np.nan), np.full(w.shape[:-2], np.nan))
+    wait = block_rhythm_start(w, [0], T - max_lag, max_lag)   # every lag compares T - max_lag steps
+
+    def result():
+        r, period = wait()
+        return r[..., 0], period[..., 0]
+
+    return result
 
 
 def rhythmicity(xy, start=150, stop=None, max_lag=MAX_LAG):

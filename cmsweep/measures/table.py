@@ -29,7 +29,7 @@ from cmsweep.measures.batch import map_runs
 from cmsweep.measures.clusters import count_clusters
 from cmsweep.measures.motion import STILL
 from cmsweep.measures.order import DELTA, describe_batch, paper_measure_start, run_patterns
-from cmsweep.measures.rhythm import rhythm_peak
+from cmsweep.measures.rhythm import FIRST, WINDOW, rhythm_peak, rhythm_peak_start, rhythm_windows_start
 
 # The measures need windows of 40 steps and >= 33 samples for k = 30 neighbours after the first
 # 10 steps; below this the analysis is not meaningful and a sweep refuses to run.
@@ -80,12 +80,17 @@ def judge(xy, tc):
                           "axis_deg": p.axis, "rotation": p.sense, "amplitude": p.amplitude} for p in pats]}
 
 
-def _host_columns(xy, u_out, bad, tc):
-    """The NumPy columns of a chunk of runs: classes, rhythm, rest, clusters."""
+def _late(n_steps):
+    return min(150, n_steps // 2)          # the late window of rhythm.py, shortened for short runs
+
+
+def _host_columns(xy, u_out, bad, tc, window_rhythm=None, late_rhythm=None):
+    """The NumPy columns of a chunk of runs: classes, rhythm, rest, clusters. window_rhythm,
+    late_rhythm: the rhythm of the windows and of the late steps of clean (below), where already
+    computed (analyse computes them for the whole batch at once, on the JAX device)."""
     clean = np.where(bad[:, None, None], 0.0, xy)
-    out = describe_batch(np.where(bad[:, None, None], np.nan, xy), tc)
-    late = min(150, xy.shape[1] // 2)     # the late window of rhythm.py, shortened for short runs
-    r, period = rhythm_peak(clean, late)
+    out = describe_batch(np.where(bad[:, None, None], np.nan, xy), tc, rhythm=window_rhythm)
+    r, period = late_rhythm if late_rhythm is not None else rhythm_peak(clean, _late(xy.shape[1]))
     out["rhythmicity"], out["rhythm_period_steps"] = np.where(bad, np.nan, r), np.where(bad, np.nan, period)
     out["still"] = ~bad & is_still(clean)
     out["n_clusters"] = np.where(bad, -1, count_clusters(u_out))
@@ -97,10 +102,15 @@ def analyse(trace, tc, body=None):
     columns(body) (COLUMNS when no body is given)."""
     xy = np.asarray(trace.xy, np.float64)
     bad = np.asarray(trace.diverged, bool) | ~np.isfinite(xy).all(axis=(1, 2))
-    clean = np.where(bad[:, None, None], 0.0, xy)           # keep NaNs out of the batched estimator
-    lyap = paper_measure_start(clean)      # JAX, asynchronous: on a GPU alongside the host's work
+    clean = np.where(bad[:, None, None], 0.0, xy)           # keep NaNs out of the batched estimators
+    # JAX, asynchronous: the rhythm first (the host's columns wait for it), then the Lyapunov
+    # estimates, which a GPU computes while the host works
+    windows = rhythm_windows_start(clean) if xy.shape[1] >= WINDOW + FIRST else None
+    late = rhythm_peak_start(clean, _late(xy.shape[1]))
+    lyap = paper_measure_start(clean)
     u_out = np.asarray(trace.u_out)
-    out = map_runs(lambda *c: _host_columns(*c, tc), [xy, u_out, bad])
+    arrays = [xy, u_out, bad, *late()] + (list(windows()[1:]) if windows else [])
+    out = map_runs(lambda x, u, b, lr, lp, *w: _host_columns(x, u, b, tc, tuple(w) or None, (lr, lp)), arrays)
     out |= lyap()
     for key in ("lyap_x", "lyap_y", "lyap_max"):
         out[key] = np.where(bad, np.nan, out[key])
