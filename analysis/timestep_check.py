@@ -3,13 +3,15 @@ the integrator's?
 
     python -m analysis.timestep_check --dt 0.01,0.005,0.0025 --seeds 0:32 --out analysis/timestep
     python -m analysis.timestep_check --family insect --dt 0.01,0.005 --out analysis/timestep_insect
+    python -m analysis.timestep_check --family insect --dt 0.01 --option ls_iterations=50 ...
 
 For each time step the family's MJCFs (muscle_joint*: all variants; insect*: the robot and the goal
 robot) are copied with that `timestep` into a scratch folder of body descriptions, and each
 candidate (the committed body; for the muscle joint also the best of the search at 0.01 s) is
 judged on the family's claims there, MuJoCo C float64 (`mujoco`). Tc stays the description's, so
-a chaos step is Tc / dt physics steps. One JSON per (dt, candidate, claim), kept: the command
-resumes.
+a chaos step is Tc / dt physics steps. `--option KEY=VALUE` also sets another attribute of the
+MJCFs' <option> (the solver's line search, say), to tell the step from the solver; the results go
+to dt{dt}_{KEY}{VALUE}. One JSON per (dt, candidate, claim), kept: the command resumes.
 """
 
 import argparse
@@ -24,12 +26,24 @@ from cmsweep.reports.reproduce import parse_seeds
 CANDIDATE_FILES = {"best_dt0.01": "analysis/searches/muscle_joint_stable/best.json"}
 
 
-def _descriptions_at(dt, folder, family):
+def _set_option(text, key, value):
+    """The MJCF text with attribute key of its <option> set to value (added where absent)."""
+    tag = re.search(r"<option\b[^>]*>", text)
+    old = tag.group(0)
+    new, n = re.subn(rf'\b{key}="[^"]*"', f'{key}="{value}"', old)
+    if not n:
+        new = old.replace("<option", f'<option {key}="{value}"', 1)
+    return text.replace(old, new, 1)
+
+
+def _descriptions_at(dt, folder, family, options=()):
     import cmsweep.model.body as body_module
     shutil.copytree(body_module.MJCF_DIR, folder)
     changed = 0
     for f in folder.glob(f"{family}*.xml"):       # included files (insect_legs.xml) hold no option
         text, n = re.subn(r'<option timestep="[0-9.e-]+"', f'<option timestep="{dt}"', f.read_text())
+        for key, value in options:
+            text = _set_option(text, key, value)
         f.write_text(text)
         changed += n
     assert changed, family
@@ -44,7 +58,11 @@ def main():
     p.add_argument("--family", choices=("muscle_joint", "insect"), default="muscle_joint")
     p.add_argument("--candidate", action="append", default=[], metavar="NAME=PATH",
                    help="also judge the choices of a search's best.json under NAME (repeatable)")
+    p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                   help="also set this attribute of the MJCFs' <option> (repeatable)")
     args = p.parse_args()
+    options = [tuple(o.split("=", 1)) for o in args.option]
+    suffix = "".join(f"_{k}{v}" for k, v in options)
     import cmsweep.model.body as body_module
     from cmsweep.experiments.claims import INSECT_CLAIMS, MUSCLE_CLAIMS
     from cmsweep.experiments.evaluate import evaluate
@@ -63,16 +81,16 @@ def main():
     own_dir = body_module.MJCF_DIR
     for dt in args.dt.split(","):
         with tempfile.TemporaryDirectory() as tmp:
-            body_module.MJCF_DIR = _descriptions_at(dt, pathlib.Path(tmp) / "mjcf", args.family)
+            body_module.MJCF_DIR = _descriptions_at(dt, pathlib.Path(tmp) / "mjcf", args.family, options)
             body_module.load_body.cache_clear()
             for name, cand in candidates.items():
                 for c in claims:
-                    f = out / f"dt{dt}" / f"{name}_{c.key}.json"
+                    f = out / f"dt{dt}{suffix}" / f"{name}_{c.key}.json"
                     if f.exists():
                         continue
                     j = evaluate([c], [cand], seeds, "mujoco")[0][c.key]
                     f.parent.mkdir(parents=True, exist_ok=True)
-                    f.write_text(json.dumps({"dt": float(dt), "candidate": name, "claim": c.key, "share": j.share,
+                    f.write_text(json.dumps({"dt": float(dt), "options": dict(options), "candidate": name, "claim": c.key, "share": j.share,
                                              "measured": j.measured, "diverged": j.diverged,
                                              "seeds": [seeds[0], seeds[-1] + 1]}, indent=1))
                     print(dt, name, c.key, f"{j.share:.2f}", j.measured, flush=True)
