@@ -27,8 +27,11 @@ CANDIDATE_FILES = {"best_dt0.01": "analysis/searches/muscle_joint_stable/best.js
 
 
 def _set_option(text, key, value):
-    """The MJCF text with attribute key of its <option> set to value (added where absent)."""
+    """The MJCF text with attribute key of its <option> set to value (added where absent); a file
+    without an <option> (an included part) as it is."""
     tag = re.search(r"<option\b[^>]*>", text)
+    if tag is None:
+        return text
     old = tag.group(0)
     new, n = re.subn(rf'\b{key}="[^"]*"', f'{key}="{value}"', old)
     if not n:
