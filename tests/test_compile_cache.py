@@ -1,5 +1,6 @@
 """The persistent compilation cache (engine.compile_cache): a second process running the same MJX
-sweep loads the compiled rollout from disk; CMSWEEP_COMPILE_CACHE moves or disables the cache."""
+sweep loads the compiled rollout from disk, and its exported program instead of tracing it again;
+a damaged exported program is exported again; CMSWEEP_COMPILE_CACHE moves or disables the cache."""
 
 import json
 import os
@@ -10,19 +11,22 @@ import pytest
 
 # A process that runs `grid` with JAX's compilation-cache events counted and prints them: hits
 # (executables loaded from the cache), writes (executables compiled and written) and the compile
-# seconds the hits saved, as JAX reports them, with the sweep's compile_s.
+# seconds the hits saved, as JAX reports them, the rollouts it traced and exported, and the
+# sweep's compile_s.
 GRID = """
 import json, sys
-import jax.monitoring
-events, saved = [], []
+import jax.export, jax.monitoring
+events, saved, exports = [], [], []
 jax.monitoring.register_event_listener(lambda name, **kw: events.append(name))
 jax.monitoring.register_event_duration_secs_listener(
     lambda name, secs, **kw: saved.append(secs) if name == "/jax/compilation_cache/compile_time_saved_sec" else None)
+export = jax.export.export
+jax.export.export = lambda *a, **k: (exports.append(1), export(*a, **k))[1]     # counts the tracings
 from cmsweep.cli import main
 out = sys.argv[1]
 assert main(["grid", "--a", "1.5", "--eps", "0.1", "--ics", "2", "--steps", "60", "--backend", "mjx",
              "--no-tangent", "--quiet", "--out", out]) == 0
-print(json.dumps({"hits": events.count("/jax/compilation_cache/cache_hits"),
+print(json.dumps({"exports": len(exports), "hits": events.count("/jax/compilation_cache/cache_hits"),
                   "writes": events.count("/jax/compilation_cache/cache_misses"), "saved_s": sum(saved),
                   "compile_s": json.load(open(out + "/run.json"))["summary"]["compile_s"]}))
 """
@@ -43,18 +47,26 @@ def _grid(tmp_path, name, env):
 
 
 def _entries(path):
-    return sorted(p.name for p in path.iterdir()) if path.exists() else []
+    """JAX's cache entries (the exported programs have their own folder)."""
+    return sorted(p.name for p in path.iterdir() if p.name != "exported") if path.exists() else []
+
+
+def _exported(cache):
+    return {p.name: p.read_bytes() for p in (cache / "exported").iterdir()}
 
 
 def test_a_second_process_loads_the_compiled_sweep(tmp_path):
     cache = tmp_path / "cache"
     env = _env(CMSWEEP_COMPILE_CACHE=str(cache))
     first = _grid(tmp_path, "first", env)
-    written = _entries(cache)
+    written, exported = _entries(cache), _exported(cache)
     assert first["hits"] == 0 and first["writes"] >= 1 and len(written) == first["writes"]
+    assert first["exports"] == len(exported) == 1
     second = _grid(tmp_path, "second", env)
-    # every executable the first process wrote is loaded, none is compiled again
+    # every executable the first process wrote is loaded, none is compiled again, and the rollout
+    # is not traced again: its exported program is read
     assert second["hits"] >= first["writes"] and second["writes"] == 0, second
+    assert second["exports"] == 0 and _exported(cache) == exported
     assert _entries(cache) == written
     # JAX's own count of the compile seconds skipped (recorded by the first process); the sweep's
     # compile_s itself is a timing, left to docs/performance.md#compilation-cache
@@ -87,3 +99,18 @@ def test_an_unwritable_cache_is_one_warning_not_a_failure(tmp_path):
     assert out.returncode == 0, out.stderr
     assert out.stdout.split()[0] == "None"
     assert out.stderr.count("\n") == 1 and "compilation cache off" in out.stderr
+
+
+def test_a_damaged_exported_program_is_exported_again(tmp_path):
+    """A truncated exported program (a full disk, a killed writer) is traced and exported again,
+    and the sweep's rows are those of an undamaged run."""
+    import pandas as pd
+    cache = tmp_path / "cache"
+    env = _env(CMSWEEP_COMPILE_CACHE=str(cache))
+    _grid(tmp_path, "first", env)
+    (name, blob), = _exported(cache).items()
+    (cache / "exported" / name).write_bytes(blob[: len(blob) // 2])
+    again = _grid(tmp_path, "again", env)
+    assert again["exports"] == 1 and _exported(cache) == {name: blob}
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "again" / "instances.parquet"),
+                                  pd.read_parquet(tmp_path / "first" / "instances.parquet"))

@@ -11,12 +11,21 @@ Where, from the environment variable CMSWEEP_COMPILE_CACHE:
 first compile (engine.mjx). That is all JAX 0.10 needs, on the CPU as on GPUs: its thresholds are
 kept (`jax_persistent_cache_min_compile_time_secs` 1 s: the rollouts take several seconds to
 compile and are written, the many tiny eager-op programs are not; `..._min_entry_size_bytes` 0:
-no size floor). The cache holds XLA executables only: tracing and lowering the rollout (Python)
-still happen in every process. Entries are keyed by JAX on the lowered program, the XLA flags,
-the backend and the devices, so a changed program or --deterministic never loads a stale one.
+no size floor). Entries are keyed by JAX on the lowered program, the XLA flags, the backend and
+the devices, so a changed program or --deterministic never loads a stale one.
+
+JAX's cache holds XLA executables only, and tracing and lowering the MJX rollout (Python) cost
+about 10 s of a process's compile (2-core CPU: 10.5 s of 11.3 s with the XLA cache warm). So
+`lowered` also keeps each rollout as an exported program (jax.export: its StableHLO, serialised)
+in DIR/exported, under a digest of everything the program depends on (the caller's key: the
+body, the setup, the shapes, the devices, the library versions and cmsweep's own source); a new
+process deserialises it instead of tracing. A file that does not load is exported again.
 """
 
+import hashlib
 import os
+import pathlib
+import pickle
 import sys
 
 ENV = "CMSWEEP_COMPILE_CACHE"
@@ -70,3 +79,51 @@ def enable():
 def active_dir():
     """The directory enable() set up in this process, or None (off, or not set up yet)."""
     return _state["dir"]
+
+
+def source_digest():
+    """sha256 of cmsweep's Python source: part of every exported program's key, so that a changed
+    engine never loads a program exported by another version."""
+    if "source" not in _state:
+        h = hashlib.sha256()
+        root = pathlib.Path(__file__).resolve().parent.parent
+        for f in sorted(root.rglob("*.py")):
+            h.update(str(f.relative_to(root)).encode() + b"\0" + f.read_bytes())
+        _state["source"] = h.hexdigest()
+    return _state["source"]
+
+
+def lowered(fn, key, args):
+    """(lowered, restructure) of the jitted fn for args, through the exported program saved for
+    key (a string naming everything fn's program depends on) when the cache is on: `lowered` is
+    the exported program's lowering over the flattened args, restructure(outputs) rebuilds fn's
+    result from the compiled call's outputs. Without a cache directory: (fn.lower(*args), None)."""
+    import jax
+
+    if active_dir() is None:
+        return fn.lower(*args), None
+    leaves, in_tree = jax.tree_util.tree_flatten(args)
+    path = pathlib.Path(active_dir()) / "exported" / hashlib.sha256(key.encode()).hexdigest()
+    try:
+        blob, out_tree = pickle.loads(path.read_bytes())
+        exported = jax.export.deserialize(bytearray(blob))
+    except Exception:                      # none yet, or damaged: export it (again)
+        trees = []
+
+        def flat(*xs):
+            out, tree = jax.tree_util.tree_flatten(fn(*jax.tree_util.tree_unflatten(in_tree, xs)))
+            trees.append(tree)
+            return out
+
+        exported = jax.export.export(jax.jit(flat))(*leaves)
+        out_tree = trees[0]
+        try:
+            blob = pickle.dumps((bytes(exported.serialize()), out_tree))
+        except ImportError:                # serialising needs flatbuffers (a dependency)
+            blob = None
+        if blob is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            part = path.with_suffix(f".{os.getpid()}.part")
+            part.write_bytes(blob)
+            os.replace(part, path)              # whole or not at all, whatever runs beside it
+    return jax.jit(exported.call).lower(*leaves), lambda outs: jax.tree_util.tree_unflatten(out_tree, outs)

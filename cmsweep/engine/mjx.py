@@ -16,6 +16,7 @@ sensor normalisation is batched the same way when it differs.
 
 import dataclasses
 import functools
+import hashlib
 import time
 
 import jax
@@ -301,18 +302,41 @@ def shard_over_devices(batch, devices):
 _EXECUTABLES = {}
 
 
-def _executable(fn, key, *args):
+def _executable(fn, key, *args, exportable=False):
     """(executable, its device memory in bytes, seconds spent compiling it now: 0.0 when cached in
     this process). The XLA compile inside `.compile()` goes through JAX's persistent cache, set up
-    here before the first one (engine.compile_cache), so another process finds it on disk; tracing
-    and lowering are counted in the seconds too and are not cached."""
+    here before the first one (engine.compile_cache), so another process finds it on disk; an
+    exportable program (one device, the jax implementation) is also traced and lowered once for
+    all processes (compile_cache.lowered). The seconds count tracing, lowering and compiling."""
     if key in _EXECUTABLES:
         return *_EXECUTABLES[key], 0.0
     compile_cache.enable()
     t = time.perf_counter()
-    exe = fn.lower(*args).compile()
-    _EXECUTABLES[key] = exe, _memory_bytes(exe)
+    lowered, restructure = compile_cache.lowered(fn, _disk_key(key), args) if exportable else (fn.lower(*args), None)
+    compiled = lowered.compile()
+    exe = compiled if restructure is None else \
+        (lambda *a: restructure(compiled(*jax.tree_util.tree_leaves(a))))
+    _EXECUTABLES[key] = exe, _memory_bytes(compiled)
     return *_EXECUTABLES[key], time.perf_counter() - t
+
+
+def _disk_key(key):
+    """A process-independent string for an executable's key (body, setup, tangent, changed leaves,
+    shapes, devices, impl): the body by its compiled MuJoCo model's bytes and its other fields,
+    with the versions of JAX, MuJoCo and cmsweep's source."""
+    body, *rest = key
+    parts = []
+    for f in dataclasses.fields(body):
+        v = getattr(body, f.name)
+        if isinstance(v, mujoco.MjModel):
+            buf = np.empty(mujoco.mj_sizeModel(v), np.uint8)
+            mujoco.mj_saveModel(v, None, buf)
+            v = hashlib.sha256(buf.tobytes()).hexdigest()
+        elif isinstance(v, np.ndarray):
+            v = (v.shape, v.dtype.str, v.tolist())
+        parts.append(f"{f.name}={v!r}")
+    versions = (jax.__version__, mujoco.__version__, compile_cache.source_digest())
+    return repr((parts, rest, versions, [d.device_kind for d in jax.local_devices()]))
 
 
 def make_rollout(body, setup, tangent=False, devices=None, impl="jax"):
@@ -340,7 +364,8 @@ def make_rollout(body, setup, tangent=False, devices=None, impl="jax"):
         shapes = tuple((x.shape, str(x.dtype)) for x in jax.tree_util.tree_leaves(args))
         key = (body, setup, tangent, changed, shapes, tuple(str(d) for d in devices), impl)
         how = Impl(impl, len(jax.tree_util.tree_leaves(args[0])[0]) if impl == "warp" else 0)
-        exe, run.memory_bytes, seconds = _executable(_compiled(body, setup, tangent, changed, how), key, mx_, *args)
+        exe, run.memory_bytes, seconds = _executable(_compiled(body, setup, tangent, changed, how), key, mx_, *args,
+                                                     exportable=impl == "jax" and len(devices) == 1)
         run.compile_s += seconds
         return exe(mx_, *args)
 
