@@ -22,6 +22,7 @@ body, the setup, the shapes, the devices, the library versions and cmsweep's own
 process deserialises it instead of tracing. A file that does not load is exported again.
 """
 
+import dataclasses
 import hashlib
 import os
 import pathlib
@@ -127,3 +128,26 @@ def lowered(fn, key, args):
             part.write_bytes(blob)
             os.replace(part, path)              # whole or not at all, whatever runs beside it
     return jax.jit(exported.call).lower(*leaves), lambda outs: jax.tree_util.tree_unflatten(out_tree, outs)
+
+
+def program_key(key):
+    """A process-independent string for an executable's key (body, setup, tangent, changed leaves,
+    shapes, devices, impl): the body by its compiled MuJoCo model's bytes and its other fields,
+    with the versions of JAX, MuJoCo and cmsweep's source."""
+    import jax
+    import mujoco
+    import numpy as np
+
+    body, *rest = key
+    parts = []
+    for f in dataclasses.fields(body):
+        v = getattr(body, f.name)
+        if isinstance(v, mujoco.MjModel):
+            buf = np.empty(mujoco.mj_sizeModel(v), np.uint8)
+            mujoco.mj_saveModel(v, None, buf)
+            v = hashlib.sha256(buf.tobytes()).hexdigest()
+        elif isinstance(v, np.ndarray):
+            v = (v.shape, v.dtype.str, v.tolist())
+        parts.append(f"{f.name}={v!r}")
+    versions = (jax.__version__, mujoco.__version__, source_digest())
+    return repr((parts, rest, versions, [d.device_kind for d in jax.local_devices()]))

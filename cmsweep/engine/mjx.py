@@ -16,7 +16,6 @@ sensor normalisation is batched the same way when it differs.
 
 import dataclasses
 import functools
-import hashlib
 import time
 
 import jax
@@ -312,31 +311,12 @@ def _executable(fn, key, *args, exportable=False):
         return *_EXECUTABLES[key], 0.0
     compile_cache.enable()
     t = time.perf_counter()
-    lowered, restructure = compile_cache.lowered(fn, _disk_key(key), args) if exportable else (fn.lower(*args), None)
+    lowered, restructure = compile_cache.lowered(fn, compile_cache.program_key(key), args) if exportable else (fn.lower(*args), None)
     compiled = lowered.compile()
     exe = compiled if restructure is None else \
         (lambda *a: restructure(compiled(*jax.tree_util.tree_leaves(a))))
     _EXECUTABLES[key] = exe, _memory_bytes(compiled)
     return *_EXECUTABLES[key], time.perf_counter() - t
-
-
-def _disk_key(key):
-    """A process-independent string for an executable's key (body, setup, tangent, changed leaves,
-    shapes, devices, impl): the body by its compiled MuJoCo model's bytes and its other fields,
-    with the versions of JAX, MuJoCo and cmsweep's source."""
-    body, *rest = key
-    parts = []
-    for f in dataclasses.fields(body):
-        v = getattr(body, f.name)
-        if isinstance(v, mujoco.MjModel):
-            buf = np.empty(mujoco.mj_sizeModel(v), np.uint8)
-            mujoco.mj_saveModel(v, None, buf)
-            v = hashlib.sha256(buf.tobytes()).hexdigest()
-        elif isinstance(v, np.ndarray):
-            v = (v.shape, v.dtype.str, v.tolist())
-        parts.append(f"{f.name}={v!r}")
-    versions = (jax.__version__, mujoco.__version__, compile_cache.source_digest())
-    return repr((parts, rest, versions, [d.device_kind for d in jax.local_devices()]))
 
 
 def make_rollout(body, setup, tangent=False, devices=None, impl="jax"):
