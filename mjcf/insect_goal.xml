@@ -6,7 +6,9 @@
 <mujoco model="insect_goal">
   <compiler angle="radian" autolimits="true"/>
 
-  <!-- 0.01 s step as the paper; implicitfast integrates the hip springs and damping implicitly.
+  <!-- 0.0025 s step, a quarter of the paper's 0.01 s: at 0.01 s MuJoCo's contacts gave another gait
+       (the walking speed grows by half at each halving of the step down to 0.0025 s, then by 8 %;
+       docs/model.md, "Time step"). implicitfast integrates the hip springs and damping implicitly.
        Elliptic friction cones (Coulomb's cone, not MuJoCo's default pyramid): with the pyramid
        MJX 3.17 left MuJoCo C by 0.04-0.13 rad/s in qvel within one 0.01 s step in contact;
        with the elliptic cone by 7.6e-6 (measured, docs/model.md, "The insect robot").
@@ -15,7 +17,7 @@
        MJX under vmap runs every one of the ls_iterations in every solver iteration, so the cap made
        the MJX insect 1.69x faster on the CPU (docs/performance.md, "Tuning"). Newton's iterations stay at 100:
        contacts need them (a cap of 4 moved x, y by 7 mm within 5 chaos steps). -->
-  <option timestep="0.01" integrator="implicitfast" gravity="0 0 -9.81" cone="elliptic" ls_iterations="20"/>
+  <option timestep="0.0025" integrator="implicitfast" gravity="0 0 -9.81" cone="elliptic" ls_iterations="20"/>
 
   <visual>
     <headlight ambient="0.4 0.4 0.4" diffuse="0.7 0.7 0.7" specular="0.1 0.1 0.1"/>

@@ -35,7 +35,7 @@ def insect_goal():
 
 def test_structure_follows_table_3(insect):
     m = insect.mj_model
-    assert insect.n_elements == 12 and insect.tc == 0.17 and insect.substeps == 17
+    assert insect.n_elements == 12 and insect.tc == 0.17 and insect.substeps == 68     # 0.0025 s steps
     hips = [m.actuator_trnid[a, 0] for a in insect.actuator_ids]
     np.testing.assert_allclose(m.jnt_stiffness[hips], 1.0)            # K
     np.testing.assert_allclose(m.jnt_range[hips], [[-0.8, 0.8]] * 12)  # theta_lim

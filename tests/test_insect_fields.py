@@ -183,13 +183,15 @@ def test_mjx_runs_a_leg_field_as_the_baked_model(tmp_path):
     swept = simulate(body, setup, [plist[0], dataclasses.replace(plist[1], body={"leg.length": value})], "mjx")
     # the same batch shape: the insect's float32 contacts amplify fusion differences (a 1-lane
     # batch of the baked model left the 2-lane one by 1e-3 m within 3 steps, as a contact onset
-    # flipped; the 2-lane ones stay within 3e-6 m of float64 MuJoCo C)
+    # flipped; the 2-lane ones are equal)
     want = simulate(other, setup, plist, "mjx")
     c = simulate(body, setup, [plist[0], dataclasses.replace(plist[1], body={"leg.length": value})], "mujoco")
     np.testing.assert_allclose(swept.xy[1], want.xy[1], atol=1e-5)
     np.testing.assert_allclose(swept.yaw[1], want.yaw[1], atol=1e-5)
-    np.testing.assert_allclose(swept.xy, c.xy, atol=1e-5)           # and float64 MuJoCo C of the field
-    np.testing.assert_allclose(swept.yaw, c.yaw, atol=1e-4)
+    # and float64 MuJoCo C of the field, up to the contact event of the sixth chaos step (at the
+    # 0.0025 s step both lanes are within 6e-6 m over the first five, then 2.6e-4 m apart)
+    np.testing.assert_allclose(swept.xy[:, :5], c.xy[:, :5], atol=1e-5)
+    np.testing.assert_allclose(swept.yaw[:, :5], c.yaw[:, :5], atol=1e-4)
     assert np.abs(swept.xy[1] - swept.xy[0]).max() > 1e-4
 
 

@@ -28,8 +28,8 @@ DOC_SECTION = "#why-some-claims-fail"
 # Clips linked from the report when DIR/clips holds them (made by `python -m cmsweep render`).
 # (file, spec, IC, chaos steps, a frame every N physics steps, caption)
 CLIPS = (("fig12_obstacle.gif", "sweeps/fig12.toml", 0, 60, 3, "the obstacle brought in at t = 3 s (muscle joint), IC 0"),
-         ("fig14_insect.gif", "sweeps/fig14.toml", 0, 120, 6, "the insect with Type-C feedback, IC 0 (walks)"),
-         ("fig16_goal.gif", "sweeps/fig16.toml", 0, 1765, 170,
+         ("fig14_insect.gif", "sweeps/fig14.toml", 0, 120, 24, "the insect with Type-C feedback, IC 0 (walks)"),
+         ("fig16_goal.gif", "sweeps/fig16.toml", 0, 1765, 680,
           "the goal-directed insect with four legs frozen, IC 0, the whole 300 s, a frame every 1.7 s"))
 
 
