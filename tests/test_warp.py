@@ -59,8 +59,8 @@ def test_warp_twin_exponent_agrees_with_mujoco_c(insect_runs):
 
 def test_the_plain_warp_run_is_the_tangent_runs_trace(insect_runs):
     body, setup, plist, warp, _ = insect_runs
-    plain = simulate(body, setup, plist[:2], "warp")
-    np.testing.assert_allclose(plain.xy[:, :10], warp.xy[:2, :10], atol=1e-5)
+    plain = simulate(body, dataclasses.replace(setup, n_steps=10), plist[:2], "warp")     # the first 10 steps
+    np.testing.assert_allclose(plain.xy, warp.xy[:2, :10], atol=1e-5)
 
 
 def test_body_fields_on_warp_run_as_on_mujoco_c(insect_runs):
