@@ -67,3 +67,17 @@ def row_sums(values, n):
         rows = n == k
         out[rows] = values[rows, :k].sum(axis=-1)
     return out
+
+
+def start_in_chunks(run, batch, size):
+    """Dispatch a jitted run(chunk) -> tuple of arrays over batch (B, ...) in chunks of `size`
+    rows, the last padded with copies of the batch's last row so that one compiled shape serves
+    all; returns at once (JAX computes asynchronously, on a GPU while the host works) a function
+    that waits and returns the outputs joined, as NumPy arrays of B rows."""
+    B = len(batch)
+    if B == 0:
+        parts = [run(batch)]
+    else:
+        padded = np.concatenate([batch, np.repeat(batch[-1:], (-B) % size, axis=0)])
+        parts = [run(padded[s:s + size]) for s in range(0, len(padded), size)]
+    return lambda: tuple(np.concatenate([np.asarray(p[i]) for p in parts])[:B] for i in range(len(parts[0])))

@@ -24,6 +24,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from cmsweep.measures.batch import start_in_chunks
+
 # A local fit is singular when the neighbours' centred embedding covariance has an eigenvalue
 # below SINGULAR_RTOL times its mean eigenvalue (the neighbours span fewer than m dimensions).
 SINGULAR_RTOL = 1e-6
@@ -225,12 +227,4 @@ def lyap_spec_start(series, m=2, k=30, chunk=BATCH_CHUNK):
     the host does other work) a function that waits for the result and returns it."""
     series = np.asarray(series, dtype=np.float32)
     _check(series.shape[-1], m, k)
-    run = _batched(m, k)
-    B = len(series)
-    if B <= chunk:
-        lam, bad = run(series)
-        return lambda: (np.asarray(lam), np.asarray(bad))
-    padded = np.concatenate([series, np.repeat(series[-1:], (-B) % chunk, axis=0)])
-    parts = [run(padded[s:s + chunk]) for s in range(0, len(padded), chunk)]   # dispatched asynchronously
-    return lambda: (np.concatenate([np.asarray(p[0]) for p in parts])[:B],
-                    np.concatenate([np.asarray(p[1]) for p in parts])[:B])
+    return start_in_chunks(_batched(m, k), series, min(chunk, len(series)))

@@ -43,6 +43,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from cmsweep.measures.batch import start_in_chunks
+
 RHYTHMIC = 0.9
 MAX_LAG = 60
 WINDOW, HOP, FIRST = 40, 10, 10          # window length, hop, first step analysed (chaos steps)
@@ -196,15 +198,8 @@ def block_rhythm_start(xy, starts, length, max_lag=MAX_LAG, threshold=RHYTHMIC):
         return lambda: (np.full(shape, np.nan), np.full(shape, np.nan))
     flat = (flat - flat.mean(axis=1, keepdims=True)).astype(np.float32)      # centred, then rounded
     size = min(CHUNK, 1 << (n - 1).bit_length())             # a few compiled shapes: powers of two
-    run = _compiled(starts, int(length), int(max_lag), float(threshold))
-    padded = np.concatenate([flat, np.zeros(((-n) % size, T, 2), np.float32)])
-    parts = [run(padded[s:s + size]) for s in range(0, len(padded), size)]      # dispatched at once
-
-    def result():
-        r, period = (np.concatenate([np.asarray(p[i], np.float64) for p in parts])[:n] for i in (0, 1))
-        return r.reshape(shape), period.reshape(shape)
-
-    return result
+    wait = start_in_chunks(_compiled(starts, int(length), int(max_lag), float(threshold)), flat, size)
+    return lambda: tuple(np.asarray(v, np.float64).reshape(shape) for v in wait())
 
 
 def window_starts(n_steps, window=WINDOW, hop=HOP, first=FIRST):
