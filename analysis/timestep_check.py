@@ -17,40 +17,11 @@ to dt{dt}_{KEY}{VALUE}. One JSON per (dt, candidate, claim), kept: the command r
 import argparse
 import json
 import pathlib
-import re
-import shutil
 import tempfile
 
 from cmsweep.reports.reproduce import parse_seeds
 
 CANDIDATE_FILES = {"best_dt0.01": "analysis/searches/muscle_joint_stable/best.json"}
-
-
-def _set_option(text, key, value):
-    """The MJCF text with attribute key of its <option> set to value (added where absent); a file
-    without an <option> (an included part) as it is."""
-    tag = re.search(r"<option\b[^>]*>", text)
-    if tag is None:
-        return text
-    old = tag.group(0)
-    new, n = re.subn(rf'\b{key}="[^"]*"', f'{key}="{value}"', old)
-    if not n:
-        new = old.replace("<option", f'<option {key}="{value}"', 1)
-    return text.replace(old, new, 1)
-
-
-def _descriptions_at(dt, folder, family, options=()):
-    import cmsweep.model.body as body_module
-    shutil.copytree(body_module.MJCF_DIR, folder)
-    changed = 0
-    for f in folder.glob(f"{family}*.xml"):       # included files (insect_legs.xml) hold no option
-        text, n = re.subn(r'<option timestep="[0-9.e-]+"', f'<option timestep="{dt}"', f.read_text())
-        for key, value in options:
-            text = _set_option(text, key, value)
-        f.write_text(text)
-        changed += n
-    assert changed, family
-    return folder
 
 
 def main():
@@ -81,11 +52,9 @@ def main():
         candidates[name] = json.loads(pathlib.Path(path).read_text())["choices"]
     keys = MUSCLE_CLAIMS if args.family == "muscle_joint" else INSECT_CLAIMS + ("insect_nofb_1.6", "fig16_2legs")
     claims = [c for c in CLAIMS if c.key in keys]
-    own_dir = body_module.MJCF_DIR
     for dt in args.dt.split(","):
-        with tempfile.TemporaryDirectory() as tmp:
-            body_module.MJCF_DIR = _descriptions_at(dt, pathlib.Path(tmp) / "mjcf", args.family, options)
-            body_module.load_body.cache_clear()
+        with tempfile.TemporaryDirectory() as tmp, body_module.descriptions_from(
+                body_module.descriptions_at(pathlib.Path(tmp) / "mjcf", args.family, dt, options)):
             for name, cand in candidates.items():
                 for c in claims:
                     f = out / f"dt{dt}{suffix}" / f"{name}_{c.key}.json"
@@ -97,8 +66,6 @@ def main():
                                              "measured": j.measured, "diverged": j.diverged,
                                              "seeds": [seeds[0], seeds[-1] + 1]}, indent=1))
                     print(dt, name, c.key, f"{j.share:.2f}", j.measured, flush=True)
-        body_module.MJCF_DIR = own_dir
-        body_module.load_body.cache_clear()
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from cmsweep.model.body import load_body
+from cmsweep.model.body import descriptions_at, descriptions_from, load_body
 from cmsweep.model.params import Setup
 from cmsweep.experiments.presets import PRESETS
 
@@ -16,6 +16,21 @@ def own_fastest_table(tmp_path_factory):
     never to the user's cache."""
     import os
     os.environ["CMSWEEP_FASTEST"] = str(tmp_path_factory.mktemp("fastest") / "fastest.json")
+
+
+@pytest.fixture(scope="session")
+def coarse_descriptions(tmp_path_factory):
+    """mjcf/ with the insect bodies at a 0.01 s physics step (17 a chaos step instead of 68): for
+    tests of the insect that compare backends or check plumbing, whose answers do not depend on
+    the step, at a quarter of the cost. (What the step changes: docs/model.md, "Time step".)"""
+    return descriptions_at(tmp_path_factory.mktemp("coarse") / "mjcf", "insect", 0.01)
+
+
+@pytest.fixture
+def coarse_insect(coarse_descriptions):
+    """Within the test, load_body gives the insect bodies of coarse_descriptions."""
+    with descriptions_from(coarse_descriptions):
+        yield
 
 
 @pytest.fixture(scope="session")

@@ -69,3 +69,22 @@ def test_tension_readings_fall_in_the_gains_window(body):
 def test_unknown_model():
     with pytest.raises(BodyError, match="unknown model"):
         load_body("no_such_body")
+
+
+def test_descriptions_at_another_step_give_the_same_body_integrated_otherwise(tmp_path):
+    """descriptions_at copies mjcf/ with one family's physics step changed (and other <option>
+    attributes); inside descriptions_from load_body reads that copy, and outside it the committed
+    bodies again, each folder's bodies cached apart."""
+    from cmsweep.model.body import descriptions_at, descriptions_from
+    own = load_body("insect")
+    folder = descriptions_at(tmp_path / "mjcf", "insect", 0.01, options=[("iterations", "7")])
+    with descriptions_from(folder):
+        coarse, goal, joint = load_body("insect"), load_body("insect_goal"), load_body("muscle_joint")
+    assert (coarse.mj_model.opt.timestep, coarse.substeps, coarse.mj_model.opt.iterations) == (0.01, 17, 7)
+    assert goal.substeps == 17 and joint.substeps == load_body("muscle_joint").substeps == 42   # another family
+    assert own.substeps == 68 and load_body("insect") is own
+    # the same body otherwise: its chosen quantities applied, the same masses
+    assert coarse.chosen == own.chosen
+    np.testing.assert_array_equal(coarse.mj_model.body_mass, own.mj_model.body_mass)
+    with pytest.raises(BodyError, match="no MJCF of family"):
+        descriptions_at(tmp_path / "none", "spider", 0.01)

@@ -103,7 +103,7 @@ def test_unknown_freeze_rule_is_a_body_error(tmp_path, monkeypatch):
         (tmp_path / f).write_text(text.replace("n_frozen = 4", 'n_frozen = 4\nfreeze = "sideways"'))
     monkeypatch.setattr(bodies, "MJCF_DIR", tmp_path)
     with pytest.raises(bodies.BodyError, match="freeze must be one of"):
-        bodies.load_body.__wrapped__("insect_goal")
+        bodies.load_body("insect_goal")
 
 
 def test_goal_commands_batched_equal_one_at_a_time(insect_goal, rng):

@@ -188,10 +188,12 @@ def test_mjx_runs_a_leg_field_as_the_baked_model(tmp_path):
     c = simulate(body, setup, [plist[0], dataclasses.replace(plist[1], body={"leg.length": value})], "mujoco")
     np.testing.assert_allclose(swept.xy[1], want.xy[1], atol=1e-5)
     np.testing.assert_allclose(swept.yaw[1], want.yaw[1], atol=1e-5)
-    # and float64 MuJoCo C of the field, up to the contact event of the sixth chaos step (at the
-    # 0.0025 s step both lanes are within 6e-6 m over the first five, then 2.6e-4 m apart)
-    np.testing.assert_allclose(swept.xy[:, :5], c.xy[:, :5], atol=1e-5)
-    np.testing.assert_allclose(swept.yaw[:, :5], c.yaw[:, :5], atol=1e-4)
+    # and float64 MuJoCo C of the field over the first chaos step (68 physics steps). Later the
+    # processor shows: on an AMD EPYC both lanes stayed within 6e-6 m for five chaos steps, on an
+    # Intel Xeon the field's lane was 1.7e-5 m off in the second and 5.6e-4 m in the fourth, where
+    # XLA's float32 code moved a contact onset
+    np.testing.assert_allclose(swept.xy[:, :1], c.xy[:, :1], atol=1e-5)
+    np.testing.assert_allclose(swept.yaw[:, :1], c.yaw[:, :1], atol=1e-4)
     assert np.abs(swept.xy[1] - swept.xy[0]).max() > 1e-4
 
 

@@ -32,7 +32,9 @@ MODEL = {"fig16": "insect_goal_2legs"}          # the body a fixture was recorde
 
 
 FLOAT64 = (1e-9, 1e-12)       # (rtol, atol)
-TWIN = (1e-5, 1e-9)            # lyap_true, from a twin 1e-8 away
+# lyap_true, from a twin 1e-8 away: the processors' 1e-13 in the run moves the insect goal robot's
+# estimate by 9.5e-6 per chaos step (AMD EPYC against Intel Xeon)
+TWIN = (1e-5, 5e-5)
 FLOAT32 = (1e-5, 1e-5)         # the rhythm's scores and periods
 
 

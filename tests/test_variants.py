@@ -75,7 +75,9 @@ def test_mjx_places_the_obstacle_like_the_exact_path():
     np.testing.assert_allclose(gpu.xy[first], cpu.xy[first], atol=5e-3)
 
 
-def test_reproduce_quick_writes_a_full_report(tmp_path):
+def test_reproduce_quick_writes_a_full_report(tmp_path, coarse_insect):
+    """The report's making: every claim a row, a verdict, a figure; resumable. (The insect's
+    claims at a 0.01 s step, conftest.coarse_insect: their fig16 runs are 300 s.)"""
     from cmsweep.cli import main
     from cmsweep.reports.reproduce import CLAIMS
 

@@ -13,7 +13,7 @@ pytest.importorskip("warp", reason="the warp extra (pip install -e '.[warp]') is
 from cmsweep.engine import simulate                      # noqa: E402
 from cmsweep.errors import InputError                    # noqa: E402
 from cmsweep.experiments.presets import PRESETS          # noqa: E402
-from cmsweep.model.body import load_body                 # noqa: E402
+from cmsweep.model.body import descriptions_from, load_body    # noqa: E402
 from cmsweep.model.params import Setup                   # noqa: E402
 from cmsweep.reports.verify import XY_TOL, horizon       # noqa: E402
 
@@ -21,9 +21,13 @@ STEPS = 40
 
 
 @pytest.fixture(scope="module")
-def insect_runs():
+def insect_runs(coarse_descriptions):
+    """The insect at a 0.01 s step (conftest.coarse_descriptions): warp's agreement with MuJoCo C
+    is the solver's, whatever the step."""
     e = PRESETS["fig14"]
-    body = load_body(e.model)
+    with descriptions_from(coarse_descriptions):
+        body = load_body(e.model)
+    assert body.substeps == 17
     setup = Setup(e.model, e.rule, e.sensor, STEPS)
     plist = [e.params(s, body.n_elements) for s in range(4)]
     warp = simulate(body, setup, plist, "warp", tangent=True)
@@ -34,23 +38,23 @@ def insect_runs():
 def test_warp_follows_mujoco_c_through_contacts(insect_runs):
     body, setup, plist, warp, c = insect_runs
     assert not warp.diverged.any()
-    # float32 through the contact solve: the first chaos step within 1e-4 m (measured 9e-8), then
-    # the closed loops stay within 1 mm for >= 6 chaos steps (measured 8-14 at the 0.0025 s step,
-    # 8-44 over 8 ICs of 120 steps; 16-27 at 0.01 s, a quarter of the physics steps)
+    # float32 through the contact solve: the first chaos step within 1e-4 m (measured 1.2e-7), then
+    # the closed loops stay within 1 mm for >= 10 chaos steps (measured 16-27; at the committed
+    # 0.0025 s step, four times the physics steps, 8-14)
     np.testing.assert_allclose(warp.xy[:, 0], c.xy[:, 0], atol=1e-4)
-    assert min(horizon(c.xy[k], warp.xy[k], XY_TOL) for k in range(len(plist))) >= 6
+    assert min(horizon(c.xy[k], warp.xy[k], XY_TOL) for k in range(len(plist))) >= 10
     # contacts are counted per instance out of warp's pooled contact list: MuJoCo C's counts (the
-    # first 4 chaos steps; in the fifth one IC's contact lasts one physics step longer on warp)
-    np.testing.assert_array_equal(warp.contact[:, :4], c.contact[:, :4])
+    # first 12 chaos steps; measured equal for 17, until the closed loops part)
+    np.testing.assert_array_equal(warp.contact[:, :12], c.contact[:, :12])
     assert (warp.contact > 0).all()
 
 
 def test_warp_twin_exponent_agrees_with_mujoco_c(insect_runs):
     """Two independent twin estimates of the walking robot's exponent (float32 twin 1e-4 away
     through MuJoCo Warp, float64 twin 1e-8 away through MuJoCo C): the same sign and, over the
-    instances, the same median within 0.15. Measured at the 0.0025 s step: 4 ICs of 40 steps,
-    medians 0.39 and 0.36 (one IC's 40-step estimate 0.97 against 0.38, so means 0.47 and 0.30);
-    8 ICs of 120 steps, means 0.42 and 0.39."""
+    instances, the same median within 0.15. Measured: 4 ICs of 40 steps, medians 0.36 and 0.39
+    (at the committed 0.0025 s step 0.39 and 0.36; there 8 ICs of 120 steps, means 0.42 and
+    0.39)."""
     *_, warp, c = insect_runs
     assert np.all(np.isfinite(warp.lyap_true))
     assert np.all(warp.lyap_true > 0) and np.all(c.lyap_true > 0)

@@ -6,9 +6,12 @@ centre of mass is the global variable. `load_body` turns it into arrays of indic
 normalisation constants that both backends use, so a new body needs no new rollout code.
 """
 
+import contextlib
 import dataclasses
 import functools
 import pathlib
+import re
+import shutil
 import tomllib
 
 import mujoco
@@ -106,19 +109,23 @@ def body_sensors(name):
     return tuple(tomllib.loads((MJCF_DIR / f"{name}.toml").read_text()).get("sensors", {}))
 
 
-@functools.lru_cache(maxsize=None)
 def load_body(name, tc=None, as_written=False):
     """Load mjcf/NAME.toml and its MJCF. tc overrides the description's chaos period; as_written
     leaves out the description's [body] table (the MJCF as written, which the table's choices are
     relative to).
 
-    Cached: the same (name, tc, as_written) gives the same Body, so compiled rollouts are shared. Treat the
-    Body and its mj_model as read-only."""
-    desc_path = MJCF_DIR / f"{name}.toml"
+    Cached: the same (name, tc, as_written) from the same folder of descriptions gives the same
+    Body, so compiled rollouts are shared. Treat the Body and its mj_model as read-only."""
+    return _load(name, tc, as_written, MJCF_DIR)
+
+
+@functools.lru_cache(maxsize=None)
+def _load(name, tc, as_written, folder):
+    desc_path = folder / f"{name}.toml"
     if not desc_path.exists():
         raise BodyError(f"unknown model {name!r}; available: {', '.join(available_models())}")
     desc = tomllib.loads(desc_path.read_text())
-    model = mujoco.MjModel.from_xml_path(str(MJCF_DIR / desc["mjcf"]))
+    model = mujoco.MjModel.from_xml_path(str(folder / desc["mjcf"]))
 
     tc = float(desc["tc"] if tc is None else tc)
     substeps = int(round(tc / model.opt.timestep))
@@ -162,21 +169,21 @@ def load_body(name, tc=None, as_written=False):
     high = np.where(limited, model.actuator_ctrlrange[act_ids, 1], np.inf)
     body = Body(name, model, tc, substeps, act_ids, low, high, sensors, gbody,
                 np.asarray(desc["global"].get("origin", [0.0, 0.0]), dtype=np.float64),
-                tuple(sorted(events, key=lambda e: e.t)), str(MJCF_DIR / desc["mjcf"]), goal)
-    return body if as_written else _with_chosen(body, _body_table(name, desc))
+                tuple(sorted(events, key=lambda e: e.t)), str(folder / desc["mjcf"]), goal)
+    return body if as_written else _with_chosen(body, _body_table(name, desc, folder))
 
 
-def _body_table(name, desc):
+def _body_table(name, desc, folder):
     """The description's [body] table; `base = "OTHER"` in it takes OTHER's [body] choices first
     (a variant built on a base body shares its choices), keys of its own replacing theirs."""
     table = dict(desc.get("body", {}))
     base = table.pop("base", None)
     if base is None:
         return table
-    path = MJCF_DIR / f"{base}.toml"
+    path = folder / f"{base}.toml"
     if base == name or not path.exists():
         raise BodyError(f"{name}: [body] base {base!r} is not another body description")
-    return {**_body_table(base, tomllib.loads(path.read_text())), **table}
+    return {**_body_table(base, tomllib.loads(path.read_text()), folder), **table}
 
 
 def _with_chosen(body, table):
@@ -219,3 +226,46 @@ def _goal(name, model, spec, act_ids):
     return Goal(tuple(float(v) for v in spec["xy"]), float(spec["radius"]),
                 ident(mujoco.mjtObj.mjOBJ_ACTUATOR, spec["servo"]), int(model.jnt_qposadr[hinge]),
                 int(model.jnt_qposadr[torso]), locks, azimuth, int(spec["n_frozen"]), freeze)
+
+
+def descriptions_at(folder, family, timestep, options=()):
+    """Copy mjcf/ to folder with the MJCFs named FAMILY*.xml set to another physics time step (and
+    the other <option> attributes of options, (key, value) pairs): the same bodies, integrated
+    otherwise, for `descriptions_from`. Each description keeps its Tc, so a chaos step becomes
+    Tc / timestep physics steps. Returns folder."""
+    folder = pathlib.Path(folder)
+    shutil.copytree(MJCF_DIR, folder)
+    changed = 0
+    for f in folder.glob(f"{family}*.xml"):       # included parts (insect_legs.xml) hold no <option>
+        text, n = re.subn(r'<option timestep="[0-9.e-]+"', f'<option timestep="{timestep}"', f.read_text())
+        for key, value in options:
+            text = _set_option(text, key, value)
+        f.write_text(text)
+        changed += n
+    if not changed:
+        raise BodyError(f"no MJCF of family {family!r} sets an <option timestep>")
+    return folder
+
+
+def _set_option(text, key, value):
+    """The MJCF text with attribute key of its <option> set to value (added where absent)."""
+    tag = re.search(r"<option\b[^>]*>", text)
+    if tag is None:
+        return text
+    old = tag.group(0)
+    new, n = re.subn(rf'\b{key}="[^"]*"', f'{key}="{value}"', old)
+    if not n:
+        new = old.replace("<option", f'<option {key}="{value}"', 1)
+    return text.replace(old, new, 1)
+
+
+@contextlib.contextmanager
+def descriptions_from(folder):
+    """Within the block load_body reads the body descriptions in folder instead of mjcf/ (bodies
+    loaded from either stay cached apart)."""
+    global MJCF_DIR
+    own, MJCF_DIR = MJCF_DIR, pathlib.Path(folder)
+    try:
+        yield MJCF_DIR
+    finally:
+        MJCF_DIR = own
