@@ -10,12 +10,11 @@ import numpy as np
 import pytest
 
 from cmsweep.engine import simulate
-from cmsweep.engine import reference as exact
 from cmsweep.model import goal
 from cmsweep.measures import locomotion
 from cmsweep.model.body import load_body
 from cmsweep.measures.table import analyse, columns
-from cmsweep.model.params import Setup, stack
+from cmsweep.model.params import Setup
 from cmsweep.model.trace import stack_traces
 from cmsweep.reports.verify import ONE_STEP_TOL_CONTACT, one_step_error
 from conftest import preset_params
@@ -130,7 +129,7 @@ def test_cpu_batch_runs_the_goal_robot_like_exact(insect_goal):
 def test_frozen_legs_stay_still_and_weight_turns(insect_goal):
     setup = Setup("insect_goal", "C", "angle", 30)
     p = preset_params("fig16", 0, insect_goal)
-    angles, data = [], exact.new_data(insect_goal)
+    angles = []
     hip_qpos = insect_goal.mj_model.jnt_qposadr[insect_goal.mj_model.actuator_trnid[insect_goal.actuator_ids, 0]]
 
     weight = mujoco.mj_name2id(insect_goal.mj_model, mujoco.mjtObj.mjOBJ_GEOM, "weight")

@@ -75,7 +75,6 @@ def leg_labels(u_out, steps=SYNC_STEPS, corr=SYNC_CORR):
     A leg whose output is constant over the window forms a group with the other constant legs of
     the same value (frozen together), else stands alone."""
     x = np.asarray(u_out, np.float64)[:, -steps:]
-    n = x.shape[-1]
     centred = x - x.mean(axis=1, keepdims=True)
     sd = np.sqrt((centred ** 2).mean(axis=1))
     moving = sd > 1e-9
