@@ -191,7 +191,8 @@ def test_mjx_runs_a_leg_field_as_the_baked_model(tmp_path):
     # and float64 MuJoCo C of the field over the first chaos step (68 physics steps). Later the
     # processor shows: on an AMD EPYC both lanes stayed within 6e-6 m for five chaos steps, on an
     # Intel Xeon the field's lane was 1.7e-5 m off in the second and 5.6e-4 m in the fourth, where
-    # XLA's float32 code moved a contact onset
+    # XLA's float32 code moved a contact onset. The field moves that first step by 3.3e-4 m (xy) and
+    # 1.4e-3 rad (yaw), so a field left out still fails here
     np.testing.assert_allclose(swept.xy[:, :1], c.xy[:, :1], atol=1e-5)
     np.testing.assert_allclose(swept.yaw[:, :1], c.yaw[:, :1], atol=1e-4)
     assert np.abs(swept.xy[1] - swept.xy[0]).max() > 1e-4

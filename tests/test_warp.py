@@ -22,8 +22,9 @@ STEPS = 40
 
 @pytest.fixture(scope="module")
 def insect_runs(coarse_descriptions):
-    """The insect at a 0.01 s step (conftest.coarse_descriptions): warp's agreement with MuJoCo C
-    is the solver's, whatever the step."""
+    """The insect at a 0.01 s step (conftest.coarse_descriptions), a quarter of the physics steps:
+    whether warp solves the contacts as MuJoCo C does needs no particular step; the horizon below
+    is the one measured at this step."""
     e = PRESETS["fig14"]
     with descriptions_from(coarse_descriptions):
         body = load_body(e.model)
