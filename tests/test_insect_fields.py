@@ -161,18 +161,56 @@ def test_the_goal_body_takes_the_leg_fields(tmp_path, field):
         np.testing.assert_array_equal(got.yaw, want.yaw)
 
 
+# the goal robot's own parts: field -> (value, edits of insect_goal.xml)
+GOAL_CASES = {
+    "goal.weight_mass": (0.8, [('mass="1.5"', 'mass="0.8"', 1)]),
+    "goal.weight_arm": (0.07, [('pos="0.12 0 0"', 'pos="0.07 0 0"', 1),
+                               ('fromto="0 0 0 0.12 0 0"', 'fromto="0 0 0 0.07 0 0"', 1)]),
+    "goal.lock_kp": (3.0, [('gainprm="0 -8 -0.16"', 'gainprm="0 -3 -0.16"', 1)]),
+    "goal.lock_kd": (0.4, [('gainprm="0 -8 -0.16"', 'gainprm="0 -8 -0.4"', 1)]),
+}
+
+
+@pytest.mark.parametrize("field", GOAL_CASES)
+def test_a_goal_part_compiles_as_the_baked_mjcf(tmp_path, field):
+    body = load_body("insect_goal")
+    value, edits = GOAL_CASES[field]
+    other = baked(body, tmp_path, (edits, []))
+    m = instance_models.instance_model(body, body_fields.check(body, {field: value}))
+    assert model_differences(m, other.mj_model) == []
+    assert model_differences(m, body.mj_model) != []
+
+
+def test_a_goal_part_runs_as_the_baked_model(tmp_path):
+    body = load_body("insect_goal")
+    value, edits = GOAL_CASES["goal.weight_mass"]
+    other = baked(body, tmp_path, (edits, []))
+    e = PRESETS["fig16"]
+    setup, p = Setup(e.model, e.rule, e.sensor, STEPS), e.params(0, body.n_elements)
+    got = simulate(body, setup, [p, dataclasses.replace(p, body={"goal.weight_mass": value})], "mujoco")
+    want = simulate(other, setup, [p], "mujoco")
+    np.testing.assert_array_equal(got.xy[1], want.xy[0])
+    assert np.abs(got.xy[1] - got.xy[0]).max() > 1e-4
+
+
+def test_goal_parts_are_refused_on_a_robot_without_them():
+    with pytest.raises(InputError, match="no goal-directed robot"):
+        body_fields.check(load_body("insect"), {"goal.lock_kp": 3.0})
+
+
 def test_mjx_batches_every_insect_field_as_leaves():
     """No insect field changes a static leaf of mjx.Model (the collision set, the geom types, the
     joint structure): each is a batched leaf of unchanged shape."""
     from cmsweep.engine.mjx import _model_leaves, variation
-    body = load_body("insect")
-    base, _ = _model_leaves(body, ())
-    keys = [()] + [body_fields.check(body, {f: v}) for f, (v, _) in CASES.items()]
-    changed, (leaves, _) = variation(body, "angle", keys)
-    assert changed
-    for j, leaf in zip(changed, leaves):
-        assert leaf.shape == (len(keys),) + base[j].shape
-        np.testing.assert_array_equal(leaf[0], base[j])
+    for name, cases in (("insect", CASES), ("insect_goal", GOAL_CASES)):
+        body = load_body(name)
+        base, _ = _model_leaves(body, ())
+        keys = [()] + [body_fields.check(body, {f: v}) for f, (v, _) in cases.items()]
+        changed, (leaves, _) = variation(body, "angle", keys)
+        assert changed
+        for j, leaf in zip(changed, leaves):
+            assert leaf.shape == (len(keys),) + base[j].shape
+            np.testing.assert_array_equal(leaf[0], base[j])
 
 
 def test_mjx_runs_a_leg_field_as_the_baked_model(tmp_path):

@@ -105,6 +105,9 @@ def test_a_search_of_another_configuration_is_refused(tmp_path):
     ({"choice": {"reading": {"values": ["same", "older"]}}}, "at least two continuous"),
     ({"choice": {"body.damping": {"range": [0, 1]}}}, "at least two continuous"),
     ({"choice": {"body.damping": {"range": [0, 1], "start": 2}}}, "outside its range"),
+    ({**TOY, "fixed": {"body.damping": 0.3}}, "both fixed and searched"),
+    ({**TOY, "fixed": {"readng": "older"}}, "unknown choice"),
+    ({**TOY, "fixed": ["tc"]}, "must be a table"),
 ])
 def test_bad_spaces_are_refused(doc, message):
     with pytest.raises(InputError, match=message):
@@ -122,6 +125,31 @@ def test_candidate_keys_reach_their_claim_only():
     assert (e.rule, e.eps1, e.eps2, setup.rule, setup.reading, body) == ("B", 0.2, 0.2, "B", "older", {"damping": 0.3})
     e5, setup5, _ = configure(fig5, cand)
     assert (e5.rule, e5.eps1) == ("B", 0.0) and setup5.reading == "older"
+
+
+def test_fixed_choices_are_in_every_candidate_and_the_best(tmp_path):
+    """A space's [fixed] choices (a robot held while its goal parts are searched) reach every
+    candidate the judge sees, the table and best.json, and are part of the configuration."""
+    doc = {"choice": {"body.damping": {"range": [0.0, 1.0]}, "body.mass_scale": {"range": [0.1, 10.0], "log": True}},
+           "fixed": {"reading": "older", "tc": 0.2}}
+    space = parse_space(doc)
+    seen = []
+    table = run_search(space, CLAIMS2, [0], 8 * 2, tmp_path, population=8,
+                       judge=lambda c: seen.extend(c) or toy_judge(c), log=lambda *_: None)
+    assert len(seen) == 16 and all(c["reading"] == "older" and c["tc"] == 0.2 for c in seen)
+    assert (table["reading"] == "older").all()
+    best = best_candidates(table, space)[0]
+    assert best["reading"] == "older" and best["tc"] == 0.2 and 0 <= best["body.damping"] <= 1
+    with pytest.raises(InputError, match="another configuration"):       # other fixed values: another search
+        run_search(parse_space({**doc, "fixed": {"reading": "same", "tc": 0.2}}), CLAIMS2, [0], 8, tmp_path,
+                   population=8, judge=toy_judge, log=lambda *_: None)
+
+
+def test_the_goal_robots_own_parts_reach_its_claims_only():
+    fig14, fig16 = (next(c for c in CLAIMS if c.key == k) for k in ("fig14", "fig16"))
+    cand = {"body.goal.weight_mass": 0.8, "body.leg.mass": 0.05}
+    assert configure(fig14, cand)[2] == {"leg.mass": 0.05}
+    assert configure(fig16, cand)[2] == {"goal.weight_mass": 0.8, "leg.mass": 0.05}
 
 
 TINY_SPACE = """

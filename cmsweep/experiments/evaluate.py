@@ -4,7 +4,8 @@ committed body) and of `search` (a generation of candidates).
 A candidate is a dict of free choices (experiments.search's keys):
   "body.NAME"     a swept body or interface quantity (model.body_fields), applied to every body a
                   claim runs on (the variants askew, disproportionate and obstacle are the base
-                  body plus their own changes, so a body quantity changes all of them alike)
+                  body plus their own changes, so a body quantity changes all of them alike);
+                  body.goal.NAME (the goal robot's weight and locks) only to goal-directed bodies
   "reading"       the update rule's reading of the sensor (Setup.reading: "same" or "older")
   "tc"            the chaos period Tc (s), taken to the nearest whole number of physics steps
   "CLAIM.rule", "CLAIM.eps", "CLAIM.a"   a setting of one claim only (Fig. 6's rule and eps, say)
@@ -56,6 +57,8 @@ def configure(claim, candidate, model=None):
         steps = max(1, round(claim.steps * own.tc / tc))        # ... and the claim keeps its duration in seconds
     setup = Setup(e.model, e.rule, e.sensor, steps, tc=tc, reading=str(candidate.get("reading", "same")))
     body = {name: v for k, v in candidate.items() for scope, name in [split_key(k)] if scope == "body"}
+    if load_body(e.model).goal is None:      # the goal robot's own parts: only its claims take them
+        body = {name: v for name, v in body.items() if not name.startswith("goal.")}
     return e, setup, body
 
 

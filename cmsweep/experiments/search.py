@@ -10,7 +10,11 @@ The space (a TOML file, sweeps/search/*.toml) names each free choice and its ran
     values = ["same", "older"]
     [choice."fig6.rule"]               # a setting of one claim (experiments.evaluate's keys)
     values = ["A", "B"]
-Optional top-level keys: `claims` (the default claim list) and `population`.
+Optional top-level keys: `claims` (the default claim list), `population`, and a `[fixed]` table
+of choices held at one value in every candidate (a robot found by an earlier search, say, while
+this one varies its goal parts):
+    [fixed]
+    "body.leg.length" = 0.101
 
 Optimiser: CatCMA (Hamano et al., GECCO 2024, from the `cmaes` package). The space mixes
 continuous body quantities with categorical choices (the sensor reading, a claim's rule), and
@@ -81,6 +85,7 @@ class Space:
     choices: tuple
     claims: tuple = ()
     population: int | None = None
+    fixed: tuple = ()              # (key, value) pairs every candidate holds
 
     @property
     def continuous(self):
@@ -93,7 +98,7 @@ class Space:
     def decode(self, x, onehot):
         """An optimiser sample (x in [0, 1]^n_continuous, one-hot rows per categorical choice) ->
         a candidate dict."""
-        cand = {c.key: c.decode(z) for c, z in zip(self.continuous, x)}
+        cand = dict(self.fixed) | {c.key: c.decode(z) for c, z in zip(self.continuous, x)}
         for c, row in zip(self.categorical, onehot):
             cand[c.key] = c.values[int(np.argmax(row[: len(c.values)]))]
         return cand
@@ -185,7 +190,14 @@ def parse_space(doc, known_field=None):
     pop = doc.get("population")
     if pop is not None and (isinstance(pop, bool) or not isinstance(pop, int) or pop < 2):
         raise InputError(f"space: population = {pop!r}: a whole number >= 2")
-    return Space(tuple(choices), tuple(claims), pop)
+    fixed = doc.get("fixed", {})
+    if not isinstance(fixed, dict):
+        raise InputError('space: `fixed` must be a table of "KEY" = value')
+    fixed = check_choices(fixed, known_field, "space: fixed")
+    both = sorted(set(fixed) & {c.key for c in choices})
+    if both:
+        raise InputError(f"space: {', '.join(both)} both fixed and searched")
+    return Space(tuple(choices), tuple(claims), pop, tuple(fixed.items()))
 
 
 def check_choices(choices, known_field=None, where="--choices"):
@@ -246,9 +258,12 @@ def _plain(obj):
 
 
 def _config(space, claims, seeds, backend, population, seed):
-    return {"choices": [dataclasses.asdict(c) for c in space.choices], "claims": list(claims),
-            "seeds": list(seeds), "backend": backend, "population": population, "seed": seed,
-            "objective": "claims less divergence"}       # search.fitness
+    config = {"choices": [dataclasses.asdict(c) for c in space.choices], "claims": list(claims),
+              "seeds": list(seeds), "backend": backend, "population": population, "seed": seed,
+              "objective": "claims less divergence"}       # search.fitness
+    if space.fixed:                                     # (absent otherwise: earlier searches resume)
+        config["fixed"] = dict(space.fixed)
+    return config
 
 
 def run_search(space, claims, seeds, budget, out, backend="mujoco", population=None, seed=0, overwrite=False,
@@ -351,5 +366,5 @@ def best_row(table):
 
 def best_candidates(table, space, n=1):
     """The n best candidates (ranked()) as candidate dicts of plain Python values."""
-    return [{c.key: (row[c.key] if c.categorical else float(row[c.key])) for c in space.choices}
+    return [dict(space.fixed) | {c.key: (row[c.key] if c.categorical else float(row[c.key])) for c in space.choices}
             for _, row in ranked(table).head(n).iterrows()]

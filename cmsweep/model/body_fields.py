@@ -117,6 +117,14 @@ FIELDS = {f.name: f for f in (
     Field("torso.radius", "radius of the torso disc; the hips stay on its rim at their azimuths (m; insect 0.2)",
           "geom size[0] of the torso's cylinder; body pos x, y of the legs scaled to the radius, azimuth kept",
           "spec", "> 0", _pos),
+    Field("goal.weight_mass", "mass of the goal robot's weight, the sphere on its hinge (kg; insect_goal 1.5)",
+          "geom mass of that sphere", "spec", "> 0", _pos),
+    Field("goal.weight_arm", "distance of the weight from its hinge axis, direction kept (m; insect_goal 0.12)",
+          "geom pos of the sphere; the end of the rod (a capsule from the hinge) follows", "spec", "> 0", _pos),
+    Field("goal.lock_kp", "stiffness of the locks that freeze the goal robot's legs (N m/rad; insect_goal 8)",
+          "actuator_gainprm[:, 1] = -kp of the lock actuators", "model", ">= 0", lambda v: v >= 0),
+    Field("goal.lock_kd", "damping of those locks (N m s/rad; insect_goal 0.16)",
+          "actuator_gainprm[:, 2] = -kd of the lock actuators", "model", ">= 0", lambda v: v >= 0),
     Field("sensor.KIND.offset", "the number in the description's offset of sensor KIND: the offset, or its factor "
           "on the named quantity (1 for offset = \"lmax\")", "none (normalisation)", "sensor", "any",
           lambda v: True),
@@ -217,6 +225,33 @@ def insect_legs(body):
             "torso_pos": tuple(float(x) for x in spec.body(torso_name).pos)}
 
 
+@functools.lru_cache(maxsize=None)
+def goal_parts(body):
+    """The goal robot's own parts (section 3.2.3), or None when the body has no [goal]: the lock
+    actuators' ids, the weight's sphere geom (the one sphere on the body the weight hinge turns),
+    its MJCF pos, and the rod from the hinge to it (a capsule geom with a fromto on the same body,
+    or None)."""
+    if body.goal is None:
+        return None
+    m = body.mj_model
+    hinge = int(m.actuator_trnid[body.goal.servo, 0])
+    arm = int(m.jnt_bodyid[hinge])
+    own = [g for g in range(m.ngeom) if m.geom_bodyid[g] == arm]
+    spheres = [g for g in own if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE]
+    if len(spheres) != 1:
+        return None
+    spec = mujoco.MjSpec.from_file(body.mjcf_path)
+
+    def name(g):
+        return mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g)
+
+    rods = [name(g) for g in own if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE
+            and all(math.isfinite(x) for x in spec.geom(name(g)).fromto)]
+    return {"locks": tuple(int(a) for a in body.goal.locks), "weight": name(spheres[0]),
+            "weight_pos": tuple(float(x) for x in spec.geom(name(spheres[0])).pos),
+            "rod": rods[0] if len(rods) == 1 else None}
+
+
 # --- checking a set of values ------------------------------------------------------------------
 
 def check(body, values):
@@ -263,6 +298,9 @@ def _applies(body, name, field):
     if name.split(".")[0] in ("leg", "torso") and insect_legs(body) is None:
         raise InputError(f"body field {name}: model {body.name} has no insect legs (element motors on hinges of "
                          f"capsule legs hanging from one cylinder torso)")
+    if name.startswith("goal.") and goal_parts(body) is None:
+        raise InputError(f"body field {name}: model {body.name} is no goal-directed robot (a [goal] with a weight "
+                         f"sphere on its hinge)")
     if name in ("damping", "stiffness") and not len(t["joints"]):
         raise InputError(f"body field {name}: model {body.name}'s elements move no joint")
     if field.stage == "sensor":

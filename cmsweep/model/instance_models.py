@@ -12,7 +12,7 @@ import numpy as np
 
 from cmsweep.errors import InputError
 from cmsweep.model.normalisation import resolve_constant
-from cmsweep.model.body_fields import element_targets, insect_legs, physical, template
+from cmsweep.model.body_fields import element_targets, goal_parts, insect_legs, physical, template
 
 
 def _muscle(column, prm="both"):
@@ -117,6 +117,27 @@ def _leg_gear(body, m, v):
     m.actuator_gear[body.actuator_ids, 0] = v
 
 
+def _weight_mass(body, spec, v, values):
+    spec.geom(goal_parts(body)["weight"]).mass = v
+
+
+def _weight_arm(body, spec, v, values):
+    parts = goal_parts(body)
+    x, y, z = parts["weight_pos"]
+    r = math.hypot(x, y)
+    pos = [x * v / r, y * v / r, z]
+    spec.geom(parts["weight"]).pos = pos
+    if parts["rod"] is not None:
+        rod = spec.geom(parts["rod"])
+        rod.fromto = list(rod.fromto[:3]) + pos
+
+
+def _lock_gain(column):
+    def apply(body, m, v):
+        m.actuator_gainprm[list(goal_parts(body)["locks"]), column] = -v
+    return apply
+
+
 APPLY = {"damping": _joints("dof_damping"), "stiffness": _joints("jnt_stiffness"), "mass_scale": _scale_mass,
          "inertia_scale": _scale_inertia, "gravity": _gravity, "muscle.force": _muscle(2),
          "muscle.range_lo": _muscle(0), "muscle.range_hi": _muscle(1), "muscle.lmin": _muscle(4),
@@ -124,7 +145,8 @@ APPLY = {"damping": _joints("dof_damping"), "stiffness": _joints("jnt_stiffness"
          "muscle.tau_deact": _muscle(1, "dyn"), "fibre.radius": _fibre("radius"), "fibre.height": _fibre("height"),
          "leg.length": _leg_shape, "leg.splay": _leg_shape, "leg.mass": _leg_mass, "leg.axis_angle": _leg_axis,
          "leg.armature": _leg_armature, "leg.limit": _leg_limit, "leg.gear": _leg_gear,
-         "torso.mass": _torso_mass, "torso.radius": _torso_radius}
+         "torso.mass": _torso_mass, "torso.radius": _torso_radius, "goal.weight_mass": _weight_mass,
+         "goal.weight_arm": _weight_arm, "goal.lock_kp": _lock_gain(1), "goal.lock_kd": _lock_gain(2)}
 
 
 @functools.lru_cache(maxsize=1024)

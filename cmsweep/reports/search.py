@@ -60,6 +60,8 @@ def _volume(space, table, config):
     lines = ["| choice | searched |", "|---|---|"]
     for c in space.choices:
         lines.append(f"| `{c.key}` | {', '.join(map(str, c.values)) if c.categorical else f'{c.low:g} .. {c.high:g}' + (' (log)' if c.log else '')} |")
+    for key, value in space.fixed:
+        lines.append(f"| `{key}` | fixed at {value:.4g} |" if isinstance(value, float) else f"| `{key}` | fixed: {value} |")
     seeds = config["seeds"]
     diverging = (f" {int((table['diverged'] > 0).sum())} of them had runs that diverged (never the best: "
                  f"the objective pays {len(share_columns(table))} per unit share of diverged runs)."
