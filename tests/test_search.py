@@ -145,6 +145,50 @@ def test_fixed_choices_are_in_every_candidate_and_the_best(tmp_path):
                    population=8, judge=toy_judge, log=lambda *_: None)
 
 
+def test_nearness_breaks_ties_where_every_share_is_zero(tmp_path):
+    """No candidate meets the claim in any IC; with tie_break = "nearness" the optimiser climbs the
+    graded signal (toward damping 0.7), the table records it (only then), and nearness never
+    outranks a higher score."""
+    def judge(cands):
+        return [{"fig3": 0.0, "fig4": 0.0, "_near": float(np.exp(-((c["body.damping"] - 0.7) / 0.2) ** 2))}
+                for c in cands]
+    doc = {"choice": {k: v for k, v in TOY["choice"].items() if k != "reading"}}
+    runs = {}
+    for tie in (None, "nearness"):
+        space = parse_space({**doc, **({"tie_break": tie} if tie else {})})
+        runs[tie] = run_search(space, CLAIMS2, [0], 16 * 12, tmp_path / str(tie), population=16, seed=3,
+                               judge=judge, log=lambda *_: None)
+    last = runs["nearness"][runs["nearness"].generation == 11]
+    assert abs(last["body.damping"].mean() - 0.7) < 0.1
+    assert "nearness" in runs["nearness"] and "nearness" not in runs[None]
+    assert best_candidates(runs["nearness"], parse_space({**doc, "tie_break": "nearness"}))[0]["body.damping"] \
+        == pytest.approx(0.7, abs=0.1)
+    from cmsweep.experiments.search import ranked
+    table = pd.DataFrame({"candidate": [0, 1], "score": [0.2, 0.0], "share.fig3": [0.125, 0.0], "nearness": [0.0, 1.0]})
+    assert list(ranked(table)["candidate"]) == [0, 1]          # a share beats any nearness
+    with pytest.raises(InputError, match="tie-break"):
+        parse_space({**doc, "tie_break": "distance"})
+
+
+def test_goal_progress_is_the_share_of_the_way_to_the_goal():
+    """Fig. 16's nearness on paths of known progress: halfway to the rim, reached, moving away."""
+    from types import SimpleNamespace
+    from cmsweep.experiments.claims import goal_progress
+    from cmsweep.model.goal import Goal
+    goal = Goal((-5.0, -5.0), 0.5, 0, 0, 0, np.arange(12), np.zeros(12), 4)
+    body = SimpleNamespace(goal=goal, tc=0.17)
+    d = np.array([-1.0, -1.0]) / np.sqrt(2)             # toward the goal
+    start = np.hypot(5, 5)
+
+    def run(*dists):          # a straight path with these distances covered toward the goal
+        return SimpleNamespace(xy=np.array([d * x for x in (0.0, *dists)]))
+    half = (start - 0.5) / 2
+    assert goal_progress(body, [run(half / 2, half)], None) == pytest.approx(0.5)
+    assert goal_progress(body, [run(start)], None) == pytest.approx(1.0)
+    assert goal_progress(body, [run(-1.0, -2.0)], None) == 0.0
+    assert goal_progress(body, [run(half), run(-1.0)], None) == pytest.approx(0.25)
+
+
 def test_the_goal_robots_own_parts_reach_its_claims_only():
     fig14, fig16 = (next(c for c in CLAIMS if c.key == k) for k in ("fig14", "fig16"))
     cand = {"body.goal.weight_mass": 0.8, "body.leg.mass": 0.05}

@@ -59,6 +59,9 @@ class Claim:
     eps: float | None = None            # eps1 = eps2; None: the preset's
     steps: int = 310                    # chaos steps
     baseline_model: str | None = None   # also run the claim on this body, for the predicate to compare
+    # (body, runs, baseline) -> how near the ICs came to the claim, in [0, 1] (1 for an IC that
+    # meets it): a graded signal a search may break ties with where shares are all 0 (None: none)
+    nearness: Callable | None = None
 
     def experiment(self, model=None):
         """The preset with this claim's overrides; model: another body (the baseline's)."""
@@ -209,6 +212,16 @@ def reaches_goal(body, runs, baseline):
                          f"(start 7.07 m), median path efficiency {np.nanmedian(g['path_efficiency']):.2f}")
 
 
+def goal_progress(body, runs, baseline):
+    """Fig. 16's nearness: per IC the share of the way to the goal's rim at the closest approach
+    (1: reached, 0: never nearer than the start), averaged over the ICs."""
+    xy = np.stack([t.xy for t in runs])
+    g = locomotion.analyse_goal(body.goal, xy, body.tc)
+    start = np.hypot(xy[:, 0, 0] - body.goal.xy[0], xy[:, 0, 1] - body.goal.xy[1])
+    way = (start - g["goal_distance_min"]) / np.maximum(start - body.goal.radius, 1e-9)
+    return float(np.mean(np.clip(np.nan_to_num(way), 0.0, 1.0)))
+
+
 CLAIMS = (
     Claim("fig3", "Fig. 3", "no sensor feedback: chaotic motion, no element clusters", "fig3", no_feedback_chaos),
     Claim("fig4", "Fig. 4", "tension, Type-A: chaotic at first, then rhythmic with clustered elements",
@@ -241,9 +254,9 @@ CLAIMS = (
     # the paper gives no duration for Fig. 16; 1765 chaos steps = 300 s (7.07 m at the 0.02-0.06 m/s
     # the walkers reach needs 120-350 s)
     Claim("fig16", "Fig. 16", "goal-directed insect, four legs frozen as the paper's: reaches the goal (-5, -5) "
-          "from (0, 0)", "fig16", reaches_goal, steps=1765),
+          "from (0, 0)", "fig16", reaches_goal, steps=1765, nearness=goal_progress),
     Claim("fig16_2legs", "Fig. 16", "goal-directed insect with two legs frozen (not the paper's four): reaches "
-          "the goal", "fig16", reaches_goal, model="insect_goal_2legs", steps=1765),
+          "the goal", "fig16", reaches_goal, model="insect_goal_2legs", steps=1765, nearness=goal_progress),
 )
 
 # The muscle joint's ten claims (section 3.1) and the insect's three (section 3.2, at the paper's

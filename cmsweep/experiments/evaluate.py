@@ -72,6 +72,7 @@ class Judged:
     measured: str
     runs: list          # the single-instance Traces of the claim's ICs (kept only when asked)
     diverged: float = 0.0   # share of the claim's runs (its baseline's too) that diverged
+    nearness: float = float("nan")   # Claim.nearness (NaN where the claim has none)
 
 
 def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False):
@@ -109,7 +110,8 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False):
             main, baseline = runs[ci, "main", k], runs.get((ci, "baseline", k))
             share, measured = claim.predicate(body, main, baseline)
             diverged = float(np.mean([bool(t.diverged) for t in main + (baseline or [])]))
-            judged[claim.key] = Judged(float(share), measured, main if keep_runs else [], diverged)
+            near = float(claim.nearness(body, main, baseline)) if claim.nearness else float("nan")
+            judged[claim.key] = Judged(float(share), measured, main if keep_runs else [], diverged, near)
         out.append(judged)
     return out
 

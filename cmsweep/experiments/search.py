@@ -10,7 +10,8 @@ The space (a TOML file, sweeps/search/*.toml) names each free choice and its ran
     values = ["same", "older"]
     [choice."fig6.rule"]               # a setting of one claim (experiments.evaluate's keys)
     values = ["A", "B"]
-Optional top-level keys: `claims` (the default claim list), `population`, and a `[fixed]` table
+Optional top-level keys: `claims` (the default claim list), `population`, `tie_break =
+"nearness"` (below), and a `[fixed]` table
 of choices held at one value in every candidate (a robot found by an earlier search, say, while
 this one varies its goal parts):
     [fixed]
@@ -24,6 +25,12 @@ choice, updated together from each generation's ranking. Optuna's TPE models the
 nearly independently, which misses the interactions that matter here (a body quantity that
 helps one claim only under one reading), and evosax has no categorical choices. The cmaes
 objects need only NumPy, pickle whole, and ask for a whole generation before it is told.
+
+Shares are multiples of 1 / ICs, and a space whose candidates all meet a claim in no IC gives
+the optimiser nothing to rank (every candidate ties at 0). With `tie_break = "nearness"` the
+objective adds the claims' nearness (Claim.nearness: how near the ICs came, Fig. 16's share of the
+way to the goal), weighted so that all of it is worth half of one IC's share: it orders candidates
+of equal score and never outweighs a difference in score.
 
 A generation is `population` candidates, all run in one batched evaluation (experiments.evaluate)
 on the seeds given (never the report's: `reproduce` uses seeds 0..31 unless told otherwise).
@@ -86,6 +93,7 @@ class Space:
     claims: tuple = ()
     population: int | None = None
     fixed: tuple = ()              # (key, value) pairs every candidate holds
+    tie_break: str | None = None   # "nearness" or None (module docstring)
 
     @property
     def continuous(self):
@@ -197,7 +205,10 @@ def parse_space(doc, known_field=None):
     both = sorted(set(fixed) & {c.key for c in choices})
     if both:
         raise InputError(f"space: {', '.join(both)} both fixed and searched")
-    return Space(tuple(choices), tuple(claims), pop, tuple(fixed.items()))
+    tie_break = doc.get("tie_break")
+    if tie_break not in (None, "nearness"):
+        raise InputError(f'space: tie_break = {tie_break!r}: the one tie-break is "nearness"')
+    return Space(tuple(choices), tuple(claims), pop, tuple(fixed.items()), tie_break)
 
 
 def check_choices(choices, known_field=None, where="--choices"):
@@ -263,6 +274,8 @@ def _config(space, claims, seeds, backend, population, seed):
               "objective": "claims less divergence"}       # search.fitness
     if space.fixed:                                     # (absent otherwise: earlier searches resume)
         config["fixed"] = dict(space.fixed)
+    if space.tie_break:
+        config["objective"] += ", ties broken by nearness"
     return config
 
 
@@ -304,8 +317,12 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
         state, table = SearchState(make_optimiser(space, population, seed)), pd.DataFrame()
     keys = [c.key for c in claims]
     judge = judge or (lambda cands: [{**{k: j.share for k, j in r.items()},
-                                      DIVERGED: float(np.mean([j.diverged for j in r.values()]))}
+                                      DIVERGED: float(np.mean([j.diverged for j in r.values()])),
+                                      NEAR: float(np.nanmean([j.nearness for j in r.values()] + [np.nan]))
+                                      if any(c.nearness for c in claims) else 0.0}
                                      for r in evaluate(claims, cands, seeds, backend)])
+    # all the nearness there is (1) is worth half of one IC's share of one claim
+    near_weight = 0.5 / (len(seeds) * REPRODUCED) if space.tie_break else 0.0
     while state.generation * population < budget:
         g = state.generation
         state.optimiser.reseed_rng(seed * 100_003 + g)
@@ -316,12 +333,14 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
         seconds = time.perf_counter() - t0
         scores = [score([s[k] for k in keys], REPRODUCED) for s in shares]
         diverged = [s.get(DIVERGED, 0.0) for s in shares]
-        state.optimiser.tell([(xc if space.categorical else xc[0], -fitness(sc, dv, len(keys)))
-                              for xc, sc, dv in zip(asked, scores, diverged)])
+        near = [s.get(NEAR, 0.0) for s in shares]
+        state.optimiser.tell([(xc if space.categorical else xc[0], -fitness(sc, dv, len(keys)) - near_weight * nr)
+                              for xc, sc, dv, nr in zip(asked, scores, diverged, near)])
         rows = pd.DataFrame([{"generation": g, "candidate": g * population + i, **cand,
                               **{f"share.{k}": s[k] for k in keys}, "score": sc, "diverged": dv,
-                              "n_reproduced": sum(s[k] >= REPRODUCED for k in keys)}
-                             for i, (cand, s, sc, dv) in enumerate(zip(cands, shares, scores, diverged))])
+                              "n_reproduced": sum(s[k] >= REPRODUCED for k in keys),
+                              **({"nearness": nr} if space.tie_break else {})}
+                             for i, (cand, s, sc, dv, nr) in enumerate(zip(cands, shares, scores, diverged, near))])
         table = pd.concat([table, rows], ignore_index=True)
         state.generation = g + 1
         write_parquet(table, table_path, config)
@@ -338,8 +357,9 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
     return table
 
 
-# The key of a judged candidate's share of diverged runs (over all its claims' runs).
-DIVERGED = "_diverged"
+# The keys of a judged candidate's share of diverged runs (over all its claims' runs) and of its
+# claims' mean nearness (over those that have one).
+DIVERGED, NEAR = "_diverged", "_near"
 
 
 def fitness(claim_score, diverged, n_claims):
@@ -351,13 +371,15 @@ def fitness(claim_score, diverged, n_claims):
 
 def ranked(table):
     """The candidates table best first: those whose runs never diverged before the rest, then by
-    score, the mean share, the earlier candidate. (Tables without a diverged column, from searches
-    that did not record it, rank by score alone.)"""
+    score, the mean share, the nearness (where recorded), the earlier candidate. (Tables without
+    a diverged column, from searches that did not record it, rank by score alone.)"""
     shares = table[[c for c in table.columns if c.startswith("share.")]]
     bad = table["diverged"] > 0 if "diverged" in table else pd.Series(False, index=table.index)
-    return (table.assign(_mean=shares.mean(axis=1), _bad=bad)
-            .sort_values(["_bad", "score", "_mean", "candidate"], ascending=[True, False, False, True], kind="stable")
-            .drop(columns=["_mean", "_bad"]))
+    near = table["nearness"] if "nearness" in table else pd.Series(0.0, index=table.index)
+    return (table.assign(_mean=shares.mean(axis=1), _bad=bad, _near=near)
+            .sort_values(["_bad", "score", "_mean", "_near", "candidate"], ascending=[True, False, False, False, True],
+                         kind="stable")
+            .drop(columns=["_mean", "_bad", "_near"]))
 
 
 def best_row(table):
