@@ -290,6 +290,19 @@ def test_the_first_generation_is_centred_on_the_start(tmp_path):
     assert np.median(table["body.mass_scale"]) == pytest.approx(2.5, abs=0.4)
 
 
+def test_sigma_sets_the_first_generations_spread(tmp_path):
+    doc = {"choice": {"body.damping": {"range": [0.0, 1.0], "start": 0.5},
+                      "body.mass_scale": {"range": [0.0, 1.0], "start": 0.5}}}
+    spread = {}
+    for sigma in (0.3, 0.05):
+        table = run_search(parse_space({**doc, "sigma": sigma}), CLAIMS2, [0], 64, tmp_path / str(sigma),
+                           population=64, judge=lambda c: [{"fig3": 0.0, "fig4": 0.0}] * len(c), log=lambda *_: None)
+        spread[sigma] = table["body.damping"].std()
+    assert spread[0.05] == pytest.approx(0.05, rel=0.3) and spread[0.3] > 4 * spread[0.05]
+    with pytest.raises(InputError, match="sigma"):
+        parse_space({**doc, "sigma": 0})
+
+
 def test_a_candidate_is_judged_the_same_alone_or_in_a_generation():
     """A generation is one batch per setup; a candidate's shares must not depend on its neighbours."""
     from cmsweep.experiments.evaluate import evaluate

@@ -10,8 +10,9 @@ The space (a TOML file, sweeps/search/*.toml) names each free choice and its ran
     values = ["same", "older"]
     [choice."fig6.rule"]               # a setting of one claim (experiments.evaluate's keys)
     values = ["A", "B"]
-Optional top-level keys: `claims` (the default claim list), `population`, `tie_break =
-"nearness"` (below), and a `[fixed]` table
+Optional top-level keys: `claims` (the default claim list), `population`, `sigma` (the first
+generation's spread on the unit range of every continuous choice, 0.3 unless given: smaller for
+a search near a known candidate), `tie_break = "nearness"` (below), and a `[fixed]` table
 of choices held at one value in every candidate (a robot found by an earlier search, say, while
 this one varies its goal parts):
     [fixed]
@@ -94,6 +95,7 @@ class Space:
     population: int | None = None
     fixed: tuple = ()              # (key, value) pairs every candidate holds
     tie_break: str | None = None   # "nearness" or None (module docstring)
+    sigma: float = 0.3             # the optimiser's initial step size on the unit range
 
     @property
     def continuous(self):
@@ -208,7 +210,10 @@ def parse_space(doc, known_field=None):
     tie_break = doc.get("tie_break")
     if tie_break not in (None, "nearness"):
         raise InputError(f'space: tie_break = {tie_break!r}: the one tie-break is "nearness"')
-    return Space(tuple(choices), tuple(claims), pop, tuple(fixed.items()), tie_break)
+    sigma = doc.get("sigma", 0.3)
+    if isinstance(sigma, bool) or not isinstance(sigma, (int, float)) or not 0 < sigma <= 1:
+        raise InputError(f"space: sigma = {sigma!r}: a number in (0, 1]")
+    return Space(tuple(choices), tuple(claims), pop, tuple(fixed.items()), tie_break, float(sigma))
 
 
 def check_choices(choices, known_field=None, where="--choices"):
@@ -235,11 +240,12 @@ def make_optimiser(space, population, seed):
     n = len(space.continuous)
     bounds = np.tile([0.0, 1.0], (n, 1))
     mean = np.array([0.5 if c.start is None else c.encode(c.start) for c in space.continuous])
-    # sigma 0.3 of the unit range: the first generations reach most of every range
+    # sigma 0.3 of the unit range (the default): the first generations reach most of every range
     if space.categorical:
         cat_num = np.array([len(c.values) for c in space.categorical])
-        return CatCMA(mean=mean, sigma=0.3, cat_num=cat_num, bounds=bounds, seed=seed, population_size=population)
-    return CMA(mean=mean, sigma=0.3, bounds=bounds, seed=seed, population_size=population)
+        return CatCMA(mean=mean, sigma=space.sigma, cat_num=cat_num, bounds=bounds, seed=seed,
+                      population_size=population)
+    return CMA(mean=mean, sigma=space.sigma, bounds=bounds, seed=seed, population_size=population)
 
 
 def _ask(opt, space):
@@ -276,6 +282,8 @@ def _config(space, claims, seeds, backend, population, seed):
         config["fixed"] = dict(space.fixed)
     if space.tie_break:
         config["objective"] += ", ties broken by nearness"
+    if space.sigma != 0.3:
+        config["sigma"] = space.sigma
     return config
 
 
