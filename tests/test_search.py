@@ -15,7 +15,8 @@ from cmsweep.errors import InputError
 from cmsweep.model.body import load_body
 from cmsweep.experiments.claims import CLAIMS
 from cmsweep.experiments.evaluate import configure, split_key
-from cmsweep.experiments.search import best_candidates, parse_space, run_search
+from cmsweep.experiments.search import best_candidates, run_search
+from cmsweep.experiments.space import parse_space
 
 TOY = {"choice": {"body.damping": {"range": [0.0, 1.0]}, "body.mass_scale": {"range": [0.1, 10.0], "log": True},
                   "reading": {"values": ["same", "older"]}}}

@@ -79,7 +79,8 @@ def _claim_keys(text):
 def _cmd_search(args):
     from cmsweep.engine import resolve_backend
     from cmsweep.experiments.claims import CLAIMS, MUSCLE_CLAIMS
-    from cmsweep.experiments.search import load_space, run_search
+    from cmsweep.experiments.search import run_search
+    from cmsweep.experiments.space import load_space
     from cmsweep.model.body_fields import template
     from cmsweep.reports.reproduce import parse_seeds
     from cmsweep.reports.search import write_summary

@@ -1,7 +1,7 @@
 """Judging claims for many candidate settings at once: the work of `reproduce` (one candidate, the
 committed body) and of `search` (a generation of candidates).
 
-A candidate is a dict of free choices (experiments.search's keys):
+A candidate is a dict of free choices (experiments.space's keys):
   "body.NAME"     a swept body or interface quantity (model.body_fields), applied to every body a
                   claim runs on (the variants askew, disproportionate and obstacle are the base
                   body plus their own changes, so a body quantity changes all of them alike);

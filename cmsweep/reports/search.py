@@ -11,7 +11,8 @@ import numpy as np
 import pandas as pd
 
 from cmsweep.experiments.claims import CLAIMS, REPRODUCED
-from cmsweep.experiments.search import best_candidates, best_row, check_choices
+from cmsweep.experiments.search import best_candidates, best_row
+from cmsweep.experiments.space import check_choices
 from cmsweep.pipeline.output import write_atomic, write_json
 
 
