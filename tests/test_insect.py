@@ -225,6 +225,34 @@ def test_goal_measures_on_a_straight_approach(insect_goal):
     assert short["path_efficiency"][0] == pytest.approx((5 * np.sqrt(2) - 3) / 7, abs=1e-9)
 
 
+def test_a_robot_circling_is_not_in_steady_locomotion():
+    """0.05 m/s on a circle of radius 0.5 m (a turn every 63 s): every 5 s window is fast and
+    straight enough, but the direction is not stable (the paper's "in a stable direction"); a
+    walk that turns once by 90 degrees, at 20 s, then keeps its new heading is steady from the
+    first window after the corner."""
+    tc, T = 0.17, 353
+    t = np.arange(T) * tc
+    v, r = 0.05, 0.5
+    circle = np.stack([r * np.cos(v * t / r), r * np.sin(v * t / r)], -1)
+    turn_at = 20.0
+    bend = np.where(t[:, None] < turn_at, np.stack([v * t, 0 * t], -1),
+                    np.stack([v * turn_at + 0 * t, v * (t - turn_at)], -1))
+    xy = np.stack([circle, bend])
+    speed, stability, starts = locomotion.window_motion(xy, tc)
+    assert (speed[0] >= locomotion.MIN_SPEED).all() and (stability[0] >= locomotion.MIN_STABILITY).all()
+    out = locomotion.analyse_locomotion(xy, np.zeros((2, T, 12)), tc, np.zeros(2, bool))
+    assert np.isnan(out["locomotion_onset_s"][0])
+    # the windows over the corner fail (stability < 0.8); the first after them starts the steady
+    # run, and the stretch from there (a little x, then y to the end) is stable
+    bad = np.flatnonzero((speed[1] < locomotion.MIN_SPEED) | (stability[1] < locomotion.MIN_STABILITY))
+    assert len(bad) and starts[bad].max() * tc < turn_at
+    onset = out["locomotion_onset_s"][1]
+    assert onset == pytest.approx(starts[bad.max() + 1] * tc)
+    assert locomotion.stretch_stability(xy[1:], starts)[0, bad.max() + 1] >= locomotion.MIN_STABILITY
+    # the circle's stretch from its first window: no preferred direction
+    assert locomotion.stretch_stability(xy[:1], starts)[0, 0] < 0.2
+
+
 def test_locomotion_onset_of_a_walk_that_starts_late():
     """Still for 100 steps, then 0.1 m/s along x (T 353, Tc 0.17): the first steady window is the
     first one (windows every 5 steps) with at least 6 of its 29 intervals walking (0.1 * 6 / 29 >=

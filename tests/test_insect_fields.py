@@ -109,7 +109,7 @@ def fig14(body, n=2):
 
 @pytest.mark.parametrize("field", CASES)
 def test_a_swept_insect_field_compiles_as_the_baked_mjcf(tmp_path, field):
-    body = load_body("insect")
+    body = load_body("insect", as_written=True)
     value, edits = CASES[field]
     other = baked(body, tmp_path, edits)
     m = instance_models.instance_model(body, body_fields.check(body, {field: value}))
@@ -119,7 +119,7 @@ def test_a_swept_insect_field_compiles_as_the_baked_mjcf(tmp_path, field):
 
 @pytest.mark.parametrize("field", ["leg.length", "leg.axis_angle", "leg.limit", "torso.radius"])
 def test_a_swept_insect_field_runs_as_the_baked_model(tmp_path, field):
-    body = load_body("insect")
+    body = load_body("insect", as_written=True)
     value, edits = CASES[field]
     other = baked(body, tmp_path, edits)
     setup, plist = fig14(body)
@@ -134,7 +134,7 @@ def test_a_swept_insect_field_runs_as_the_baked_model(tmp_path, field):
 
 
 def test_leg_length_and_splay_together_in_either_order(tmp_path):
-    body = load_body("insect")
+    body = load_body("insect", as_written=True)
     other = baked(body, tmp_path, _leg_shape(0.13, 0.25))
     m = instance_models.instance_model(body, body_fields.check(body, {"leg.splay": 0.25, "leg.length": 0.13}))
     assert model_differences(m, other.mj_model) == []
@@ -146,7 +146,7 @@ def test_leg_length_and_splay_together_in_either_order(tmp_path):
 
 @pytest.mark.parametrize("field", ["leg.length", "torso.radius", "leg.axis_angle"])
 def test_the_goal_body_takes_the_leg_fields(tmp_path, field):
-    body = load_body("insect_goal")
+    body = load_body("insect_goal", as_written=True)
     value, edits = CASES[field]
     other = baked(body, tmp_path, edits)
     m = instance_models.instance_model(body, body_fields.check(body, {field: value}))
@@ -173,7 +173,7 @@ GOAL_CASES = {
 
 @pytest.mark.parametrize("field", GOAL_CASES)
 def test_a_goal_part_compiles_as_the_baked_mjcf(tmp_path, field):
-    body = load_body("insect_goal")
+    body = load_body("insect_goal", as_written=True)
     value, edits = GOAL_CASES[field]
     other = baked(body, tmp_path, (edits, []))
     m = instance_models.instance_model(body, body_fields.check(body, {field: value}))
@@ -182,7 +182,7 @@ def test_a_goal_part_compiles_as_the_baked_mjcf(tmp_path, field):
 
 
 def test_a_goal_part_runs_as_the_baked_model(tmp_path):
-    body = load_body("insect_goal")
+    body = load_body("insect_goal", as_written=True)
     value, edits = GOAL_CASES["goal.weight_mass"]
     other = baked(body, tmp_path, (edits, []))
     e = PRESETS["fig16"]
@@ -195,7 +195,7 @@ def test_a_goal_part_runs_as_the_baked_model(tmp_path):
 
 def test_goal_parts_are_refused_on_a_robot_without_them():
     with pytest.raises(InputError, match="no goal-directed robot"):
-        body_fields.check(load_body("insect"), {"goal.lock_kp": 3.0})
+        body_fields.check(load_body("insect", as_written=True), {"goal.lock_kp": 3.0})
 
 
 def test_mjx_batches_every_insect_field_as_leaves():
@@ -214,7 +214,7 @@ def test_mjx_batches_every_insect_field_as_leaves():
 
 
 def test_mjx_runs_a_leg_field_as_the_baked_model(tmp_path):
-    body = load_body("insect")
+    body = load_body("insect", as_written=True)
     value, edits = CASES["leg.length"]
     other = baked(body, tmp_path, edits)
     setup, plist = fig14(body)

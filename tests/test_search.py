@@ -323,8 +323,10 @@ def test_a_candidate_is_judged_the_same_alone_or_in_a_generation():
 def test_a_tc_choice_keeps_whole_physics_steps_and_the_claims_duration():
     fig14 = next(c for c in CLAIMS if c.key == "fig14")
     _, setup, _ = configure(fig14, {"tc": 0.2349})
-    # 94 of the insect's 0.0025 s physics steps (0.23 when it stepped at 0.01 s)
-    assert setup.tc == pytest.approx(0.235) and setup.n_steps == round(353 * 0.17 / 0.235)
+    # 94 of the insect's 0.0025 s physics steps (0.23 when it stepped at 0.01 s), for the claim's 60 s
+    own = load_body("insect").tc
+    assert setup.tc == pytest.approx(0.235) and setup.n_steps == round(fig14.steps * own / 0.235)
+    assert setup.n_steps * setup.tc == pytest.approx(60.0, abs=0.235)
     assert configure(fig14, {})[1].tc is None
 
 

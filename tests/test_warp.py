@@ -62,6 +62,25 @@ def test_warp_twin_exponent_agrees_with_mujoco_c(insect_runs):
     assert np.median(warp.lyap_true) == pytest.approx(np.median(c.lyap_true), abs=0.15)
 
 
+# The map f(x) = 1 - 1.6 x^2's own exponent per iteration (NumPy float64, 2e5 iterations after 1e3)
+MAP_EXPONENT_1_6 = 0.370
+
+
+def test_the_twin_exponents_without_feedback_are_the_maps(coarse_descriptions):
+    """Without feedback (rule A, eps 0) at a = 1.6 the elements are twelve independent maps that
+    the body follows but cannot act back on, so the whole system's largest exponent is the map's
+    own, 0.370 per chaos step: a known value for both twins. Measured over 40 steps, 4 ICs: MuJoCo
+    C 0.33 / 0.44 / 0.37 / 0.43, warp 0.41 / 0.41 / 0.39 / 0.46."""
+    e = dataclasses.replace(PRESETS["insect_nofb"], a=1.6)
+    with descriptions_from(coarse_descriptions):
+        body = load_body(e.model)
+    setup = Setup(e.model, e.rule, e.sensor, STEPS)
+    plist = [e.params(s, body.n_elements) for s in range(4)]
+    for backend in ("mujoco", "warp"):
+        np.testing.assert_allclose(simulate(body, setup, plist, backend, tangent=True).lyap_true, MAP_EXPONENT_1_6,
+                                   atol=0.1, err_msg=backend)
+
+
 def test_the_plain_warp_run_is_the_tangent_runs_trace(insect_runs):
     body, setup, plist, warp, _ = insect_runs
     plain = simulate(body, dataclasses.replace(setup, n_steps=10), plist[:2], "warp")     # the first 10 steps

@@ -9,10 +9,13 @@ body's (x, y) at every chaos step and the elements' outputs u_out.
                      (1 = a straight line, 0 = no preferred direction)
   locomotion_onset_s the start of steady locomotion: the earliest time from which every window of
                      WINDOW chaos steps moves at >= MIN_SPEED with heading stability >= MIN_STABILITY,
-                     to the end of the run and for at least MIN_STEADY_S; NaN otherwise. A
-                     window's speed is its net displacement over its span, so a window that
-                     walks only in its last part can pass: the onset can precede the start of a
-                     walk by up to (1 - MIN_SPEED / speed) of a window (4 s for a walk at 0.1 m/s)
+                     to the end of the run and for at least MIN_STEADY_S, if the direction of that
+                     whole stretch is stable too (its heading stability, the directions of all of
+                     it pooled, >= MIN_STABILITY: the paper's "in a stable direction"; a robot
+                     circling slowly passes every window, not this); NaN otherwise. A window's speed is its net displacement over its span, so a
+                     window that walks only in its last part can pass: the onset can precede the
+                     start of a walk by up to (1 - MIN_SPEED / speed) of a window (4 s for a walk
+                     at 0.1 m/s)
   n_leg_groups,      legs whose outputs move together over the last SYNC_STEPS steps (Pearson
   largest_leg_group  correlation >= SYNC_CORR, linked transitively); the paper saw 3-4 hind legs
                      kick together
@@ -59,15 +62,36 @@ def window_motion(xy, tc, window=WINDOW, hop=HOP):
     return speed, stability, starts
 
 
-def locomotion_onset(speed, stability, starts, tc):
-    """Time of the first window from which every later window is steady (NaN if the last is not)."""
+def locomotion_onset(speed, stability, starts, tc, stretch=None):
+    """Time of the first window from which every later window is steady (NaN if the last is not);
+    stretch (B, W), if given: the heading stability from each window's start to the end of the
+    run, which at that first window must also reach MIN_STABILITY. (Not a later window: the
+    stretch from a later start is shorter and straighter, and a slow circle would pass.)"""
     steady = (speed >= MIN_SPEED) & (stability >= MIN_STABILITY)
     # index of the first window of the final all-steady run
     tail = np.flip(np.cumprod(np.flip(steady, axis=1), axis=1), axis=1).astype(bool)
     first = np.argmax(tail, axis=1)
     onset = starts[first] * tc
     end = (starts[-1] + WINDOW) * tc
-    return np.where(tail[:, -1] & (end - onset >= MIN_STEADY_S), onset, np.nan)
+    ok = tail[:, -1] & (end - onset >= MIN_STEADY_S)
+    if stretch is not None:
+        ok &= stretch[np.arange(len(first)), first] >= MIN_STABILITY
+    return np.where(ok, onset, np.nan)
+
+
+def stretch_stability(xy, starts):
+    """Heading stability of the motion from each start to the end of the run, (B, len(starts)):
+    the unit displacements over LAG chaos steps from there on, pooled (NaN where none moves)."""
+    d = xy[:, LAG:] - xy[:, :-LAG]
+    norm = np.linalg.norm(d, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = np.where(norm > 1e-12, d / norm, 0.0)
+    moved = (norm[..., 0] > 1e-12).astype(float)
+    tail_sum = np.flip(np.cumsum(np.flip(unit, axis=1), axis=1), axis=1)        # sums from each index on
+    tail_n = np.flip(np.cumsum(np.flip(moved, axis=1), axis=1), axis=1)
+    i = np.minimum(starts, d.shape[1] - 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.linalg.norm(tail_sum[:, i], axis=-1) / np.where(tail_n[:, i] > 0, tail_n[:, i], np.nan)
 
 
 def leg_labels(u_out, steps=SYNC_STEPS, corr=SYNC_CORR):
@@ -106,7 +130,7 @@ def analyse_locomotion(xy, u_out, tc, bad):
            "heading_stability": _stability(xy[:, mid + LAG:] - xy[:, mid:-LAG])}
     if T >= WINDOW:
         speed, stability, starts = window_motion(xy, tc)
-        out["locomotion_onset_s"] = locomotion_onset(speed, stability, starts, tc)
+        out["locomotion_onset_s"] = locomotion_onset(speed, stability, starts, tc, stretch_stability(xy, starts))
     else:
         out["locomotion_onset_s"] = np.full(len(xy), np.nan)
     label = leg_labels(u_out)
