@@ -134,7 +134,7 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
     keys = [c.key for c in claims]
     judge = judge or (lambda cands: [{**{k: j.share for k, j in r.items()},
                                       DIVERGED: float(np.mean([j.diverged for j in r.values()])),
-                                      NEAR: float(np.nanmean([j.nearness for j in r.values()] + [np.nan]))
+                                      NEAR: float(np.nanmean([j.nearness for j in r.values()]))
                                       if any(c.nearness for c in claims) else 0.0}
                                      for r in evaluate(claims, cands, seeds, backend)])
     # all the nearness there is (1) is worth half of one IC's share of one claim
@@ -150,7 +150,7 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
         scores = [score([s[k] for k in keys], REPRODUCED) for s in shares]
         diverged = [s.get(DIVERGED, 0.0) for s in shares]
         near = [s.get(NEAR, 0.0) for s in shares]
-        state.optimiser.tell([(xc if space.categorical else xc[0], -fitness(sc, dv, len(keys)) - near_weight * nr)
+        state.optimiser.tell([(xc if space.categorical else xc[0], -fitness(sc, dv, len(keys), near_weight * nr))
                               for xc, sc, dv, nr in zip(asked, scores, diverged, near)])
         rows = pd.DataFrame([{"generation": g, "candidate": g * population + i, **cand,
                               **{f"share.{k}": s[k] for k in keys}, "score": sc, "diverged": dv,
@@ -178,11 +178,12 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
 DIVERGED, NEAR = "_diverged", "_near"
 
 
-def fitness(claim_score, diverged, n_claims):
+def fitness(claim_score, diverged, n_claims, tie_break=0.0):
     """What the optimiser maximises: the claims' score less n_claims per unit share of diverged
     runs, so that any divergence costs more than a reproduced claim earns: a body that blows up
-    in some runs is no body to adopt, however many claims its other runs meet."""
-    return claim_score - n_claims * diverged
+    in some runs is no body to adopt, however many claims its other runs meet; plus the space's
+    tie-break (the weighted nearness, worth at most half an IC: 0 unless tie_break is set)."""
+    return claim_score - n_claims * diverged + tie_break
 
 
 def ranked(table):

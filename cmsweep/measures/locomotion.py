@@ -62,10 +62,10 @@ def window_motion(xy, tc, window=WINDOW, hop=HOP):
     return speed, stability, starts
 
 
-def locomotion_onset(speed, stability, starts, tc, stretch=None):
+def locomotion_onset(speed, stability, starts, tc, xy=None):
     """Time of the first window from which every later window is steady (NaN if the last is not);
-    stretch (B, W), if given: the heading stability from each window's start to the end of the
-    run, which at that first window must also reach MIN_STABILITY. (Not a later window: the
+    xy (B, T, 2), if given: the motion from that first window's start to the end of the run must
+    also keep its direction (stability_from >= MIN_STABILITY). (Not from a later window: the
     stretch from a later start is shorter and straighter, and a slow circle would pass.)"""
     steady = (speed >= MIN_SPEED) & (stability >= MIN_STABILITY)
     # index of the first window of the final all-steady run
@@ -74,24 +74,22 @@ def locomotion_onset(speed, stability, starts, tc, stretch=None):
     onset = starts[first] * tc
     end = (starts[-1] + WINDOW) * tc
     ok = tail[:, -1] & (end - onset >= MIN_STEADY_S)
-    if stretch is not None:
-        ok &= stretch[np.arange(len(first)), first] >= MIN_STABILITY
+    if xy is not None:
+        ok &= stability_from(xy, starts[first]) >= MIN_STABILITY
     return np.where(ok, onset, np.nan)
 
 
+def stability_from(xy, start):
+    """Heading stability of each instance's motion from chaos step start (B,) to the end of the
+    run: _stability of its displacements over LAG steps from there on, pooled (NaN where none moves)."""
+    d = np.asarray(xy[:, LAG:] - xy[:, :-LAG], np.float64)
+    before = np.arange(d.shape[1])[None, :] < np.asarray(start)[:, None]
+    return _stability(np.where(before[..., None], np.nan, d))
+
+
 def stretch_stability(xy, starts):
-    """Heading stability of the motion from each start to the end of the run, (B, len(starts)):
-    the unit displacements over LAG chaos steps from there on, pooled (NaN where none moves)."""
-    d = xy[:, LAG:] - xy[:, :-LAG]
-    norm = np.linalg.norm(d, axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        unit = np.where(norm > 1e-12, d / norm, 0.0)
-    moved = (norm[..., 0] > 1e-12).astype(float)
-    tail_sum = np.flip(np.cumsum(np.flip(unit, axis=1), axis=1), axis=1)        # sums from each index on
-    tail_n = np.flip(np.cumsum(np.flip(moved, axis=1), axis=1), axis=1)
-    i = np.minimum(starts, d.shape[1] - 1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.linalg.norm(tail_sum[:, i], axis=-1) / np.where(tail_n[:, i] > 0, tail_n[:, i], np.nan)
+    """stability_from for every start of `starts` (the same for all instances): (B, len(starts))."""
+    return np.stack([stability_from(xy, np.full(len(xy), s)) for s in starts], axis=1)
 
 
 def leg_labels(u_out, steps=SYNC_STEPS, corr=SYNC_CORR):
@@ -130,7 +128,7 @@ def analyse_locomotion(xy, u_out, tc, bad):
            "heading_stability": _stability(xy[:, mid + LAG:] - xy[:, mid:-LAG])}
     if T >= WINDOW:
         speed, stability, starts = window_motion(xy, tc)
-        out["locomotion_onset_s"] = locomotion_onset(speed, stability, starts, tc, stretch_stability(xy, starts))
+        out["locomotion_onset_s"] = locomotion_onset(speed, stability, starts, tc, xy)
     else:
         out["locomotion_onset_s"] = np.full(len(xy), np.nan)
     label = leg_labels(u_out)

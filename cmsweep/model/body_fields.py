@@ -227,8 +227,8 @@ def insect_legs(body):
 
 @functools.lru_cache(maxsize=None)
 def goal_parts(body):
-    """The goal robot's own parts (section 3.2.3), or None when the body has no [goal]: the lock
-    actuators' ids, the weight's sphere geom (the one sphere on the body the weight hinge turns),
+    """The goal robot's own parts (section 3.2.3; its locks are body.goal.locks), or None when the
+    body has no [goal]: the weight's sphere geom (the one sphere on the body the weight hinge turns),
     its MJCF pos, and the rod from the hinge to it (a capsule geom with a fromto on the same body,
     or None)."""
     if body.goal is None:
@@ -247,7 +247,7 @@ def goal_parts(body):
 
     rods = [name(g) for g in own if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE
             and all(math.isfinite(x) for x in spec.geom(name(g)).fromto)]
-    return {"locks": tuple(int(a) for a in body.goal.locks), "weight": name(spheres[0]),
+    return {"weight": name(spheres[0]),
             "weight_pos": tuple(float(x) for x in spec.geom(name(spheres[0])).pos),
             "rod": rods[0] if len(rods) == 1 else None}
 

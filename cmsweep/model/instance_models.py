@@ -134,7 +134,7 @@ def _weight_arm(body, spec, v, values):
 
 def _lock_gain(column):
     def apply(body, m, v):
-        m.actuator_gainprm[list(goal_parts(body)["locks"]), column] = -v
+        m.actuator_gainprm[body.goal.locks, column] = -v
     return apply
 
 
