@@ -101,10 +101,16 @@ def test_reproduce_quick_writes_a_full_report(tmp_path, coarse_insect):
     (tmp_path / "claims" / "fig3.json").unlink()
     fig5 = tmp_path / "claims" / "fig5.json"
     fig5.write_text(json.dumps(json.loads(fig5.read_text()) | {"measured": "kept from the first run"}))
+    # a clip found in DIR/clips is linked beside the paper's description of what it shows
+    (tmp_path / "clips").mkdir()
+    (tmp_path / "clips" / "fig14_insect.gif").write_bytes(b"GIF89a")
     assert main(["reproduce", "--quick", "--claims", "fig3", "--out", str(tmp_path)]) == 0
     report = (tmp_path / "report.md").read_text()
     assert "kept from the first run" in report and "class C and no clusters in 8/8 ICs" in report
     assert (tmp_path / "claims" / "fig3.json").exists() and "Not run yet" not in report
+    clip_rows = [line for line in report.split("## Clips")[1].splitlines() if line.startswith("| [")]
+    assert len(clip_rows) == 1 and "(clips/fig14_insect.gif)" in clip_rows[0]
+    assert "a constant speed in a stable direction" in clip_rows[0] and "--spec sweeps/fig14.toml" in clip_rows[0]
 
 
 def test_render_writes_a_gif(tmp_path):

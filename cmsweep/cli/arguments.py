@@ -17,7 +17,8 @@ EXAMPLES = """examples:
   python -m cmsweep search --space sweeps/search/muscle_joint.toml --budget 512 --out s/
                                                            the free choices searched against the claims
 """
-BACKEND_HELP = ("mjx: JAX/MJX, float32, batched on the default device; mujoco: MuJoCo C on all cores, "
+BACKEND_HELP = ("mjx: JAX/MJX, float32, batched on the default device; warp: the same with MuJoCo Warp's "
+                "kernels (the warp extra; for bodies with contacts); mujoco: MuJoCo C on all cores, "
                 "float64, batched; reference: one instance at a time, MuJoCo C + NumPy float64")
 DETERMINISTIC_HELP = ("XLA's deterministic GPU ops: a rerun gives the same bits (default: GPU reruns differ by "
                       "float32 rounding, which chaos grows); about 4x slower at the grid's batch on an H100")

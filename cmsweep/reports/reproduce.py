@@ -26,11 +26,15 @@ DOC = pathlib.Path(__file__).resolve().parents[2] / "docs" / "reproduction.md"
 DOC_SECTION = "#why-some-claims-fail"
 
 # Clips linked from the report when DIR/clips holds them (made by `python -m cmsweep render`).
-# (file, spec, IC, chaos steps, a frame every N physics steps, caption)
-CLIPS = (("fig12_obstacle.gif", "sweeps/fig12.toml", 0, 60, 3, "the obstacle brought in at t = 3 s (muscle joint), IC 0"),
-         ("fig14_insect.gif", "sweeps/fig14.toml", 0, 120, 24, "the insect with Type-C feedback, IC 0 (walks)"),
+# (file, spec, IC, chaos steps, a frame every N physics steps, caption, the paper's description)
+CLIPS = (("fig12_obstacle.gif", "sweeps/fig12.toml", 0, 60, 3, "the obstacle brought in at t = 3 s (muscle joint), IC 0",
+          "a few seconds of struggling followed by a transition to a new collision-free motion pattern"),
+         ("fig14_insect.gif", "sweeps/fig14.toml", 0, 120, 24, "the insect with Type-C feedback, IC 0 (walks)",
+          "after the initial chaotic period (a few seconds), the robot started to move in a certain direction, "
+          "and then finally showed a stable locomotive behavior with a constant speed in a stable direction"),
          ("fig16_goal.gif", "sweeps/fig16.toml", 0, 1765, 680,
-          "the goal-directed insect with four legs frozen, IC 0, the whole 300 s, a frame every 1.7 s"))
+          "the goal-directed insect with four legs frozen, IC 0, the whole 300 s, a frame every 1.7 s",
+          "The robot approached the goal with a gallop-like locomotion."))
 
 
 def run_claim(claim, seeds, backend, candidate=None):
@@ -218,6 +222,8 @@ def _report(out, backend, seeds, choices, done, rows):
     clips = [c for c in CLIPS if (out / "clips" / c[0]).exists()]
     if clips:
         lines += ["", "## Clips", ""]
-        lines += [f"- [{name}](clips/{name}): {text} — `python -m cmsweep render --spec {spec} --ic {ic} "
-                  f"--steps {steps} --every {every} --out DIR/clips/{name}`" for name, spec, ic, steps, every, text in clips]
+        lines += ["| clip | the paper | how it was made |", "|---|---|---|"]
+        lines += [f"| [{name}](clips/{name}): {text} | “{paper}” | `python -m cmsweep render --spec {spec} --ic {ic} "
+                  f"--steps {steps} --every {every} --out DIR/clips/{name}` |"
+                  for name, spec, ic, steps, every, text, paper in clips]
     return "\n".join(lines) + "\n"
