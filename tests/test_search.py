@@ -2,6 +2,7 @@
 
 import json
 import os
+import pathlib
 import signal
 import subprocess
 import sys
@@ -375,3 +376,26 @@ def test_bad_choices_are_one_line_errors(tmp_path, choices, message, capsys):
     assert main(["reproduce", "--claims", "fig3", "--choices", str(path), "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and not (tmp_path / "r").exists()
+
+
+SPACES = sorted((pathlib.Path(__file__).parent.parent / "sweeps" / "search").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", SPACES, ids=[p.stem for p in SPACES])
+def test_every_committed_space_loads_and_its_start_is_a_valid_body(path):
+    """The spaces in sweeps/search as the command reads them: known fields and claims, and the
+    candidate at every start (fixed choices included) a body each of its claims accepts."""
+    from cmsweep.experiments.space import load_space
+    from cmsweep.model import body_fields
+    from cmsweep.model.body_fields import template
+    space = load_space(path, lambda name: template(name) is not None)
+    claims = [c for c in CLAIMS if c.key in space.claims]
+    assert claims and len(claims) == len(space.claims)
+    start = dict(space.fixed) | {c.key: (c.values[0] if c.categorical else c.start) for c in space.choices
+                                 if c.categorical or c.start is not None}
+    for claim in claims:
+        e, setup, body = configure(claim, start)
+        own = load_body(e.model)
+        body_fields.check(own, body)                        # raises InputError on a field it lacks
+        tc = setup.tc or own.tc                             # the claim keeps its duration in seconds
+        assert setup.n_steps * tc == pytest.approx(claim.steps * own.tc, abs=tc)
