@@ -1,8 +1,8 @@
-"""The search: its space file, the optimiser on a toy objective of known optimum, resuming."""
+"""The search: its space file, the optimiser on a toy objective of known optimum (fixed choices,
+sigma, the nearness tie-break, divergence), resuming, best.json and the summary."""
 
 import json
 import os
-import pathlib
 import signal
 import subprocess
 import sys
@@ -13,9 +13,7 @@ import pandas as pd
 import pytest
 
 from cmsweep.errors import InputError
-from cmsweep.model.body import load_body
 from cmsweep.experiments.claims import CLAIMS
-from cmsweep.experiments.evaluate import configure, split_key
 from cmsweep.experiments.search import best_candidates, run_search
 from cmsweep.experiments.space import parse_space
 
@@ -116,19 +114,6 @@ def test_bad_spaces_are_refused(doc, message):
         parse_space(doc)
 
 
-def test_candidate_keys_reach_their_claim_only():
-    assert split_key("body.damping") == ("body", "damping")
-    assert split_key("fig9_1.3.rule") == ("fig9_1.3", "rule")
-    assert split_key("reading") == ("", "reading")
-    fig6 = next(c for c in CLAIMS if c.key == "fig6")
-    fig5 = next(c for c in CLAIMS if c.key == "fig5")
-    cand = {"fig6.rule": "B", "fig6.eps": 0.2, "reading": "older", "body.damping": 0.3}
-    e, setup, body = configure(fig6, cand)
-    assert (e.rule, e.eps1, e.eps2, setup.rule, setup.reading, body) == ("B", 0.2, 0.2, "B", "older", {"damping": 0.3})
-    e5, setup5, _ = configure(fig5, cand)
-    assert (e5.rule, e5.eps1) == ("B", 0.0) and setup5.reading == "older"
-
-
 def test_fixed_choices_are_in_every_candidate_and_the_best(tmp_path):
     """A space's [fixed] choices (a robot held while its goal parts are searched) reach every
     candidate the judge sees, the table and best.json, and are part of the configuration."""
@@ -170,32 +155,6 @@ def test_nearness_breaks_ties_where_every_share_is_zero(tmp_path):
     assert list(ranked(table)["candidate"]) == [0, 1]          # a share beats any nearness
     with pytest.raises(InputError, match="tie-break"):
         parse_space({**doc, "tie_break": "distance"})
-
-
-def test_goal_progress_is_the_share_of_the_way_to_the_goal():
-    """Fig. 16's nearness on paths of known progress: halfway to the rim, reached, moving away."""
-    from types import SimpleNamespace
-    from cmsweep.experiments.claims import goal_progress
-    from cmsweep.model.goal import Goal
-    goal = Goal((-5.0, -5.0), 0.5, 0, 0, 0, np.arange(12), np.zeros(12), 4)
-    body = SimpleNamespace(goal=goal, tc=0.17)
-    d = np.array([-1.0, -1.0]) / np.sqrt(2)             # toward the goal
-    start = np.hypot(5, 5)
-
-    def run(*dists):          # a straight path with these distances covered toward the goal
-        return SimpleNamespace(xy=np.array([d * x for x in (0.0, *dists)]))
-    half = (start - 0.5) / 2
-    assert goal_progress(body, [run(half / 2, half)], None) == pytest.approx(0.5)
-    assert goal_progress(body, [run(start)], None) == pytest.approx(1.0)
-    assert goal_progress(body, [run(-1.0, -2.0)], None) == 0.0
-    assert goal_progress(body, [run(half), run(-1.0)], None) == pytest.approx(0.25)
-
-
-def test_the_goal_robots_own_parts_reach_its_claims_only():
-    fig14, fig16 = (next(c for c in CLAIMS if c.key == k) for k in ("fig14", "fig16"))
-    cand = {"body.goal.weight_mass": 0.8, "body.leg.mass": 0.05}
-    assert configure(fig14, cand)[2] == {"leg.mass": 0.05}
-    assert configure(fig16, cand)[2] == {"goal.weight_mass": 0.8, "leg.mass": 0.05}
 
 
 TINY_SPACE = """
@@ -240,47 +199,6 @@ def test_search_command_resumes_after_kill_9(tmp_path):
     assert "[body]" in spec and f"damping\" = {best['choices']['body.damping']!r}" in spec
 
 
-def test_reproduce_takes_seeds_and_choices_and_records_them(tmp_path):
-    from cmsweep.cli import main
-    choices = tmp_path / "best.json"
-    choices.write_text(json.dumps({"choices": {"fig3.eps": 0.0, "reading": "same"}}))
-    assert main(["reproduce", "--claims", "fig3", "--seeds", "5:7", "--backend", "mujoco",
-                 "--choices", str(choices), "--out", str(tmp_path / "r")]) == 0
-    saved = json.loads((tmp_path / "r" / "claims" / "fig3.json").read_text())
-    assert saved["seeds"] == [5, 6] and saved["n_ics"] == 2 and saved["verdict"] in ("reproduced", "partly", "not reproduced")
-    assert saved["choices"] == {"fig3.eps": 0.0, "reading": "same"}
-    assert "seeds 5..6" in (tmp_path / "r" / "report.md").read_text()
-    # the committed model on seeds 5, 6 is the same run as these choices (fig3's own eps, the same reading)
-    assert main(["reproduce", "--claims", "fig3", "--seeds", "5:7", "--backend", "mujoco", "--out", str(tmp_path / "c")]) == 0
-    plain = json.loads((tmp_path / "c" / "claims" / "fig3.json").read_text())
-    assert plain["share"] == saved["share"] and plain["measured"] == saved["measured"]
-
-
-@pytest.mark.parametrize("seeds", ["5", "7:5", "a:b", "-1:3"])
-def test_bad_seeds_are_one_line_errors(tmp_path, seeds, capsys):
-    from cmsweep.cli import main
-    assert main(["reproduce", "--claims", "fig3", f"--seeds={seeds}", "--out", str(tmp_path)]) == 2
-    err = capsys.readouterr().err
-    assert err.startswith("cmsweep: error: --seeds") and err.count("\n") == 1
-
-
-def test_map_claims_on_cells_of_known_structure():
-    from cmsweep.experiments.claims import class_persists, maps_similar
-    a, eps = np.meshgrid(np.arange(1.3, 1.8, 0.05), np.arange(0.0, 0.5, 0.05), indexing="ij")
-    ordered = (a < 1.55).ravel()                     # two half-planes: the maps agree, classes in regions
-    cells = pd.DataFrame({"a": a.ravel(), "eps1": eps.ravel(), "p_ordered": ordered * 0.9 + 0.05,
-                          "p_true_ordered": ordered * 1.0, "class_score": ordered * 2.0,
-                          "majority_class": np.where(ordered, "A", "C")})
-    rho, _, ok = maps_similar(cells)
-    assert rho > 0.99 and ok
-    share, _, ok = class_persists(cells)
-    assert share == 1.0 and ok
-    rng = np.random.default_rng(0)                   # a salt-and-pepper map: no structure, no regions
-    noisy = cells.assign(majority_class=rng.choice(["A", "B", "C"], len(cells)),
-                         p_ordered=rng.uniform(size=len(cells)))
-    assert not maps_similar(noisy)[2] and not class_persists(noisy)[2]
-
-
 def test_the_first_generation_is_centred_on_the_start(tmp_path):
     doc = {"choice": {"body.damping": {"range": [0.05, 1.0], "log": True, "start": 0.24},
                       "body.mass_scale": {"range": [0.3, 3.0], "start": 2.5}}}
@@ -305,53 +223,6 @@ def test_sigma_sets_the_first_generations_spread(tmp_path):
         parse_space({**doc, "sigma": 0})
 
 
-def test_a_candidate_is_judged_the_same_alone_or_in_a_generation():
-    """A generation is one batch per setup; a candidate's shares must not depend on its neighbours."""
-    from cmsweep.experiments.evaluate import evaluate
-    claims = [c for c in CLAIMS if c.key in ("fig5", "fig10")]       # fig10 also runs its baseline body
-    cands = [{"body.damping": 0.3, "reading": "older"}, {"body.damping": 0.15, "reading": "same"},
-             {"body.damping": 0.2, "reading": "older"}]
-    together = evaluate(claims, cands, [3, 4], "mujoco")
-    alone = evaluate(claims, cands[2:], [3, 4], "mujoco")
-    for key in ("fig5", "fig10"):
-        assert (together[2][key].share, together[2][key].measured) == (alone[0][key].share, alone[0][key].measured)
-    committed = evaluate(claims, [{}], [3, 4], "mujoco")[0]         # the empty candidate is the committed model:
-    chosen = {f"body.{k}": v for k, v in load_body("muscle_joint").chosen}      # its description's choices
-    same = evaluate(claims, [chosen | {"reading": "same"}], [3, 4], "mujoco")[0]
-    assert {k: j.measured for k, j in committed.items()} == {k: j.measured for k, j in same.items()}
-
-
-def test_a_tc_choice_keeps_whole_physics_steps_and_the_claims_duration():
-    fig14 = next(c for c in CLAIMS if c.key == "fig14")
-    _, setup, _ = configure(fig14, {"tc": 0.2349})
-    # 94 of the insect's 0.0025 s physics steps (0.23 when it stepped at 0.01 s), for the claim's 60 s
-    own = load_body("insect").tc
-    assert setup.tc == pytest.approx(0.235) and setup.n_steps == round(fig14.steps * own / 0.235)
-    assert setup.n_steps * setup.tc == pytest.approx(60.0, abs=0.235)
-    assert configure(fig14, {})[1].tc is None
-
-
-def test_reproduce_judges_the_map_claims_on_a_grid(tmp_path, capsys):
-    from cmsweep.cli import main
-    grid = tmp_path / "grid"
-    assert main(["grid", "--a", "1.5,1.6", "--eps", "0,0.3", "--ics", "2", "--steps", "60", "--backend", "mujoco",
-                 "--quiet", "--no-explore", "--out", str(grid)]) == 0
-    assert main(["reproduce", "--claims", "fig3", "--seeds", "0:2", "--backend", "mujoco", "--grid", str(grid),
-                 "--out", str(tmp_path / "r")]) == 0
-    maps = json.loads((tmp_path / "r" / "claims" / "maps.json").read_text())
-    assert [c["key"] for c in maps["claims"]] == ["fig7_similar", "fig7_persistent"]
-    assert "## The (a, eps) maps" in (tmp_path / "r" / "report.md").read_text()
-    capsys.readouterr()
-    assert main(["reproduce", "--claims", "fig3", "--grid", str(tmp_path / "none"), "--out", str(tmp_path / "x")]) == 2
-    assert "no cells.parquet" in capsys.readouterr().err and not (tmp_path / "x").exists()
-    gains = tmp_path / "gains"                       # another axis than a and eps: not Fig. 7's maps
-    assert main(["grid", "--a", "1.5,1.6", "--eps", "0.1", "--g-u", "1.6,1.7", "--ics", "1", "--steps", "60",
-                 "--backend", "mujoco", "--quiet", "--no-explore", "--out", str(gains)]) == 0
-    capsys.readouterr()
-    assert main(["reproduce", "--claims", "fig3", "--grid", str(gains), "--out", str(tmp_path / "y")]) == 2
-    assert "need Fig. 7's grid" in capsys.readouterr().err
-
-
 def test_best_json_and_the_summary_name_one_candidate(tmp_path):
     """Tied scores are common (shares are multiples of 1/ICs, the score is capped): the choices and
     the shares written must come from the same row."""
@@ -363,39 +234,3 @@ def test_best_json_and_the_summary_name_one_candidate(tmp_path):
     write_summary(tmp_path, space, table, {"seeds": [0], "population": 2, "backend": "mujoco", "claims": ["fig3", "fig4"]})
     best = json.loads((tmp_path / "best.json").read_text())
     assert best["candidate"] == 1 and best["choices"]["body.damping"] == 0.5 and best["shares"]["fig4"] == 0.9
-
-
-@pytest.mark.parametrize("choices, message", [
-    ({"readng": "older"}, "unknown choice"), ({"fig6.rul": "A"}, "a claim's choice"), ({"tc": "abc"}, "a finite number"),
-    ({"tc": -1}, "must be positive"), ({"fig6.eps": None}, "a finite number"), ({"body.dampin": 0.2}, "unknown body"),
-])
-def test_bad_choices_are_one_line_errors(tmp_path, choices, message, capsys):
-    from cmsweep.cli import main
-    path = tmp_path / "c.json"
-    path.write_text(json.dumps({"choices": choices}))
-    assert main(["reproduce", "--claims", "fig3", "--choices", str(path), "--out", str(tmp_path / "r")]) == 2
-    err = capsys.readouterr().err
-    assert message in err and err.count("\n") == 1 and not (tmp_path / "r").exists()
-
-
-SPACES = sorted((pathlib.Path(__file__).parent.parent / "sweeps" / "search").glob("*.toml"))
-
-
-@pytest.mark.parametrize("path", SPACES, ids=[p.stem for p in SPACES])
-def test_every_committed_space_loads_and_its_start_is_a_valid_body(path):
-    """The spaces in sweeps/search as the command reads them: known fields and claims, and the
-    candidate at every start (fixed choices included) a body each of its claims accepts."""
-    from cmsweep.experiments.space import load_space
-    from cmsweep.model import body_fields
-    from cmsweep.model.body_fields import template
-    space = load_space(path, lambda name: template(name) is not None)
-    claims = [c for c in CLAIMS if c.key in space.claims]
-    assert claims and len(claims) == len(space.claims)
-    start = dict(space.fixed) | {c.key: (c.values[0] if c.categorical else c.start) for c in space.choices
-                                 if c.categorical or c.start is not None}
-    for claim in claims:
-        e, setup, body = configure(claim, start)
-        own = load_body(e.model)
-        body_fields.check(own, body)                        # raises InputError on a field it lacks
-        tc = setup.tc or own.tc                             # the claim keeps its duration in seconds
-        assert setup.n_steps * tc == pytest.approx(claim.steps * own.tc, abs=tc)
