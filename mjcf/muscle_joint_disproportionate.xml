@@ -127,26 +127,28 @@
        spatial tendon along the axes would give the cone exactly, but its length is stationary at
        the upright pose, where MuJoCo takes a limit's inverse weight, which makes that limit hard
        and the closed loop's twin exponent explode. Stiff (the shortest time constant the 0.005 s
-       step allows) and engaged 0.03 rad early (margin): the link arrives at the limit at several
-       rad/s, and the soft constraint stops it a few percent past 0.5 rad (max_bend_rad,
-       docs/model.md); pushed against it the link rests at about 0.48 rad. -->
+       step allows) and engaged from 0.35 rad (margin 0.15): the link swings at up to 20 rad/s, 0.1 rad
+       a physics step, so a limit engaged only near 0.5 rad is crossed by that much before it acts.
+       Engaged early it holds every claim's run within 0.5 rad at every physics step
+       (analysis/joint_limit, docs/model.md); pushed against it by half the fibres the link rests at
+       0.36-0.43 rad. -->
   <tendon>
-    <fixed name="cone0" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.000000"/><joint joint="bend_y" coef="1.000000"/></fixed>
-    <fixed name="cone1" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.382683"/><joint joint="bend_y" coef="0.923880"/></fixed>
-    <fixed name="cone2" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.707107"/><joint joint="bend_y" coef="0.707107"/></fixed>
-    <fixed name="cone3" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.923880"/><joint joint="bend_y" coef="0.382683"/></fixed>
-    <fixed name="cone4" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-1.000000"/><joint joint="bend_y" coef="0.000000"/></fixed>
-    <fixed name="cone5" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.923880"/><joint joint="bend_y" coef="-0.382683"/></fixed>
-    <fixed name="cone6" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.707107"/><joint joint="bend_y" coef="-0.707107"/></fixed>
-    <fixed name="cone7" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.382683"/><joint joint="bend_y" coef="-0.923880"/></fixed>
-    <fixed name="cone8" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.000000"/><joint joint="bend_y" coef="-1.000000"/></fixed>
-    <fixed name="cone9" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="0.382683"/><joint joint="bend_y" coef="-0.923880"/></fixed>
-    <fixed name="cone10" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="0.707107"/><joint joint="bend_y" coef="-0.707107"/></fixed>
-    <fixed name="cone11" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="0.923880"/><joint joint="bend_y" coef="-0.382683"/></fixed>
-    <fixed name="cone12" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="1.000000"/><joint joint="bend_y" coef="-0.000000"/></fixed>
-    <fixed name="cone13" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="0.923880"/><joint joint="bend_y" coef="0.382683"/></fixed>
-    <fixed name="cone14" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="0.707107"/><joint joint="bend_y" coef="0.707107"/></fixed>
-    <fixed name="cone15" limited="true" range="-2 0.5" margin="0.03" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="0.382683"/><joint joint="bend_y" coef="0.923880"/></fixed>
+    <fixed name="cone0" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.000000"/><joint joint="bend_y" coef="1.000000"/></fixed>
+    <fixed name="cone1" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.382683"/><joint joint="bend_y" coef="0.923880"/></fixed>
+    <fixed name="cone2" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.707107"/><joint joint="bend_y" coef="0.707107"/></fixed>
+    <fixed name="cone3" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.923880"/><joint joint="bend_y" coef="0.382683"/></fixed>
+    <fixed name="cone4" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-1.000000"/><joint joint="bend_y" coef="0.000000"/></fixed>
+    <fixed name="cone5" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.923880"/><joint joint="bend_y" coef="-0.382683"/></fixed>
+    <fixed name="cone6" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.707107"/><joint joint="bend_y" coef="-0.707107"/></fixed>
+    <fixed name="cone7" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.382683"/><joint joint="bend_y" coef="-0.923880"/></fixed>
+    <fixed name="cone8" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.000000"/><joint joint="bend_y" coef="-1.000000"/></fixed>
+    <fixed name="cone9" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="0.382683"/><joint joint="bend_y" coef="-0.923880"/></fixed>
+    <fixed name="cone10" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="0.707107"/><joint joint="bend_y" coef="-0.707107"/></fixed>
+    <fixed name="cone11" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="0.923880"/><joint joint="bend_y" coef="-0.382683"/></fixed>
+    <fixed name="cone12" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="1.000000"/><joint joint="bend_y" coef="-0.000000"/></fixed>
+    <fixed name="cone13" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="0.923880"/><joint joint="bend_y" coef="0.382683"/></fixed>
+    <fixed name="cone14" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="0.707107"/><joint joint="bend_y" coef="0.707107"/></fixed>
+    <fixed name="cone15" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="0.382683"/><joint joint="bend_y" coef="0.923880"/></fixed>
   </tendon>
 
   <tendon>

@@ -72,7 +72,9 @@ def test_a_change_of_period_alone_is_no_switch_of_direction():
 def test_max_bend_from_the_global_variable_is_the_joints_bend(chosen_body):
     """max_bend_rad, from (x, y) alone, against the bend read off the upper link's orientation
     (MuJoCo C, every physics step of a Fig. 5 run, the instant each chaos step is recorded), and
-    the 0.5 rad cone: the swing of Fig. 5 reaches it and stops within 5 % past it."""
+    the 0.5 rad cone: the swing of Fig. 5 runs into its soft stop (from 0.35 rad) and stays within
+    the cone (measured 0.389 rad at the chaos steps; 0.470 at the physics steps over 32 ICs,
+    analysis/joint_limit)."""
     import numpy as np
     from cmsweep.engine import simulate
     from cmsweep.experiments.presets import PRESETS
@@ -91,4 +93,4 @@ def test_max_bend_from_the_global_variable_is_the_joints_bend(chosen_body):
     pivot, lever = bend_lever(chosen_body)
     assert lever == pytest.approx(0.369 / 2)
     assert max_bend(run.xy, pivot, lever) == pytest.approx(max(bends), abs=1e-9)
-    assert 0.45 < max(bends) < 0.525
+    assert 0.36 < max(bends) < 0.5

@@ -31,15 +31,22 @@ def test_synthetic_classes():
     assert classify(np.stack([chaos[1:], chaos[:-1]], axis=1), TC)[0] == "C"
 
 
-def test_paper_runs_classified_as_the_paper_describes():
+def test_paper_runs_classified_as_the_paper_describes(body):
+    from cmsweep.engine import simulate
+    from cmsweep.model.params import Setup
+    from conftest import preset_params
+
     fig3 = [classify(t.xy, TC)[0] for t in traces("fig3", range(6), "reference")]
-    fig4 = [classify(t.xy, TC) for t in traces("fig4", range(10), "reference")]
+    # Fig. 4 on the MJCF as written: the committed body's choices (searched before the joint had
+    # its cone) leave the tension loop chaotic in all of these seeds
+    setup4 = Setup("muscle_joint", "A", "tension", 310)
+    fig4 = [classify(simulate(body, setup4, preset_params("fig4", s, body), "reference").xy, TC) for s in range(10)]
     fig5 = [classify(t.xy, TC) for t in traces("fig5", range(6), "reference")]
     assert fig3 == ["C"] * 6                                   # no feedback: chaotic
     # tension: where order comes, it comes after a chaotic start (Fig. 4's "initial several steps");
-    # on the joint bent within its 0.5 rad cone it comes in 2 of these 10 (onsets 4.2 and 35.7 s)
+    # measured in 6 of these 10, onsets 8.4-52.5 s
     a4 = [o for c, o in fig4 if c == "A"]
-    assert len(a4) >= 1 and min(a4) > 10 * TC
+    assert len(a4) >= 3 and min(a4) > 10 * TC
     assert all(c == "A" and o <= 3.0 for c, o in fig5)         # length Type-B: from the start
 
 

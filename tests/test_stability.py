@@ -40,6 +40,40 @@ def test_newton_and_the_jacobian_on_a_linear_map(rng):
     fp2 = st.newton(linear_map(A, b), np.zeros((1, 5)), k=2)
     np.testing.assert_allclose(fp2.jacobian[0], A @ A, atol=1e-8)
 
+    # another estimate of the Jacobian (the jvp path's role): Newton converges with it, and the
+    # fixed point's Jacobian is that estimate
+    fp3 = st.newton(linear_map(A, b), np.zeros((1, 5)), derivative=lambda z, k: np.repeat(A[None] * 1.001, len(z), 0))
+    np.testing.assert_allclose(fp3.z[0], want, atol=1e-9)
+    np.testing.assert_allclose(fp3.jacobian[0], A * 1.001)
+
+
+def test_the_jvp_jacobian_on_mjx_matches_central_differences_on_mujoco_c(chosen_body):
+    """Fig. 5's rest state (Type-B, length sensor: a swing, mu < -1): forward-mode autodiff of the
+    chaos step on MJX (float32) against the float64 central differences on MuJoCo C, at the fixed
+    point Newton found; measured 0.15 % apart in the largest entry and 0.8 % in |mu|."""
+    from cmsweep.engine.mjx import step_map_jacobian
+    e = PRESETS["fig5"]
+    setup = Setup(e.model, e.rule, e.sensor, 10)
+    plist = [e.params(0, chosen_body.n_elements)]
+    F = StepMap(chosen_body, setup, plist)
+    fp = st.newton(F, F.rest(np.full((1, chosen_body.n_elements), (-1 + np.sqrt(1 + 4 * plist[0].a)) / (2 * plist[0].a))))
+    assert fp.converged.all()
+    J, fz = step_map_jacobian(chosen_body, setup, plist, fp.z)
+    np.testing.assert_allclose(fz, fp.z, atol=1e-5)               # float32's rounding of one step
+    assert np.abs(J - fp.jacobian).max() <= 0.01 * np.abs(fp.jacobian).max()
+    got, want = st.multipliers(J[0]).values[0], st.multipliers(fp.jacobian[0]).values[0]
+    assert abs(got) == pytest.approx(abs(want), rel=0.02) and abs(want) > 1.2
+    assert st.mode_of(got) == st.mode_of(want) == "swing"
+
+
+def test_the_jvp_jacobian_refuses_bodies_with_free_joints():
+    from cmsweep.engine.mjx import step_map_jacobian
+    from cmsweep.errors import InputError
+    from cmsweep.model.body import load_body
+    e = PRESETS["fig14"]
+    body = load_body(e.model)
+    with pytest.raises(InputError, match="hinge and slide"):
+        step_map_jacobian(body, Setup(e.model, e.rule, e.sensor, 1), [e.params(0, body.n_elements)], np.zeros((1, 3)))
 
 def test_modes_by_where_the_leading_multiplier_leaves_the_unit_circle():
     assert st.mode_of(complex(-1.3, 0)) == "swing"

@@ -46,13 +46,13 @@ def test_no_feedback_exponent_is_the_elements_logistic_exponent(body):
 
 def test_jvp_exponent_equals_the_exact_paths_twin_trajectory_estimate(body):
     """Two independent estimates of the same exponent: MJX's jvp tangent (float32) and MuJoCo C's
-    twin trajectory 1e-8 away (float64). Fig. 4 seed 14 settles into order and stays on MuJoCo C's
-    trajectory for all 120 steps, within what rounding can make of it (measured 2.7e-4 m at most;
-    of seeds 0..15 only seed 3 comes near, 7.6e-3 m, the others leave it in the chaotic start);
-    Fig. 3 (chaotic) only statistically."""
+    twin trajectory 1e-8 away (float64). Fig. 4 seed 23 settles into order at once and stays on
+    MuJoCo C's trajectory for all 120 steps, within what rounding can make of it (its envelope's
+    horizon is the whole run; of seeds 2, 8, 14, 16 and 25, which also settle, 6-16 steps: they
+    leave it in the chaotic start); Fig. 3 (chaotic) only statistically."""
 
     setup = Setup("muscle_joint", "A", "tension", 120)       # the compiled setup of the test above
-    plist = [preset_params("fig4", 14, body), preset_params("fig3", 0, body)]
+    plist = [preset_params("fig4", 23, body), preset_params("fig3", 0, body)]
     out = simulate(body, setup, plist, "mjx", tangent=True)
     exact = [simulate(body, setup, p, "reference", tangent=True) for p in plist]
     assert_within_envelope(unstack_trace(out, 0), exact[0], rounding_envelope(body, setup, plist[0]), min_horizon=120)

@@ -264,7 +264,7 @@ def _add_stability(sub):
     p = sub.add_parser("stability", help="fixed points and periodic orbits of the chaos-step map, their multipliers",
                        description="Per cell of a preset or spec (default: the Fig. 4 preset): the rest state's fixed "
                                    "point and the orbit a run settles near, found by Newton on the map of one chaos "
-                                   "step (MuJoCo C, float64; Jacobian by central differences); the leading multiplier "
+                                   "step (MuJoCo C, float64; Jacobian by central differences, or --jacobian jvp); the leading multiplier "
                                    "mu and what it means for motion: swing (real, < -1), rotation (complex, |mu| > 1), "
                                    "lean (real, > 1), none (|mu| < 1). Scripted events (Fig. 12's obstacle) do not fire.",
                        epilog="Prints a table; --json prints one JSON object a line instead; --out DIR writes "
@@ -278,6 +278,10 @@ def _add_stability(sub):
     p.add_argument("--settle", type=int, default=300, help="chaos steps of the run before its orbit is sought (default 300)")
     p.add_argument("--max-period", type=int, default=16, help="longest orbit period sought, in chaos steps (default 16)")
     p.add_argument("--axis", help="the figure's x axis: a swept key (default a, else the first swept one)")
+    p.add_argument("--jacobian", choices=("fd", "jvp"), default="fd",
+                   help="the multipliers' Jacobian: fd, central differences on MuJoCo C (float64); jvp, forward-mode "
+                        "autodiff of the same map on MJX (float32, batched on the default device; hinge and slide "
+                        "joints only)")
     p.add_argument("--json", action="store_true", help="print one JSON object a line instead of the table")
     p.add_argument("--out", help="also write DIR/stability.jsonl and DIR/bifurcation.png")
 

@@ -272,7 +272,7 @@ def _cmd_stability(args):
     out = pathlib.Path(args.out) if args.out else None
     if out is not None and (out.exists() and not out.is_dir() or not out.exists() and not out.parent.is_dir()):
         raise InputError(f"cannot write {out}: not a directory, or its parent does not exist")
-    rows, samples = stability.analyse_sweep(sweep, args.orbits, args.settle, args.max_period)
+    rows, samples = stability.analyse_sweep(sweep, args.orbits, args.settle, args.max_period, jacobian=args.jacobian)
     if args.json:
         for row in rows:
             print(json.dumps(row))

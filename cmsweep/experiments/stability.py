@@ -76,27 +76,44 @@ def _row(cell, kind, step_map, fp, i, orbit_states=None):
             "tilt_axis": tilt, "elements": elements}
 
 
-def rest_fixed_point(body, setup, params_list, nthread=None):
-    """(StepMap, FixedPoint): the rest state's fixed point of every instance (module docstring)."""
+JACOBIANS = ("fd", "jvp")
+
+
+def derivative(step_map, jacobian):
+    """The Jacobian Newton and the multipliers use: None for "fd" (measures.stability's central
+    differences, float64, MuJoCo C); for "jvp" forward-mode autodiff of the same map on MJX
+    (float32, engine.mjx.step_map_jacobian), a function (z, k) -> (n, dim, dim)."""
+    if jacobian not in JACOBIANS:
+        raise InputError(f"unknown Jacobian {jacobian!r}; expected one of {', '.join(JACOBIANS)}")
+    if jacobian == "fd":
+        return None
+    from cmsweep.engine.mjx import step_map_jacobian
+    return lambda z, k: step_map_jacobian(step_map.body, step_map.setup, step_map.params_list, z, k)[0]
+
+
+def rest_fixed_point(body, setup, params_list, nthread=None, jacobian="fd"):
+    """(StepMap, FixedPoint): the rest state's fixed point of every instance (module docstring),
+    its Jacobian by `jacobian` (derivative)."""
     F = StepMap(body, setup, params_list, nthread)
     a = np.array([p.a for p in params_list])
     ustar = (-1 + np.sqrt(1 + 4 * a)) / (2 * a)
     z0 = F.rest(np.repeat(ustar[:, None], body.n_elements, axis=1))
     if F.layout.older:
         z0 = F(z0[None])[0]                  # the rest reading becomes the earlier reading
-    return F, st.newton(F, z0)
+    return F, st.newton(F, z0, derivative=derivative(F, jacobian))
 
 
-def analyse_sweep(sweep, orbits=True, settle=SETTLE, max_period=MAX_PERIOD, nthread=None):
+def analyse_sweep(sweep, orbits=True, settle=SETTLE, max_period=MAX_PERIOD, nthread=None, jacobian="fd"):
     """Rows (dicts, module docstring) for every cell of `sweep` and each cell's late (x, y)
-    samples of its run, (cells, ORBIT_SAMPLES, 2) (NaN without orbits)."""
+    samples of its run, (cells, ORBIT_SAMPLES, 2) (NaN without orbits); the multipliers from the
+    Jacobian `jacobian` (derivative)."""
     body = load_body(sweep.setup.model, sweep.setup.tc)
     if is_mobile(body):
         raise InputError(f"stability: {body.name} moves freely on the floor (its translations are neutral); "
                          f"the command is for bodies fixed to the ground")
     cells = sweep.cells()
     plist = [sweep.instance(c, 0, body.n_elements) for c in range(len(cells))]
-    F, rest = rest_fixed_point(body, sweep.setup, plist, nthread)
+    F, rest = rest_fixed_point(body, sweep.setup, plist, nthread, jacobian)
     rows = [_row(cell, "rest", F, rest, i) for i, cell in enumerate(cells)]
     samples = np.full((len(cells), ORBIT_SAMPLES, 2), np.nan)
     if orbits:
@@ -110,7 +127,7 @@ def analyse_sweep(sweep, orbits=True, settle=SETTLE, max_period=MAX_PERIOD, nthr
         for k in sorted({p for p, _ in periods}):
             which = [i for i, (p, _) in enumerate(periods) if p == k]
             sub = StepMap(body, sweep.setup, [plist[i] for i in which], nthread)
-            fp = st.newton(sub, states[-1][which], k)
+            fp = st.newton(sub, states[-1][which], k, derivative=derivative(sub, jacobian))
             orbit = np.concatenate([fp.z[None], sub.trajectory(fp.z[None], k - 1)[0][:, 0]]) if k > 1 else fp.z[None]
             for j, i in enumerate(which):
                 row = _row(cells[i], "orbit", sub, fp, j, orbit[:, j])
@@ -121,7 +138,7 @@ def analyse_sweep(sweep, orbits=True, settle=SETTLE, max_period=MAX_PERIOD, nthr
     return rows, samples
 
 
-def claim_rest_rows(claim, candidates):
+def claim_rest_rows(claim, candidates, jacobian="fd"):
     """The rest state's row under a claim's setup for each candidate (experiments.evaluate.configure:
     its rule, sensor, gains, a, eps and body, with a search candidate's choices; {} for the
     committed model), all candidates of one setup one batch; None for each where the body moves
@@ -140,7 +157,7 @@ def claim_rest_rows(claim, candidates):
         body = load_body(setup.model, setup.tc)
         if is_mobile(body):
             continue
-        F, rest = rest_fixed_point(body, setup, [p for _, p in items])
+        F, rest = rest_fixed_point(body, setup, [p for _, p in items], jacobian=jacobian)
         for i, (k, p) in enumerate(items):
             rows[k] = _row({"a": p.a, "eps1": p.eps1, "eps2": p.eps2}, "rest", F, rest, i)
     return rows

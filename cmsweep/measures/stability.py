@@ -60,15 +60,22 @@ class FixedPoint:
 STEP_FRACTIONS = (1.0, 0.5, 0.25, 0.1)
 
 
-def newton(F, z0, k=1, tol=1e-11, max_iter=30):
-    """Fixed points of F^k from z0 (n, dim): Newton with the central-difference Jacobian and a
-    step cut back where the full one does not lower the residual (STEP_FRACTIONS); an instance
-    that does not converge keeps its best state (converged False)."""
+def newton(F, z0, k=1, tol=1e-11, max_iter=30, derivative=None):
+    """Fixed points of F^k from z0 (n, dim): Newton with the central-difference Jacobian (or
+    derivative(z, k) -> (n, dim, dim), another estimate of the same Jacobian: the residual is
+    always F's) and a step cut back where the full one does not lower the residual
+    (STEP_FRACTIONS); an instance that does not converge keeps its best state (converged False)."""
+    if derivative is not None:
+        def jacobian_at(z):
+            return derivative(z, k), F(z[None], k)[0]
+    else:
+        def jacobian_at(z):
+            return jacobian(F, z, k)
     z = np.array(z0, np.float64)
     n, dim = z.shape
     fractions = np.array(STEP_FRACTIONS)
     for it in range(1, max_iter + 1):
-        J, fz = jacobian(F, z, k)
+        J, fz = jacobian_at(z)
         g = fz - z
         res = _residual(g)
         done = res <= tol * np.maximum(1.0, np.abs(z).max(axis=1))
@@ -86,7 +93,7 @@ def newton(F, z0, k=1, tol=1e-11, max_iter=30):
         better = tried[best, np.arange(n)] < res
         z = np.where((better & ~done)[:, None], trials[best, np.arange(n)], z)
         if not (better & ~done).any():          # no step lowers any residual: as good as it gets
-            J, fz = jacobian(F, z, k)
+            J, fz = jacobian_at(z)
             res = _residual(fz - z)
             break
     return FixedPoint(z, k, res, done, J, it)
