@@ -269,3 +269,74 @@ def test_locomotion_onset_of_a_walk_that_starts_late():
     assert out["displacement"][0] == pytest.approx(0.1 * tc * (T - 1 - 100))
     assert out["speed"][0] == pytest.approx(0.1)          # the second half walks throughout
     assert np.isnan(out["locomotion_onset_s"][1])
+
+
+def _walker(tc, T, chaotic_s, path, group=(5, 6, 7), seed=0):
+    """A Trace of known kind for Fig. 14's criterion: xy along `path` (T, 2), heading +x in the
+    torso frame (yaw 0); u_out chaotic within two bands for the first `chaotic_s` (each leg its own
+    values, its band phase flipped at random), then the legs in `group` in one phase and the others
+    in the other, alternating every step, each phase's legs sharing their chaotic band values (to
+    1 %): the pattern locks, the values stay chaotic."""
+    from cmsweep.model.trace import Trace
+    rng = np.random.default_rng(seed)
+    N = 12
+    in_group = np.isin(np.arange(N), group)
+    shared = rng.uniform(0.2, 0.9, (T, 2))
+    values = np.where(in_group, shared[:, :1], shared[:, 1:]) + 0.01 * rng.normal(size=(T, N))
+    early = np.arange(T) * tc < chaotic_s
+    values[early] = rng.uniform(0.2, 0.9, (early.sum(), N))
+    phase = np.where(in_group, 1.0, -1.0)
+    sign = np.empty((T, N))
+    for t in range(T):
+        if early[t]:
+            phase = phase * np.where(rng.random(N) < 0.3, -1.0, 1.0)
+        else:
+            phase = np.where(in_group, 1.0, -1.0)
+        sign[t] = phase * (1.0 if t % 2 else -1.0)
+    return Trace(xy=path, u_out=sign * values, contact=np.zeros(T), diverged=np.array(False),
+                 lyap_true=np.array(np.nan), yaw=np.zeros(T))
+
+
+def test_the_legs_phase_pattern_locks_when_it_stops_changing():
+    from cmsweep.measures import legs
+    tc, T = 0.17, 200
+    still = np.zeros((T, 2))
+    runs = [_walker(tc, T, 0.0, still), _walker(tc, T, 3.0, still)]
+    lock = legs.pattern_lock(np.stack([r.u_out for r in runs]), tc)
+    assert lock[0] == 0.0                              # the pattern never changed
+    # the last flip within the first 3 s; the first change between two late steps is the one into
+    # step 3.0 s + 2 Tc
+    assert 2.0 < lock[1] <= 3.0 + 2 * tc
+    # a pattern still changing at the end: NaN
+    changing = np.stack([runs[1].u_out, runs[1].u_out[::-1]]).copy()
+    changing[:, -1] *= np.where(np.arange(12) < 6, 1.0, -1.0)
+    assert np.isnan(legs.pattern_lock(changing[:1], tc)[0])
+
+
+def test_fig14_criterion_on_traces_of_known_kind(insect):
+    """Each clause of Fig. 14's sentence (experiments.claims): a walker that starts chaotic, curves,
+    and then goes straight at a constant 0.1 m/s for 40 s with its three hind legs kicking passes;
+    the same walk with its pattern locked from the start (no initial chaotic period), a hopper (no
+    locomotion), one whose final stretch speeds up and slows down (window speeds' s.d. / mean 0.4),
+    and one kicking with a front group fail, each on its own clause."""
+    from cmsweep.experiments.claims import steady_locomotion
+    tc, T = insect.tc, 353                            # 60 s
+    t = np.arange(T) * tc
+    v, corner = 0.1, 15.0
+    curve = np.where(t[:, None] < corner, np.stack([0.5 * np.sin(t / 5.0), 0.3 * (1 - np.cos(t / 5.0))], -1), 0.0)
+    straight = np.stack([v * (t - corner), np.zeros(T)], -1)
+    path = np.where(t[:, None] < corner, curve, curve[int(corner / tc) - 1] + straight)
+    surging = path.copy()
+    surging[t >= corner, 0] = path[int(corner / tc) - 1, 0] + v * (t[t >= corner] - corner) \
+        + 0.2 * np.sin(2 * np.pi * (t[t >= corner] - corner) / 20.0)      # 0.04-0.16 m/s, never back
+    cases = {"walker": _walker(tc, T, 3.0, path), "locked from the start": _walker(tc, T, 0.0, path),
+             "hopper": _walker(tc, T, 3.0, np.zeros((T, 2))), "surging": _walker(tc, T, 3.0, surging),
+             "front legs": _walker(tc, T, 3.0, path, group=(11, 0, 1))}
+    got = {name: steady_locomotion(insect, [run], None) for name, run in cases.items()}
+    assert got["walker"][0] == 1.0, got["walker"][1]
+    for name in ("locked from the start", "hopper", "surging", "front legs"):
+        assert got[name][0] == 0.0, (name, got[name][1])
+    assert "chaotic start 0" in got["locked from the start"][1]
+    assert "final stretch 0" in got["hopper"][1]
+    assert "final stretch 1, of them at constant speed 0" in got["surging"][1]
+    assert "hind legs 0" in got["front legs"][1]

@@ -26,8 +26,17 @@ from cmsweep.model.trace import stack_traces
 
 REPRODUCED, PARTLY = 0.8, 0.3
 
-# Fig. 14's "after the initial chaotic period (a few seconds)": steady locomotion by 10 s
-INSECT_ONSET_S = 10.0
+# Fig. 14, clause by clause: "after the initial chaotic period (a few seconds)" - the legs'
+# pattern still changing over at least the first CHAOTIC_START_S (legs.pattern_lock_s); "first
+# moved in a direction, then finally ... in a stable direction at a constant speed" - a final
+# steady stretch (locomotion.locomotion_onset_s) of at least FINAL_STRETCH_S, whatever came
+# before it (a curved start is allowed), whose windows' speeds vary by at most CONSTANT_SPEED_CV
+# (s.d. / mean); "synchronizing the 3 or 4 hind legs and kicking the ground with them" - the
+# kicking group of 3 or 4 legs, all behind the heading (legs.n_hind_sync, hind_share).
+CHAOTIC_START_S = 2.0
+FINAL_STRETCH_S = 30.0
+CONSTANT_SPEED_CV = 0.25
+HIND_LEGS = (3, 4)
 # Fig. 12: the obstacle body's scripted event moves the post into the swing at this time
 OBSTACLE_S = 3.0
 # Fig. 12: "within about 3 seconds" of the complex colliding motion the joint oscillates in a new
@@ -166,26 +175,45 @@ def no_locomotion(body, runs, baseline):
                          f"{int(ok.sum())}/{len(runs)} ICs; median speed {np.median(loc['speed']):.3f} m/s")
 
 
+def final_speed_cv(xy, tc, onset):
+    """s.d. / mean of the window speeds (locomotion.window_motion) of the windows that start at or
+    after `onset` (s) of each run: (B,), NaN where the onset is NaN or no window starts after it."""
+    speed, _, starts = locomotion.window_motion(np.asarray(xy, np.float64), tc)
+    after = starts[None, :] * tc >= np.asarray(onset)[:, None] - 1e-9
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(after, speed, np.nan)
+        n = after.sum(axis=1)
+        mean = np.nansum(s, axis=1) / np.where(n > 0, n, np.nan)
+        sd = np.sqrt(np.nansum((s - mean[:, None]) ** 2, axis=1) / np.where(n > 0, n, np.nan))
+        return sd / mean
+
+
 def steady_locomotion(body, runs, baseline):
-    """Fig. 14: steady locomotion in a stable direction after a few seconds."""
+    """Fig. 14, every clause of its sentence (CHAOTIC_START_S ... HIND_LEGS above)."""
     n = len(runs)
     batch = stack_traces(runs)
+    bad = np.asarray(batch.diverged, bool)
     loc = _locomotion(body, batch)
+    kick = legs.analyse_legs(batch.xy, batch.u_out, body.tc, legs.leg_azimuth(body), bad, yaw=batch.yaw)
+    lock = kick["pattern_lock_s"]
+    chaotic_start = ~bad & (~np.isfinite(lock) | (lock >= CHAOTIC_START_S - 1e-9))
     onset = loc["locomotion_onset_s"]
-    ok = onset <= INSECT_ONSET_S
-    steady = np.isfinite(onset)
-    kick = legs.analyse_legs(batch.xy, batch.u_out, body.tc, legs.leg_azimuth(body), np.asarray(batch.diverged, bool),
-                             yaw=batch.yaw)
-    hind = kick["n_hind_sync"][steady]
-    # the paper's "synchronizing the 3 or 4 hind legs and kicking the ground with them"
-    hind_text = (f", kicking group of 3-4 legs all behind the heading in {int(np.sum((hind >= 3) & (hind <= 4) & (kick['hind_share'][steady] == 1)))}"
-                 f"/{int(steady.sum())} walkers" if steady.any() else "")
-    walkers = (f" (median onset {np.median(onset[steady]):.1f} s, speed {np.median(loc['speed'][steady]):.3f} m/s, "
-               f"largest synchronised leg group {int(np.median(loc['largest_leg_group'][steady]))}{hind_text})"
-               if steady.any() else "")
-    return np.mean(ok), (f"steady locomotion from <= {INSECT_ONSET_S:.0f} s in {int(ok.sum())}/{n} ICs, "
-                         f"at any time in {int(steady.sum())}/{n}{walkers}; largest leg group over all ICs: "
-                         f"median {int(np.median(loc['largest_leg_group']))}")
+    duration = len(runs[0].xy) * body.tc
+    final = np.isfinite(onset) & (duration - onset >= FINAL_STRETCH_S - 1e-9)
+    cv = final_speed_cv(batch.xy, body.tc, np.where(final, onset, np.nan))
+    constant = final & (cv <= CONSTANT_SPEED_CV)
+    hind = np.isin(kick["n_hind_sync"], HIND_LEGS) & (kick["hind_share"] == 1)
+    ok = chaotic_start & constant & hind
+    locked = np.isfinite(lock) & ~bad
+    walkers = (f"; walkers' median speed {np.median(loc['speed'][final]):.3f} m/s, median onset of the final stretch "
+               f"{np.median(onset[final]):.1f} s" if final.any() else "")
+    return np.mean(ok), (f"a chaotic start >= {CHAOTIC_START_S:.0f} s, then a final straight stretch >= "
+                         f"{FINAL_STRETCH_S:.0f} s at constant speed, kicking with {HIND_LEGS[0]}-{HIND_LEGS[1]} hind "
+                         f"legs in {int(ok.sum())}/{n} ICs (chaotic start {int(chaotic_start.sum())}, final stretch "
+                         f"{int(final.sum())}, of them at constant speed {int(constant.sum())}, kicking group of "
+                         f"{HIND_LEGS[0]}-{HIND_LEGS[1]} hind legs {int(hind.sum())}); pattern locked in "
+                         f"{int(locked.sum())}/{n}, median at {np.median(lock[locked]) if locked.any() else float('nan'):.1f} s"
+                         f"{walkers}")
 
 
 def legs_differentiate(body, runs, baseline):
@@ -249,8 +277,9 @@ CLAIMS = (
           "no net locomotion", "insect_nofb", no_locomotion, a=1.6, steps=353),
     Claim("insect_roles", "Sec. 4.1", "insect, Type-C feedback: the roles of the symmetric robot's legs "
           "differentiate", "fig14", legs_differentiate, steps=353),
-    Claim("fig14", "Fig. 14", "insect, Type-C feedback: after a few seconds steady locomotion in a "
-          "stable direction", "fig14", steady_locomotion, steps=353),
+    Claim("fig14", "Fig. 14", "insect, Type-C feedback: after an initial chaotic period of a few seconds, "
+          "finally locomotion in a stable direction at a constant speed, kicking with 3 or 4 hind legs",
+          "fig14", steady_locomotion, steps=353),
     # the paper gives no duration for Fig. 16; 1765 chaos steps = 300 s (7.07 m at the 0.02-0.06 m/s
     # the walkers reach needs 120-350 s)
     Claim("fig16", "Fig. 16", "goal-directed insect, four legs frozen as the paper's: reaches the goal (-5, -5) "

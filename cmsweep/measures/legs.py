@@ -65,6 +65,20 @@ COLUMNS (every mobile body):
                      roles. About 2 for two anti-phase roles of equal amplitude, |a1 - a2| / s
                      for in-phase roles of amplitudes a1, a2.
 
+  pattern_lock_s     when the legs' phase pattern stops changing: the pattern at step t is which
+                     pairs of legs move the same way, the signs of each leg's change of u_out
+                     from step t - 1 to t multiplied pairwise (a leg whose output does not change,
+                     |change| < 1e-9, moves neither way); pattern_lock_s is the time (s) at which
+                     the last pattern of the run first appears, measured from the first pattern
+                     (step 1), so 0 for a pattern that never changes; NaN if the pattern changes
+                     at the run's last step (still changing). The time before it is Fig. 14's
+                     "initial chaotic period". Why the pattern and not the values: at a = 1.47
+                     u_out alternates between the two bands of the logistic map's attractor every
+                     step, chaotic within them; without feedback each leg keeps the band phase its
+                     initial condition gave it (pattern_lock_s 0 in every run, 8 ICs), with Fig.
+                     14's feedback the legs' phases reorganise over the first seconds and then
+                     lock (0.3-9.0 s, 8 ICs, the `mujoco` backend).
+
 The time to steady locomotion is locomotion.COLUMNS' `locomotion_onset_s` (windows of 30 steps
 with speed >= 0.02 m/s and straightness >= 0.8 to the end of the run, for >= 15 s); it is not
 repeated here.
@@ -116,8 +130,10 @@ LOSS_DEG = 90.0
 BACK_DEG = 45.0
 LOSS_MIN_S = 2.0
 ACQUIRE_S = 5.0
+STILL_CHANGE = 1e-9                     # |u_out| change of a leg that moves neither way
 
-COLUMNS = ("sync_group_size", "n_hind_sync", "hind_share", "sync_azimuth_deg", "n_leg_roles", "role_spread")
+COLUMNS = ("sync_group_size", "n_hind_sync", "hind_share", "sync_azimuth_deg", "n_leg_roles", "role_spread",
+           "pattern_lock_s")
 GOAL_COLUMNS = ("goal_acquired_s", "n_heading_losses", "mean_recovery_s", "recovered", "max_heading_error_deg")
 
 
@@ -182,6 +198,20 @@ def roles(u_late):
     return len(np.unique(label)), spread
 
 
+def pattern_lock(u_out, tc):
+    """pattern_lock_s (module docstring) of u_out (B, T, N): (B,) seconds."""
+    d = np.diff(np.asarray(u_out, np.float64), axis=1)
+    way = np.sign(np.where(np.abs(d) < STILL_CHANGE, 0.0, d))                 # (B, T - 1, N): steps 1 .. T - 1
+    pattern = way[..., :, None] * way[..., None, :]
+    same = (pattern[:, 1:] == pattern[:, :-1]).all(axis=(-1, -2))            # (B, T - 2): step j + 2 as j + 1
+    if same.shape[1] == 0:
+        return np.zeros(len(d))
+    tail = np.flip(np.cumprod(np.flip(same, axis=1), axis=1), axis=1).astype(bool)
+    first = np.argmax(tail, axis=1)                  # the last pattern first appears at step first + 1
+    first = np.where(tail.all(axis=1), 0, first + 1)
+    return np.where(tail[:, -1], first * tc, np.nan)
+
+
 def analyse_legs(xy, u_out, tc, azimuth, bad, yaw=None):
     """COLUMNS for a batch: xy (B, T, 2), u_out (B, T, N), azimuth (N,) in the torso frame,
     bad (B,) diverged, yaw (B, T) the torso's heading or None (then assumed 0: module docstring)."""
@@ -195,6 +225,7 @@ def analyse_legs(xy, u_out, tc, azimuth, bad, yaw=None):
                                None if yaw is None else np.where(bad[:, None], 0.0, yaw))
     w = min(LATE_STEPS, u_out.shape[1])
     out = {k: np.full(len(xy), np.nan) for k in COLUMNS}
+    out["pattern_lock_s"] = np.where(bad, np.nan, pattern_lock(np.where(bad[:, None, None], 0.0, u_out), tc))
     for i in np.flatnonzero(~bad):
         late = u_out[i, -w:]
         out["n_leg_roles"][i], out["role_spread"][i] = roles(late)
