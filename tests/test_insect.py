@@ -340,3 +340,51 @@ def test_fig14_criterion_on_traces_of_known_kind(insect):
     assert "final stretch 0" in got["hopper"][1]
     assert "final stretch 1, of them at constant speed 0" in got["surging"][1]
     assert "hind legs 0" in got["front legs"][1]
+
+
+def _goal_run(goal, tc, T, detour, u_kind, seed=0):
+    """A goal robot's Trace of known kind: from (0, 0) straight at 0.05 m/s toward goal.xy; with
+    `detour`, 30 s in it turns 150 degrees away for 6 s and then heads for the goal again; it stops
+    at the goal. The torso keeps yaw 0. u_out: "gallop" (the legs ahead of the direction of travel
+    move one way and the legs behind the other, alternating every step, chaotic magnitudes),
+    "hop" (all legs in one phase, chaotic magnitudes) or "locked" (the gallop's signs, fixed
+    magnitudes: a cycle of period 2)."""
+    from cmsweep.model.trace import Trace
+    rng = np.random.default_rng(seed)
+    v = 0.05
+    to_goal = np.arctan2(goal.xy[1], goal.xy[0])
+    pos, xy = np.zeros(2), []
+    for t in range(T):
+        if np.hypot(*(pos - goal.xy)) > 0.2:
+            s = t * tc
+            away = detour and 30.0 <= s < 36.0
+            d = to_goal + np.radians(150.0) if away else np.arctan2(goal.xy[1] - pos[1], goal.xy[0] - pos[0])
+            pos = pos + v * tc * np.array([np.cos(d), np.sin(d)])
+        xy.append(pos.copy())
+    az = np.radians(30 * np.arange(12))
+    ahead = np.cos(az - to_goal) > 0
+    alternate = np.where(np.arange(T)[:, None] % 2, 1.0, -1.0)
+    sign = alternate * (np.where(ahead, 1.0, -1.0) if u_kind != "hop" else 1.0)
+    size = 0.5 if u_kind == "locked" else rng.uniform(0.2, 0.9, (T, 12))
+    return Trace(xy=np.array(xy), u_out=sign * size, contact=np.zeros(T), diverged=np.array(False),
+                 lyap_true=np.array(np.nan), yaw=np.zeros(T))
+
+
+def test_fig16_criterion_on_traces_of_known_kind(insect_goal):
+    """Fig. 16's clauses (experiments.claims.reaches_goal_adjusting): a robot that loses its
+    heading once (150 degrees off for 6 s), recovers and reaches the goal with a gallop of chaotic
+    legs passes; the same straight to the goal fails on "adjusting", hopping with all legs in one
+    phase on the gallop, and with the legs locked in a cycle on the chaos; the no-feedback control's
+    predicate counts a run that never arrives."""
+    from cmsweep.experiments.claims import misses_goal, reaches_goal_adjusting
+    g, tc, T = insect_goal.goal, insect_goal.tc, 1765
+    cases = {"adjusting": _goal_run(g, tc, T, True, "gallop"), "straight": _goal_run(g, tc, T, False, "gallop"),
+             "hopping": _goal_run(g, tc, T, True, "hop"), "locked": _goal_run(g, tc, T, True, "locked")}
+    got = {name: reaches_goal_adjusting(insect_goal, [run], None) for name, run in cases.items()}
+    assert got["adjusting"][0] == 1.0, got["adjusting"][1]
+    for name, clause in (("straight", "heading lost and recovered 0"), ("hopping", "gallop-like 0"),
+                         ("locked", "free legs chaotic 0")):
+        assert got[name][0] == 0.0 and clause in got[name][1], (name, got[name][1])
+    short = _goal_run(g, tc, 400, False, "gallop")            # 68 s: 3.4 m of the 7.07
+    assert misses_goal(insect_goal, [short], None)[0] == 1.0
+    assert misses_goal(insect_goal, [cases["straight"]], None)[0] == 0.0

@@ -229,15 +229,62 @@ def legs_differentiate(body, runs, baseline):
                          f"{counts})")
 
 
+def _goal_runs(body, runs):
+    """(analyse_goal's columns, the step each run reached the goal or its length (B,), xy, yaw)."""
+    batch = stack_traces(runs)
+    xy = np.asarray(batch.xy, np.float64)
+    yaw = np.zeros(xy.shape[:2]) if batch.yaw is None else np.asarray(batch.yaw, np.float64)
+    g = locomotion.analyse_goal(body.goal, xy, body.tc)
+    end = np.where(np.isfinite(g["goal_reached_s"]), np.round(np.nan_to_num(g["goal_reached_s"]) / body.tc),
+                   xy.shape[1]).astype(int)
+    return g, end, xy, yaw, np.asarray(batch.u_out, np.float64)
+
+
 def reaches_goal(body, runs, baseline):
-    """Fig. 16: within the goal's radius before the run ends."""
-    g = locomotion.analyse_goal(body.goal, np.stack([t.xy for t in runs]), body.tc)
+    """Fig. 16 (the extra two-legged row): within the goal's radius before the run ends."""
+    g, *_ = _goal_runs(body, runs)
     ok = np.isfinite(g["goal_reached_s"])
     med = f", median time {np.median(g['goal_reached_s'][ok]):.0f} s" if ok.any() else ""
     duration = len(runs[0].xy) * body.tc
     return np.mean(ok), (f"within {body.goal.radius} m of the goal in {int(ok.sum())}/{len(runs)} ICs within "
                          f"{duration:.0f} s{med}; median final distance {np.median(g['goal_distance_end']):.2f} m "
                          f"(start 7.07 m), median path efficiency {np.nanmedian(g['path_efficiency']):.2f}")
+
+
+def reaches_goal_adjusting(body, runs, baseline):
+    """Fig. 16, every clause: it reaches the goal; it "lost the direction temporarily" and kept
+    "adjusting": at least one heading loss after it first found the goal direction, every loss
+    recovered (legs.analyse_heading); "gallop-like locomotion" (legs.gallop_like over the 100
+    steps before the goal); the free legs' elements still chaotic then (legs.chaos_persists on
+    the legs not frozen over most of that window, model.goal.frozen_legs)."""
+    from cmsweep.model.goal import frozen_legs
+    n = len(runs)
+    g, end, xy, yaw, u_out = _goal_runs(body, runs)
+    reached = np.isfinite(g["goal_reached_s"])
+    h = legs.analyse_heading(body.goal, xy, body.tc)
+    adjusting = (h["n_heading_losses"] >= 1) & h["recovered"]
+    gallop = legs.gallop_like(u_out, xy, body.tc, legs.leg_azimuth(body), yaw, end)
+    frozen, _ = frozen_legs(body.goal, yaw, xy, np)
+    chaotic = np.zeros(n, bool)
+    for i in range(n):
+        lo = max(0, end[i] - legs.LATE_STEPS)
+        free = np.flatnonzero(frozen[i, lo:end[i]].mean(axis=0) < 0.5)
+        chaotic[i] = len(free) > 0 and legs.chaos_persists(u_out[i:i + 1, :end[i]], legs=free)[0]
+    ok = reached & adjusting & gallop & chaotic
+    med = f", median time {np.median(g['goal_reached_s'][reached]):.0f} s" if reached.any() else ""
+    return np.mean(ok), (f"reaches the goal, losing and recovering its heading, gallop-like, its free legs chaotic in "
+                         f"{int(ok.sum())}/{n} ICs (reaches {int(reached.sum())}{med}; heading lost and recovered "
+                         f"{int(adjusting.sum())}, median losses {np.nanmedian(h['n_heading_losses']):.0f}, median "
+                         f"largest heading error {np.nanmedian(h['max_heading_error_deg']):.0f} deg; gallop-like "
+                         f"{int(gallop.sum())}; free legs chaotic {int(chaotic.sum())})")
+
+
+def misses_goal(body, runs, baseline):
+    """Fig. 16's control: the goal robot without sensor feedback does not reach the goal."""
+    g, *_ = _goal_runs(body, runs)
+    ok = ~np.isfinite(g["goal_reached_s"])
+    return np.mean(ok), (f"does not reach the goal in {int(ok.sum())}/{len(runs)} ICs; median final distance "
+                         f"{np.median(g['goal_distance_end']):.2f} m (start 7.07 m)")
 
 
 def goal_progress(body, runs, baseline):
@@ -283,7 +330,10 @@ CLAIMS = (
     # the paper gives no duration for Fig. 16; 1765 chaos steps = 300 s (7.07 m at the 0.02-0.06 m/s
     # the walkers reach needs 120-350 s)
     Claim("fig16", "Fig. 16", "goal-directed insect, four legs frozen as the paper's: reaches the goal (-5, -5) "
-          "from (0, 0)", "fig16", reaches_goal, steps=1765, nearness=goal_progress),
+          "from (0, 0), losing its direction at times and adjusting, gallop-like, with chaos in the free legs",
+          "fig16", reaches_goal_adjusting, steps=1765, nearness=goal_progress),
+    Claim("fig16_nofb", "Fig. 16", "control: the same goal robot without sensor feedback does not reach the goal",
+          "fig16", misses_goal, eps=0.0, steps=1765),
     Claim("fig16_2legs", "Fig. 16", "goal-directed insect with two legs frozen (not the paper's four): reaches "
           "the goal", "fig16", reaches_goal, model="insect_goal_2legs", steps=1765, nearness=goal_progress),
 )

@@ -212,6 +212,45 @@ def pattern_lock(u_out, tc):
     return np.where(tail[:, -1], first * tc, np.nan)
 
 
+def gallop_like(u_out, xy, tc, azimuth, yaw=None, end=None, steps=LATE_STEPS):
+    """Fig. 16's "gallop-like locomotion", per instance: over the `steps` chaos steps before `end`
+    (B,) (default the run's end), the legs move in two phase groups (the signs of their last change
+    of u_out, legs.pattern_lock's pattern), each of at least two legs, one group ahead of the other
+    along the direction of travel (the mean of cos(leg direction - direction of travel) of one
+    group above 0, of the other below: a front-back lag). (B,) bool; False where the direction of
+    travel is undefined (travel_direction)."""
+    u_out, xy = np.asarray(u_out, np.float64), np.asarray(xy, np.float64)
+    B, T, _ = xy.shape
+    end = np.full(B, T) if end is None else np.asarray(end, int)
+    out = np.zeros(B, bool)
+    for i in range(B):
+        e = int(min(max(end[i], 2), T))
+        lo = max(0, e - steps)
+        heading = travel_direction(xy[i:i + 1, lo:e], tc, None if yaw is None else np.asarray(yaw)[i:i + 1, lo:e], steps)[0]
+        if not np.isfinite(heading):
+            continue
+        way = np.sign(np.where(np.abs(u_out[i, e - 1] - u_out[i, e - 2]) < STILL_CHANGE, 0.0, u_out[i, e - 1] - u_out[i, e - 2]))
+        ahead = np.cos(np.asarray(azimuth) - heading)
+        up, down = way > 0, way < 0
+        if up.sum() >= 2 and down.sum() >= 2:
+            out[i] = ahead[up].mean() * ahead[down].mean() < 0
+    return out
+
+
+def chaos_persists(u_out, periods=(1, 2, 3, 4), tol=1e-3, steps=LATE_STEPS, legs=None):
+    """Per instance (B,) bool: over the last `steps` chaos steps at least one of `legs` (default
+    all) has an output that repeats with none of `periods` (|u_out[t] - u_out[t - k]| <= tol at
+    every step of the window): the elements are still chaotic, not locked into a cycle."""
+    u = np.asarray(u_out, np.float64)[:, -steps:]
+    if legs is not None:
+        u = u[:, :, list(legs)]
+    periodic = np.zeros(u.shape[::2], bool)                                  # (B, N)
+    for k in periods:
+        if u.shape[1] > k:
+            periodic |= (np.abs(u[:, k:] - u[:, :-k]) <= tol).all(axis=1)
+    return ~periodic.all(axis=1)
+
+
 def analyse_legs(xy, u_out, tc, azimuth, bad, yaw=None):
     """COLUMNS for a batch: xy (B, T, 2), u_out (B, T, N), azimuth (N,) in the torso frame,
     bad (B,) diverged, yaw (B, T) the torso's heading or None (then assumed 0: module docstring)."""

@@ -56,14 +56,20 @@ def commands(goal, qpos, xy, xp):
     The goal direction is taken in the torso frame; the weight goes to the opposite azimuth, the
     servo target chosen nearest the hinge's current angle (the hinge turns without limit)."""
     heading = yaw(qpos[..., goal.torso_qpos + 3: goal.torso_qpos + 7], xp)
-    to_goal = xp.arctan2(goal.xy[1] - xy[..., 1], goal.xy[0] - xy[..., 0]) - heading
+    lock, to_goal = frozen_legs(goal, heading, xy, xp)
     hinge = qpos[..., goal.hinge_qpos]
     target = hinge + _wrap(to_goal + math.pi - hinge, xp)
+    return target, lock.astype(qpos.dtype)
+
+
+def frozen_legs(goal, heading, xy, xp):
+    """(frozen (..., N) bool: the goal.n_frozen legs that FREEZE_KEY picks, the goal direction in
+    the torso frame (...)) for a torso of heading `heading` (...) at xy (..., 2)."""
+    to_goal = xp.arctan2(goal.xy[1] - xy[..., 1], goal.xy[0] - xy[..., 0]) - heading
     toward = xp.cos(xp.asarray(goal.leg_azimuth) - to_goal[..., None])
     key = FREEZE_KEY[goal.freeze](toward, xp)
     rank = xp.argsort(xp.argsort(key, axis=-1), axis=-1)
-    lock = (rank < goal.n_frozen).astype(qpos.dtype)
-    return target, lock
+    return rank < goal.n_frozen, to_goal
 
 
 def distance_to_goal(goal, xy):

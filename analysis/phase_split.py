@@ -1,0 +1,79 @@
+"""The insect without feedback at a below 1.544: each leg alternates between the two bands of the
+logistic map's attractor in the phase its initial condition gave it, so the legs fall into two
+phase groups, and an unequal split drives the disc like a vibration conveyor. Speed against the
+split, per IC:
+
+    python -m analysis.phase_split --claim insect_nofb --seeds 0:32 --out analysis/phase_split
+
+For each run of the claim (its preset, a and steps; `mujoco` backend, MuJoCo C float64): the two
+phase groups from the signs of the legs' last change of u_out (measures.legs.pattern_lock's
+pattern; legs.pattern_lock_s tells whether it ever changed), their sizes, the imbalance
+|n_up - n_down|, whether the minority group is one contiguous arc of the rim, and the net speed
+over the second half of the run (measures.locomotion). Writes OUT/phase_split.csv and
+OUT/phase_split.md (speed by imbalance).
+"""
+
+import argparse
+import pathlib
+
+import numpy as np
+import pandas as pd
+
+from cmsweep.cli.arguments import parse_seeds
+
+
+def contiguous(mask):
+    """Whether the True legs of a ring (N,) form one arc (no True: False)."""
+    m = np.asarray(mask, bool)
+    if not m.any() or m.all():
+        return bool(m.all())
+    return int(np.sum(m & ~np.roll(m, 1))) == 1          # one start of a run of True on the ring
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--claim", default="insect_nofb")
+    p.add_argument("--seeds", default="0:32")
+    p.add_argument("--out", default="analysis/phase_split")
+    args = p.parse_args()
+    from cmsweep.experiments.claims import CLAIMS
+    from cmsweep.experiments.evaluate import evaluate
+    from cmsweep.measures import legs, locomotion
+    from cmsweep.model.body import load_body
+    from cmsweep.model.trace import stack_traces
+
+    claim = next(c for c in CLAIMS if c.key == args.claim)
+    seeds = parse_seeds(args.seeds)
+    judged = evaluate([claim], [{}], seeds, "mujoco", keep_runs=True)[0][claim.key]
+    e = claim.experiment()
+    body = load_body(e.model)
+    batch = stack_traces(judged.runs)
+    u = np.asarray(batch.u_out, np.float64)
+    loc = locomotion.analyse_locomotion(batch.xy, u, body.tc, np.asarray(batch.diverged, bool))
+    lock = legs.pattern_lock(u, body.tc)
+    rows = []
+    for i, seed in enumerate(seeds):
+        way = np.sign(u[i, -1] - u[i, -2])
+        up = way > 0
+        minority = up if up.sum() <= (~up).sum() else ~up
+        rows.append({"seed": seed, "a": e.a, "n_up": int(up.sum()), "n_down": int((~up).sum()),
+                     "imbalance": int(abs(up.sum() - (~up).sum())), "minority_contiguous": contiguous(minority),
+                     "pattern_lock_s": float(lock[i]), "speed": float(loc["speed"][i])})
+    table = pd.DataFrame(rows)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    table.to_csv(out / "phase_split.csv", index=False)
+    lines = [f"# Speed against the legs' phase split: {claim.key}, a = {e.a} (`python -m analysis.phase_split "
+             f"--claim {claim.key} --seeds {args.seeds}`, `mujoco` backend)", "",
+             f"Pattern never changed (pattern_lock_s 0) in {int((table['pattern_lock_s'] == 0).sum())}/{len(table)} runs.", "",
+             "| imbalance \\|n_up - n_down\\| | runs | minority one arc | median speed (m/s) | max speed (m/s) |",
+             "|---|---|---|---|---|"]
+    for k, g in table.groupby("imbalance"):
+        lines.append(f"| {k} | {len(g)} | {int(g['minority_contiguous'].sum())} | {g['speed'].median():.3f} | "
+                     f"{g['speed'].max():.3f} |")
+    (out / "phase_split.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
