@@ -43,7 +43,7 @@ from cmsweep.model.trace import Trace
 TANGENT_SKIP = 10
 # The twin trajectory's distance from the main one in the state (qpos, qvel, act, u), float64,
 # renormalised back to it after every chaos step.
-TWIN_DISTANCE = 1e-8
+FLOAT64_TWIN_DISTANCE = 1e-8
 
 
 # Rules that, with Setup.reading = "older", take the previous step's reading: eqs (4) and (6)
@@ -115,7 +115,7 @@ def columns(params_list, repeat=1):
 
 def run_lanes(phys, body, setup, params_list, tangent=False):
     """The closed loop of a NumPy adapter for every instance of params_list at once. With
-    tangent=True every instance gets a twin lane TWIN_DISTANCE away in one random direction (fixed
+    tangent=True every instance gets a twin lane FLOAT64_TWIN_DISTANCE away in one random direction (fixed
     seed), renormalised after every chaos step: the mean log stretch from step TANGENT_SKIP on is
     the finite-difference Benettin estimate of the whole system's maximal exponent, an
     independent check of the MJX path's jvp exponent. With reading "older" the previous reading
@@ -132,7 +132,7 @@ def run_lanes(phys, body, setup, params_list, tangent=False):
         # one direction for every instance (fixed seed), as the jvp path's: an instance's exponent
         # must not depend on where it sits in a batch or chunk
         v = np.random.default_rng(0).normal(size=(1, phys.physical(state).shape[1] + width)).repeat(n, axis=0)
-        v *= TWIN_DISTANCE / np.linalg.norm(v, axis=1, keepdims=True)
+        v *= FLOAT64_TWIN_DISTANCE / np.linalg.norm(v, axis=1, keepdims=True)
         state = phys.set_twins(state, n, v[:, :-width])
         u = np.concatenate([u, u + v[:, -width:][:, :N]])
         logs = []
@@ -156,8 +156,8 @@ def run_lanes(phys, body, setup, params_list, tangent=False):
             dz = np.concatenate([z[n:] - z[:n], elements[n:] - elements[:n]], axis=1)
             dist = np.linalg.norm(dz, axis=1)
             with np.errstate(divide="ignore", invalid="ignore"):
-                logs.append(np.log(dist / TWIN_DISTANCE))
-            dz *= (TWIN_DISTANCE / np.maximum(dist, 1e-300))[:, None]
+                logs.append(np.log(dist / FLOAT64_TWIN_DISTANCE))
+            dz *= (FLOAT64_TWIN_DISTANCE / np.maximum(dist, 1e-300))[:, None]
             state = phys.set_twins(state, n, dz[:, :-width])
             elements[n:] = elements[:n] + dz[:, -width:]
             if older:

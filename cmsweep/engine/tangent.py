@@ -18,7 +18,7 @@ Away from these switching sets, which a trajectory crosses at isolated instants,
 is exact.
 
 `twin` estimates the same exponent without derivatives (for MuJoCo Warp, which has none): a
-second trajectory TWIN_DISTANCE away along the same fixed direction, renormalised back after every
+second trajectory FLOAT32_TWIN_DISTANCE away along the same fixed direction, renormalised back after every
 step, the finite-difference form of Benettin's method that engine.loop runs on the NumPy backends.
 """
 
@@ -64,11 +64,11 @@ def benettin(chaos_map, aux0, z0, n_steps, skip, seed=0):
 # backends' float64 twin uses 1e-8). Measured on the walking insect through MuJoCo Warp (8 ICs,
 # 120 chaos steps; MuJoCo C's float64 twin: mean 0.555): 1e-5 gave 0.98 (the solver's float32
 # residuals, not the dynamics, set the stretch), 1e-4 0.572, 1e-3 0.588.
-TWIN_DISTANCE = 1e-4
+FLOAT32_TWIN_DISTANCE = 1e-4
 FLOOR = 1e-3          # the smallest stretch a float32 twin resolves at that distance (~6e-8 / 1e-4)
 
 
-def twin(chaos_map, aux0, z0, n_steps, skip, seed=0, distance=TWIN_DISTANCE):
+def twin(chaos_map, aux0, z0, n_steps, skip, seed=0, distance=FLOAT32_TWIN_DISTANCE):
     """Maximal exponent of z -> chaos_map(aux, z) = (z', (aux', record)) from a twin trajectory
     (the module docstring), the same signature and return as `benettin`: (lambda, final aux of
     the main trajectory, its stacked records)."""
