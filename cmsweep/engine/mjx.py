@@ -207,72 +207,18 @@ def rollout_one(body, setup, tangent, mx, params, varied=None, changed=(), impl=
 
 
 
-def step_map_jacobian(body, setup, params_list, z, k=1):
-    """The chaos-step map of engine.step_map on MJX: F^k at states z (n, dim), in step_map's
-    layout (dq, qvel, act, u[, s]; autonomous: every step at time 0 with the solver cold), and
-    its Jacobian by forward-mode autodiff (jax.jacfwd: one jvp per coordinate, all of them and
-    all instances one batch), float32. Returns (J (n, dim, dim), F^k(z) (n, dim)) as float64
-    NumPy. The positions must be a vector space (nq == nv: hinges and slides), so that dq is
-    qpos - qpos0; bodies with ball or free joints take the central differences of
-    measures.stability."""
-    from cmsweep.engine.step_map import Layout
-    from cmsweep.model.params import stack
-    m = body.mj_model
-    if m.nq != m.nv:
-        raise InputError(f"the jvp Jacobian needs a body of hinge and slide joints; {body.name} has ball or "
-                         f"free joints: use the central differences (--jacobian fd)")
-    layout = Layout(m.nv, m.na, body.n_elements, setup.reading == "older")
-    z = np.asarray(z, np.float32)
-    if z.shape != (len(params_list), layout.dim):
-        raise InputError(f"states of shape {z.shape}; expected ({len(params_list)}, {layout.dim})")
-    keys = body_fields.keys(body, params_list)
-    changed, varied = variation(body, setup.sensor, keys) if any(keys) else ((), ((), None))
-    fn = _step_map_jacobian(body, setup, k, layout, changed)
-    J, fz = fn(mjx.put_model(m), jax.tree_util.tree_map(np.asarray, stack(params_list)),
-               jax.tree_util.tree_map(np.asarray, varied), z)
-    return np.asarray(J, np.float64), np.asarray(fz, np.float64)
-
-
-@functools.lru_cache(maxsize=None)
-def _step_map_jacobian(body, setup, k, layout, changed):
-    older = layout.older
-    parts = [layout.part(name) for name in ("dq", "qvel", "act", "u", "s")]
-
-    def one(mx, params, varied, z):
-        leaves, norm = varied
-        mx = with_leaves(mx, changed, leaves)
-        phys = MjxPhysics(mx, body, norm)
-        d0 = initial_data(mx, Impl(), body.mj_model)
-
-        def F(z):
-            for _ in range(k):
-                dq, qvel, act, u, s = (z[p] for p in parts)
-                d = d0.replace(qpos=d0.qpos + dq, qvel=qvel, act=act)    # d0: time 0, cold solver
-                d, u, rec = chaos_step(phys, body, setup, params, d, u, s if older else None)
-                z = jnp.concatenate([d.qpos - d0.qpos, d.qvel, d.act, u] + ([rec.s] if older else []))
-            return z
-
-        return jax.jacfwd(F)(z), F(z)
-
-    batched = jax.vmap(one, in_axes=(None, 0, 0, 0))
-
-    def run(mx, batch, varied, z):
-        with jax.default_matmul_precision("highest"):     # as _compiled: no TF32 on GPUs
-            return batched(mx, batch, varied, z)
-
-    return jax.jit(run)
-
 @functools.lru_cache(maxsize=None)
 def _compiled(body, setup, tangent, changed=(), impl=Impl()):
     one = functools.partial(rollout_one, body, setup, tangent, changed=changed, impl=impl)
-    batched = jax.vmap(one, in_axes=(None, 0, 0))
+    return full_precision_jit(jax.vmap(one, in_axes=(None, 0, 0)))
 
-    def run(mx, batch, varied):
-        # full float32 matrix products: on GPUs JAX's default lets XLA use TF32 (10-bit mantissa),
-        # which put one chaos step of MJX 1.8e-4 away from MuJoCo C on an H100
+
+def full_precision_jit(fn):
+    """jit of fn with full float32 matrix products: on GPUs JAX's default lets XLA use TF32 (10-bit
+    mantissa), which put one chaos step of MJX 1.8e-4 away from MuJoCo C on an H100."""
+    def run(*args):
         with jax.default_matmul_precision("highest"):
-            return batched(mx, batch, varied)
-
+            return fn(*args)
     return jax.jit(run)
 
 
@@ -447,3 +393,57 @@ def _memory_bytes(exe):
         return float(m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes)
     except Exception:                  # backends without memory analysis
         return float("nan")
+
+
+# The chaos-step map of engine.step_map, differentiated (`stability --jacobian jvp`,
+# experiments.stability): the same state layout and autonomous step that MuJoCo C runs there,
+# on this module's physics adapter and per-instance models.
+
+def step_map_jacobian(body, setup, params_list, z, k=1):
+    """The chaos-step map of engine.step_map on MJX: F^k at states z (n, dim), in step_map's
+    layout (dq, qvel, act, u[, s]; autonomous: every step at time 0 with the solver cold), and
+    its Jacobian by forward-mode autodiff (jax.jacfwd: one jvp per coordinate, all of them and
+    all instances one batch), float32. Returns (J (n, dim, dim), F^k(z) (n, dim)) as float64
+    NumPy. The positions must be a vector space (nq == nv: hinges and slides), so that dq is
+    qpos - qpos0; bodies with ball or free joints take the central differences of
+    measures.stability."""
+    from cmsweep.engine.step_map import Layout
+    from cmsweep.model.params import stack
+    m = body.mj_model
+    if m.nq != m.nv:
+        raise InputError(f"the jvp Jacobian needs a body of hinge and slide joints; {body.name} has ball or "
+                         f"free joints: use the central differences (--jacobian fd)")
+    layout = Layout(m.nv, m.na, body.n_elements, setup.reading == "older")
+    z = np.asarray(z, np.float32)
+    if z.shape != (len(params_list), layout.dim):
+        raise InputError(f"states of shape {z.shape}; expected ({len(params_list)}, {layout.dim})")
+    keys = body_fields.keys(body, params_list)
+    changed, varied = variation(body, setup.sensor, keys) if any(keys) else ((), ((), None))
+    fn = _step_map_jacobian(body, setup, k, layout, changed)
+    J, fz = fn(mjx.put_model(m), jax.tree_util.tree_map(np.asarray, stack(params_list)),
+               jax.tree_util.tree_map(np.asarray, varied), z)
+    return np.asarray(J, np.float64), np.asarray(fz, np.float64)
+
+
+@functools.lru_cache(maxsize=None)
+def _step_map_jacobian(body, setup, k, layout, changed):
+    older = layout.older
+    parts = [layout.part(name) for name in ("dq", "qvel", "act", "u", "s")]
+
+    def one(mx, params, varied, z):
+        leaves, norm = varied
+        mx = with_leaves(mx, changed, leaves)
+        phys = MjxPhysics(mx, body, norm)
+        d0 = initial_data(mx, Impl(), body.mj_model)
+
+        def F(z):
+            for _ in range(k):
+                dq, qvel, act, u, s = (z[p] for p in parts)
+                d = d0.replace(qpos=d0.qpos + dq, qvel=qvel, act=act)    # d0: time 0, cold solver
+                d, u, rec = chaos_step(phys, body, setup, params, d, u, s if older else None)
+                z = jnp.concatenate([d.qpos - d0.qpos, d.qvel, d.act, u] + ([rec.s] if older else []))
+            return z
+
+        return jax.jacfwd(F)(z), F(z)
+
+    return full_precision_jit(jax.vmap(one, in_axes=(None, 0, 0, 0)))
