@@ -47,6 +47,11 @@ a call stopped at its limit still returns what finished. Items:
              choice in its own CMSWEEP_FASTEST file; then warp with the twin exponent at 26,010
   gridwarp   the full Fig. 7 grid (sweeps/fig7_full.toml, --no-explore) on --backend warp and then
              on mjx, each in its own process: whole-job split, and how far the two tables agree
+  searchgen  one muscle-joint search generation (sweeps/search/muscle_joint.toml's claims, the
+             first generation's candidates, SEARCH_POPULATION x 8 ICs) on mjx, stage by stage:
+             each setup group's simulate (batch, padded size, steps, seconds) twice, cold (with its
+             compile) and warm; the claims' predicates; the rest-state Newton per claim on the
+             host's MuJoCo C (the search's multiplier tie-break)
   multigpu   `cmsweep bench` (rollouts at 4096, 26,010 and 26,010 per GPU; the insect) and
              the full Fig. 7 grid on all local GPUs, then the same on the first of them
              (CUDA_VISIBLE_DEVICES), each in its own process: speed-ups, and how far the tables
@@ -82,9 +87,10 @@ from cmsweep.reports import bench  # noqa: E402
 from cmsweep.reports.bench import bench_lyap, bench_numpy, bench_rollout, format_table  # noqa: E402
 
 ITEMS = ("grid", "lyap", "mujoco", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost",
-         "tuning", "multiproc", "multigpu", "profile", "mjwarp", "gridwarp")
+         "tuning", "multiproc", "multigpu", "profile", "mjwarp", "gridwarp", "searchgen")
 PROFILE_STEPS = 12     # chaos steps of the profiled chunk (cost is linear in them; > TANGENT_SKIP)
 SEARCH_BATCH = 2816    # a muscle-joint search generation: 32 candidates x 8 ICs x 11 runs
+SEARCH_POPULATION = 256   # searchgen's generation: the GPU search's population
 
 # (label, XLA_FLAGS, sparse Jacobian, preset). MJX's 'auto' Jacobian is dense below nv = 60 (the
 # muscle joint has nv = 1), so "default" is the dense one. Command buffers (CUDA graphs) replay a
@@ -306,6 +312,11 @@ def main():
         res["compare"] = compare_grids(f"{base}/warp", f"{base}/mjx")
         print("GRIDWARP", json.dumps(res, default=float), flush=True)
 
+    def searchgen():
+        notes["searchgen"] = search_generation_stages(4 if small else SEARCH_POPULATION, 2 if small else 8,
+                                                      steps=200 if small else None)
+
+    item("searchgen", 60, searchgen)
     item("grid", 120, grid)
     item("lyap", 30, lambda: bench_lyap([64] if small else [8192, 32768, 65536]))
     item("mujoco", 40, lambda: bench_numpy("mujoco", 16 if small else 4096, steps))
@@ -325,6 +336,56 @@ def main():
     item("mjwarp", 150, mjwarp)
     item("gridwarp", 150, gridwarp)
     print("DONE", f"{time.time() - T0:.0f} s", json.dumps(notes, default=float), flush=True)
+
+
+def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
+    """searchgen: where one search generation's time goes (module docstring). steps, if given,
+    shortens every claim's runs (a CPU check of the script)."""
+    import dataclasses
+    from cmsweep.experiments import evaluate as ev
+    from cmsweep.experiments import search as se
+    from cmsweep.experiments.claims import CLAIMS
+    from cmsweep.experiments.space import load_space
+    from cmsweep.experiments.stability import claim_rest_rows
+    space = load_space("sweeps/search/muscle_joint.toml")
+    claims = [c for c in CLAIMS if c.key in space.claims]
+    if steps:
+        claims = [dataclasses.replace(c, steps=steps) for c in claims]
+    opt = se.make_optimiser(space, population, 0)
+    opt.reseed_rng(0)
+    cands = [space.decode(x, c) for x, c in (se._ask(opt, space) for _ in range(population))]
+    calls, real = [], ev.simulate
+
+    def timed(body, setup, params, backend, **kw):
+        t = time.time()
+        trace = real(body, setup, params, backend, **kw)
+        jax.block_until_ready(trace.xy) if hasattr(trace.xy, "block_until_ready") else None
+        calls.append({"model": setup.model, "rule": setup.rule, "reading": setup.reading, "steps": setup.n_steps,
+                      "batch": len(params), "pad_to": kw.get("pad_to"), "s": time.time() - t})
+        return trace
+
+    ev.simulate = timed
+    res = {"population": population, "seeds": n_seeds, "claims": len(claims)}
+    try:
+        for tag in ("cold", "warm"):
+            calls.clear()
+            t = time.time()
+            ev.evaluate(claims, cands, range(1000, 1000 + n_seeds), backend)
+            total = time.time() - t
+            res[tag] = {"total_s": total, "simulate_s": sum(c["s"] for c in calls),
+                        "predicates_and_host_s": total - sum(c["s"] for c in calls), "calls": list(calls)}
+            print("SEARCHGEN", tag, json.dumps(res[tag], default=str), flush=True)
+    finally:
+        ev.simulate = real
+    newton = {}
+    for c in claims:
+        t = time.time()
+        rows = claim_rest_rows(c, cands)
+        newton[c.key] = {"s": time.time() - t, "rows": sum(r is not None for r in rows)}
+        print("SEARCHGEN newton", c.key, newton[c.key], flush=True)
+    res["rest_newton"] = newton
+    res["rest_newton_s"] = sum(v["s"] for v in newton.values())
+    return res
 
 
 def compare_grids(dir_a, dir_b):
