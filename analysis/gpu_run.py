@@ -362,6 +362,7 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
         jax.block_until_ready(trace.xy) if hasattr(trace.xy, "block_until_ready") else None
         calls.append({"model": setup.model, "rule": setup.rule, "reading": setup.reading, "steps": setup.n_steps,
                       "batch": len(params), "pad_to": kw.get("pad_to"), "s": time.time() - t})
+        print("SEARCHGEN call", json.dumps(calls[-1]), flush=True)     # as it goes: a cut call keeps these
         return trace
 
     ev.simulate = timed
