@@ -12,7 +12,7 @@ import pytest
 
 from cmsweep.model.body import load_body
 from cmsweep.experiments.claims import CLAIMS
-from cmsweep.experiments.evaluate import configure, split_key
+from cmsweep.experiments.evaluate import configure, padded_size, split_key
 
 
 def test_candidate_keys_reach_their_claim_only():
@@ -109,6 +109,10 @@ def test_a_candidate_is_judged_the_same_alone_or_in_a_generation():
     chosen = {f"body.{k}": v for k, v in load_body("muscle_joint").chosen}      # its description's choices
     same = evaluate(claims, [chosen | {"reading": "same"}], [3, 4], "mujoco")[0]
     assert {k: j.measured for k, j in committed.items()} == {k: j.measured for k, j in same.items()}
+
+
+def test_a_setup_group_is_padded_to_its_own_power_of_two():
+    assert [padded_size(n) for n in (1, 2, 3, 480, 1024, 1025, 3216)] == [1, 2, 4, 512, 1024, 2048, 4096]
 
 
 def test_a_tc_choice_keeps_whole_physics_steps_and_the_claims_duration():

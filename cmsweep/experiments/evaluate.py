@@ -66,6 +66,15 @@ def _with_body(params, body):
     return dataclasses.replace(params, body=body) if body else params
 
 
+def padded_size(n):
+    """The batch a setup group of n runs is padded to on a JAX backend: the next power of two, so
+    that generations whose groups split differently (by reading, rule or Tc) reuse a few compiled
+    shapes per setup, and padding never costs more than the group's own work (one size for all
+    groups, the largest group's, would run 98,304 instances for the 22,528 runs of a muscle-joint
+    generation of 256 candidates)."""
+    return 1 << max(n - 1, 0).bit_length()
+
+
 @dataclasses.dataclass(frozen=True)
 class Judged:
     share: float
@@ -92,13 +101,11 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False):
                 n = load_body(setup.model, setup.tc).n_elements
                 groups.setdefault(setup, []).append(
                     (ci, role, k, [_with_body(e.params(s, n), body_values) for s in seeds]))
-    # mjx: every batch padded to one size, a power of two, so that generations whose groups split
-    # differently (by reading, rule or Tc) reuse a few compiled shapes
-    pad = 1 << (max(len(items) for items in groups.values()) * len(seeds) - 1).bit_length() if backend in JAX_BACKENDS else None
     runs = {}
     for setup, items in groups.items():
         body = load_body(setup.model, setup.tc)
-        trace = simulate(body, setup, [p for *_, plist in items for p in plist], backend, pad_to=pad)
+        plist = [p for *_, plist in items for p in plist]
+        trace = simulate(body, setup, plist, backend, pad_to=padded_size(len(plist)) if backend in JAX_BACKENDS else None)
         for j, (ci, role, k, _) in enumerate(items):
             runs[ci, role, k] = [unstack_trace(trace, j * len(seeds) + i) for i in range(len(seeds))]
     out = []
