@@ -193,7 +193,39 @@ def test_a_claims_rest_state_is_the_stability_of_its_setup(tmp_path):
     assert fig5["mode"] == "swing" and fig5["multiplier"][0] < -1
     fig9 = claim_rest_row(claims["fig9_1.3"])
     assert fig9["stable"] and fig9["mode"] == "none" and fig9["a"] == 1.3
-    assert claim_rest_row(claims["insect_nofb"]) is None
+    assert claim_rest_row(claims["fig16"]) is None          # the goal robot steers: no rest state
+
+
+def test_the_insect_standing_on_the_floor():
+    """The free robot's rest state, read in its own frame (engine.step_map): moved along the floor
+    and turned about the vertical it maps to the same state; without feedback its leading
+    multipliers are the free logistic map's, f'(u*) = -(sqrt(1 + 4a) - 1), one per element; with
+    Fig. 14's Type-C feedback it is stable, led by the feet's slow creep (real, just below 1)."""
+    import mujoco
+    from cmsweep.experiments.claims import CLAIMS
+    from cmsweep.experiments.stability import claim_rest_row, rest_fixed_point
+    from cmsweep.experiments.evaluate import configure
+    from cmsweep.model.body import load_body
+    claims = {c.key: c for c in CLAIMS}
+    e, setup, _ = configure(claims["fig14"], {})
+    body = load_body(setup.model, setup.tc)
+    F, fp = rest_fixed_point(body, setup, [e.params(0, body.n_elements)])
+    assert fp.converged[0]
+    z = fp.z[0]
+    q = F.qpos(z[None])[0]
+    moved = q.copy()
+    moved[:2] += (0.7, -0.4)                                  # along the floor, then turned by 1 rad
+    turn = np.array([np.cos(0.5), 0.0, 0.0, np.sin(0.5)])
+    mujoco.mju_mulQuat(moved[3:7], turn, q[3:7].copy())
+    zm = z.copy()
+    mujoco.mj_differentiatePos(body.mj_model, zm[F.layout.part("dq")], 1.0, F.qpos0, moved)
+    one, other = F(np.stack([z, zm])[:, None])[:, 0]
+    assert np.abs(zm - z).max() > 0.5 and np.abs(one - other).max() < 1e-9
+    row = claim_rest_row(claims["fig14"])
+    assert row["stable"] and row["mode"] == "none" and 0.9 < row["multiplier"][0] < 1.0
+    nofb = claim_rest_row(claims["insect_nofb"])
+    a = nofb["a"]
+    assert nofb["multiplier"][0] == pytest.approx(-(np.sqrt(1 + 4 * a) - 1), rel=1e-4) and nofb["mode"] == "swing"
 
 
 def test_the_search_breaks_ties_by_the_rest_states_multipliers():

@@ -11,6 +11,14 @@ float64 vector:
   u     (N)   the elements' states
   s     (N)   with Setup.reading = "older" only: the previous step's reading, which drives the next
               update (rules A and C)
+A body that moves freely on the floor (its tree hangs from a free joint: the insect) has three
+neutral directions: moved along the floor or turned about the vertical it behaves the same. F
+reads such a state in the robot's own frame (its free joint's x, y and heading set back to the
+reference pose's, the linear velocity turned with it), so that a standing robot is a fixed point
+and a gait that walks on is a periodic orbit; those three coordinates read 0 after every step,
+and their multipliers are 0 instead of the neutral 1. A body with a goal is not invariant (its
+controller steers by position and heading) and keeps the world frame.
+
 The map is autonomous: each step starts at time 0 with the solver cold (the state MuJoCo C's
 rollout carries has no warm start), so scripted events (the obstacle of Fig. 12) never fire: F is
 the body before them. A goal controller, where the body has one, acts as in every run (it reads
@@ -29,6 +37,7 @@ import numpy as np
 from cmsweep.engine.loop import chaos_step, columns
 from cmsweep.engine.mujoco_batch import BatchPhysics, setup_quantities
 from cmsweep.model import body_fields
+from cmsweep.model.body import free_root
 from cmsweep.model.interface import motor_command
 
 
@@ -69,6 +78,7 @@ class StepMap:
         m = body.mj_model
         self.layout = Layout(m.nv, m.na, body.n_elements, setup.reading == "older")
         self.qpos0 = m.qpos0.copy()
+        self.own_frame = free_root(body) if body.goal is None else None     # (qpos adr, dof adr) or None
 
     @property
     def n(self):
@@ -122,6 +132,29 @@ class StepMap:
             phys.close()
         return np.array(states), np.array(xys)
 
+    def held(self, z, steps):
+        """States (blocks, n, dim) after `steps` chaos periods of physics with every lane's command
+        held at the one its u gives (u and the readings unchanged): a body let settle under the
+        rest command before Newton polishes the fixed point (a robot on the floor creeps to rest
+        over tens of seconds)."""
+        z = np.asarray(z, np.float64)
+        blocks, n, dim = z.shape
+        phys = BatchPhysics(self.body, self.nthread, setup_quantities(self.body, self.setup), self.keys)
+        L = self.layout
+        try:
+            state = phys.initial_state(blocks * n)
+            flat = z.reshape(blocks * n, dim)
+            self._place(phys, state, flat)
+            g = columns(self.params_list, blocks).gains
+            command = np.clip(motor_command(flat[:, L.part("u")], g), self.body.ctrl_low, self.body.ctrl_high)
+            for _ in range(steps):
+                state.x[:, 0] = 0.0
+                state, _ = phys.hold(state, command)
+            s_prev = flat[:, L.part("s")] if L.older else None
+            return self._read(phys, state, flat[:, L.part("u")], s_prev).reshape(blocks, n, dim)
+        finally:
+            phys.close()
+
     def _place(self, phys, state, flat):
         """Lanes' MuJoCo states from state vectors, with the readings of that instant (the global
         variable the step begins from)."""
@@ -142,6 +175,8 @@ class StepMap:
         x = state.x[:, phys.phys]
         qpos, qvel, act = x[:, : phys.model.nq], x[:, phys.model.nq: phys.model.nq + L.nv], x[:, phys.model.nq + L.nv:]
         out = np.empty((len(x), L.dim))
+        if self.own_frame is not None:
+            qpos, qvel = self._in_own_frame(qpos, qvel)
         for i, model in enumerate(phys.models):
             dq = np.zeros(L.nv)
             mujoco.mj_differentiatePos(model, dq, 1.0, self.qpos0, qpos[i])
@@ -150,6 +185,22 @@ class StepMap:
         if L.older:
             out[:, L.part("s")] = s_prev
         return out
+
+    def _in_own_frame(self, qpos, qvel):
+        """Positions and velocities (lanes, nq / nv) moved back along the floor and turned about the
+        vertical to the reference pose's x, y and heading (module docstring)."""
+        qa, da = self.own_frame
+        qpos, qvel = qpos.copy(), qvel.copy()
+        turn = heading(self.qpos0[qa + 3: qa + 7]) - heading(qpos[:, qa + 3: qa + 7])      # (lanes,)
+        c, s = np.cos(turn), np.sin(turn)
+        qpos[:, qa: qa + 2] = self.qpos0[qa: qa + 2]
+        w, z = np.cos(turn / 2), np.sin(turn / 2)          # q_turn = (w, 0, 0, z) about the world's z
+        q = qpos[:, qa + 3: qa + 7]
+        qpos[:, qa + 3: qa + 7] = np.stack([w * q[:, 0] - z * q[:, 3], w * q[:, 1] - z * q[:, 2],
+                                            w * q[:, 2] + z * q[:, 1], w * q[:, 3] + z * q[:, 0]], axis=1)
+        vx, vy = qvel[:, da].copy(), qvel[:, da + 1].copy()      # a free joint's linear velocity: world frame
+        qvel[:, da], qvel[:, da + 1] = c * vx - s * vy, s * vx + c * vy
+        return qpos, qvel
 
     def qpos(self, z):
         """Positions (…, nq) of states (…, dim)."""
@@ -163,4 +214,11 @@ class StepMap:
         return out.reshape(z.shape[:-1] + (self.body.mj_model.nq,))
 
 
-__all__ = ["Layout", "StepMap"]
+def heading(quat):
+    """Heading (rad) of orientations (..., 4), MuJoCo's (w, x, y, z): the angle of the body's x
+    axis about the world's z."""
+    w, x, y, z = np.moveaxis(np.asarray(quat), -1, 0)
+    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+__all__ = ["Layout", "StepMap", "heading"]

@@ -21,12 +21,22 @@ import numpy as np
 from cmsweep.engine.step_map import StepMap
 from cmsweep.errors import InputError
 from cmsweep.measures import stability as st
-from cmsweep.measures.table import is_mobile
 from cmsweep.model.body import load_body
 
 SETTLE = 300            # chaos steps of the run before its orbit is sought (Fig. 7's runs are 310)
+# a robot free on the floor stands this many chaos periods under its rest command before Newton
+# (60 s at the insect's 0.17 s: its legs' splay creeps to rest with a time constant of about 15 s)
+SETTLE_FREE = 353
+FREE_NEWTON_TOL = 1e-9  # relative residual of a fixed point with contacts (MuJoCo's solver stops at 1e-8)
 MAX_PERIOD = 16
 ORBIT_SAMPLES = st.ORBIT_SAMPLES
+
+
+def has_rest_frame(body):
+    """Whether the body's states can rest: fixed to the ground, or free on the floor with nothing
+    that depends on where it stands or faces (engine.step_map reads those in the robot's own
+    frame); a goal-directed robot steers by both."""
+    return body.goal is None
 
 
 def bend_angles(body, qpos):
@@ -98,9 +108,13 @@ def rest_fixed_point(body, setup, params_list, nthread=None, jacobian="fd"):
     a = np.array([p.a for p in params_list])
     ustar = (-1 + np.sqrt(1 + 4 * a)) / (2 * a)
     z0 = F.rest(np.repeat(ustar[:, None], body.n_elements, axis=1))
+    tol = st.NEWTON_TOL
+    if F.own_frame is not None:              # a robot on the floor: let it stand first; its contacts'
+        z0 = F.held(z0[None], SETTLE_FREE)[0]    # solver (tolerance 1e-8) sets the map's precision
+        tol = FREE_NEWTON_TOL
     if F.layout.older:
         z0 = F(z0[None])[0]                  # the rest reading becomes the earlier reading
-    return F, st.newton(F, z0, derivative=derivative(F, jacobian))
+    return F, st.newton(F, z0, tol=tol, derivative=derivative(F, jacobian))
 
 
 def analyse_sweep(sweep, orbits=True, settle=SETTLE, max_period=MAX_PERIOD, nthread=None, jacobian="fd"):
@@ -108,9 +122,9 @@ def analyse_sweep(sweep, orbits=True, settle=SETTLE, max_period=MAX_PERIOD, nthr
     samples of its run, (cells, ORBIT_SAMPLES, 2) (NaN without orbits); the multipliers from the
     Jacobian `jacobian` (derivative)."""
     body = load_body(sweep.setup.model, sweep.setup.tc)
-    if is_mobile(body):
-        raise InputError(f"stability: {body.name} moves freely on the floor (its translations are neutral); "
-                         f"the command is for bodies fixed to the ground")
+    if not has_rest_frame(body):
+        raise InputError(f"stability: {body.name} steers toward a goal (its position and heading matter), so "
+                         f"it has no rest state; the command takes bodies fixed to the ground or free on it")
     cells = sweep.cells()
     plist = [sweep.instance(c, 0, body.n_elements) for c in range(len(cells))]
     F, rest = rest_fixed_point(body, sweep.setup, plist, nthread, jacobian)
@@ -141,10 +155,10 @@ def analyse_sweep(sweep, orbits=True, settle=SETTLE, max_period=MAX_PERIOD, nthr
 def claim_rest_rows(claim, candidates, jacobian="fd"):
     """The rest state's row under a claim's setup for each candidate (experiments.evaluate.configure:
     its rule, sensor, gains, a, eps and body, with a search candidate's choices; {} for the
-    committed model), all candidates of one setup one batch; None for each where the body moves
-    freely. Where the claim needs motion, a stable rest state (`stable`, mode "none") means runs
+    committed model), all candidates of one setup one batch. Where the claim needs motion, a stable rest state (`stable`, mode "none") means runs
     that start near rest cannot leave it: the claim can appear only from initial conditions far
-    from it, on an orbit or attractor beside the rest state."""
+    from it, on an orbit or attractor beside the rest state. None for each candidate where the
+    body steers toward a goal (has_rest_frame)."""
     from cmsweep.experiments.evaluate import configure
     groups = {}
     for k, cand in enumerate(candidates):
@@ -155,7 +169,7 @@ def claim_rest_rows(claim, candidates, jacobian="fd"):
     rows = [None] * len(candidates)
     for setup, items in groups.items():
         body = load_body(setup.model, setup.tc)
-        if is_mobile(body):
+        if not has_rest_frame(body):
             continue
         F, rest = rest_fixed_point(body, setup, [p for _, p in items], jacobian=jacobian)
         for i, (k, p) in enumerate(items):

@@ -60,7 +60,10 @@ class FixedPoint:
 STEP_FRACTIONS = (1.0, 0.5, 0.25, 0.1)
 
 
-def newton(F, z0, k=1, tol=1e-11, max_iter=30, derivative=None):
+NEWTON_TOL = 1e-11      # relative residual max |F^k(z) - z| / max(1, max |z|) of a converged fixed point
+
+
+def newton(F, z0, k=1, tol=NEWTON_TOL, max_iter=30, derivative=None):
     """Fixed points of F^k from z0 (n, dim): Newton with the central-difference Jacobian (or
     derivative(z, k) -> (n, dim, dim), another estimate of the same Jacobian: the residual is
     always F's) and a step cut back where the full one does not lower the residual

@@ -45,11 +45,8 @@ COLUMNS = ("lyap_x", "lyap_y", "lyap_max", "lyap_singular", "ordered", "lyap_tru
 
 def is_mobile(body):
     """Whether the global body moves freely on the plane (its tree hangs from a free joint)."""
-    import mujoco
-    m = body.mj_model
-    root = m.body_rootid[body.global_body_id]
-    j = m.body_jntadr[root]
-    return bool(m.body_jntnum[root] > 0 and m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE)
+    from cmsweep.model.body import free_root
+    return free_root(body) is not None
 
 
 def columns(body):

@@ -283,3 +283,14 @@ def descriptions_from(folder):
         yield MJCF_DIR
     finally:
         MJCF_DIR = own
+
+
+def free_root(body):
+    """(qpos address, dof address) of the free joint the global body's tree hangs from (a robot
+    that moves freely on the floor), or None where it is fixed to the ground."""
+    m = body.mj_model
+    root = m.body_rootid[body.global_body_id]
+    j = m.body_jntadr[root]
+    if m.body_jntnum[root] > 0 and m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+        return int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
+    return None

@@ -214,7 +214,8 @@ def _report(out, backend, seeds, choices, done, rows):
              "The rest state: its leading multiplier μ under the claim's setup (`python -m cmsweep stability`): "
              "with |μ| < 1 (mode none) nothing grows from rest, so a claim of motion can appear only from "
              "initial conditions far from it; swing, rotation and lean name the motion that grows where "
-             "|μ| > 1. Bodies that move freely (the insect) have none.", "",
+             "|μ| > 1. The insect's is read in its own frame (its place and heading on the floor are neutral); "
+             "the goal robot, which steers by both, has none.", "",
              "| claim | paper | measured | verdict | rest state: abs(μ), mode | figure |", "|---|---|---|---|---|---|"]
     for claim, share, measured, fig, rest in rows:
         lines.append(f"| {claim.text} | {claim.figure} | {measured} | {verdict(share)} | {_rest_text(rest)} | ![]({fig}) |")
