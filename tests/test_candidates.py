@@ -105,6 +105,9 @@ def test_a_candidate_is_judged_the_same_alone_or_in_a_generation():
     alone = evaluate(claims, cands[2:], [3, 4], "mujoco")
     for key in ("fig5", "fig10"):
         assert (together[2][key].share, together[2][key].measured) == (alone[0][key].share, alone[0][key].measured)
+    pooled = evaluate(claims, cands, [3, 4], "mujoco", workers=2)       # judged in two worker processes
+    assert [{k: (j.share, j.measured, j.diverged) for k, j in r.items()} for r in pooled] == \
+        [{k: (j.share, j.measured, j.diverged) for k, j in r.items()} for r in together]
     committed = evaluate(claims, [{}], [3, 4], "mujoco")[0]         # the empty candidate is the committed model:
     chosen = {f"body.{k}": v for k, v in load_body("muscle_joint").chosen}      # its description's choices
     same = evaluate(claims, [chosen | {"reading": "same"}], [3, 4], "mujoco")[0]

@@ -12,9 +12,10 @@ A candidate is a dict of free choices (experiments.space's keys):
 The empty candidate is the committed model as the presets and claims give it.
 
 All runs of a generation that share a static setup (body, rule, sensor, steps, reading) go to
-the engine as one batch, whichever claims and candidates they belong to; on mjx every batch is
-padded to a power of two, so that a search compiles few shapes per setup (a float32 run can
+the engine as one batch, whichever claims and candidates they belong to; on mjx each batch is
+padded to its own power of two, so that a search compiles few shapes per setup (a float32 run can
 depend on its batch's shape: on mjx a candidate's shares are not independent of the others').
+The predicates then judge each candidate apart, in worker processes for a large generation.
 """
 
 import dataclasses
@@ -84,9 +85,9 @@ class Judged:
     nearness: float = float("nan")   # Claim.nearness (NaN where the claim has none)
 
 
-def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False):
+def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, workers=None):
     """Every claim under every candidate on ICs `seeds`: a list (one per candidate) of dicts
-    claim key -> Judged."""
+    claim key -> Judged. The predicates run in `workers` processes (default judging_workers)."""
     seeds = list(seeds)
     if not seeds:
         raise InputError("evaluate needs at least one seed")
@@ -108,18 +109,51 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False):
         trace = simulate(body, setup, plist, backend, pad_to=padded_size(len(plist)) if backend in JAX_BACKENDS else None)
         for j, (ci, role, k, _) in enumerate(items):
             runs[ci, role, k] = [unstack_trace(trace, j * len(seeds) + i) for i in range(len(seeds))]
+    tasks = [[(claim, configure(claim, cand)[1], runs[ci, "main", k], runs.get((ci, "baseline", k)))
+              for ci, claim in enumerate(claims)] for k, cand in enumerate(candidates)]
+    workers = judging_workers(len(candidates)) if workers is None else workers
+    if workers > 1:
+        import concurrent.futures
+        import multiprocessing
+        # a fresh interpreter per worker (forkserver), not a fork of this process and its device runtime
+        with concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("forkserver"),
+                                                    initializer=_judging_worker_start) as pool:
+            verdicts = list(pool.map(judge_candidate, tasks, chunksize=max(1, len(tasks) // (4 * workers))))
+    else:
+        verdicts = [judge_candidate(t) for t in tasks]
+    return [{claim.key: Judged(*v[:2], main if keep_runs else [], *v[2:])
+             for (claim, _, main, _), v in zip(task, got)} for task, got in zip(tasks, verdicts)]
+
+
+# a generation is judged in worker processes when it has at least this many candidates per worker
+CANDIDATES_PER_WORKER = 16
+
+
+def judging_workers(n_candidates):
+    """Processes that judge a generation of n_candidates: one per core, as many as have
+    CANDIDATES_PER_WORKER each (a process costs about a second to start); 1 judges in this one."""
+    import os
+    return max(1, min(len(os.sched_getaffinity(0)), n_candidates // CANDIDATES_PER_WORKER))
+
+
+def _judging_worker_start():
+    """A judging worker computes on the host: its measures' few JAX calls stay off the device that
+    the parent process holds."""
+    import jax
+    jax.config.update("jax_platforms", "cpu")
+
+
+def judge_candidate(task):
+    """One candidate's verdicts: task, a list of (claim, setup, main runs, baseline runs or None)
+    per claim -> a list of (share, measured, diverged, nearness). A pure function of its input,
+    run in this process or a worker."""
     out = []
-    for k, cand in enumerate(candidates):
-        judged = {}
-        for ci, claim in enumerate(claims):
-            _, setup, _ = configure(claim, cand)
-            body = load_body(setup.model, setup.tc)
-            main, baseline = runs[ci, "main", k], runs.get((ci, "baseline", k))
-            share, measured = claim.predicate(body, main, baseline)
-            diverged = float(np.mean([bool(t.diverged) for t in main + (baseline or [])]))
-            near = float(claim.nearness(body, main, baseline)) if claim.nearness else float("nan")
-            judged[claim.key] = Judged(float(share), measured, main if keep_runs else [], diverged, near)
-        out.append(judged)
+    for claim, setup, main, baseline in task:
+        body = load_body(setup.model, setup.tc)
+        share, measured = claim.predicate(body, main, baseline)
+        diverged = float(np.mean([bool(t.diverged) for t in main + (baseline or [])]))
+        near = float(claim.nearness(body, main, baseline)) if claim.nearness else float("nan")
+        out.append((float(share), measured, diverged, near))
     return out
 
 
