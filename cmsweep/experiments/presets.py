@@ -6,6 +6,8 @@ A preset is plain data; the CLI and the sweep specs start from one and override 
 
 import dataclasses
 
+from cmsweep.errors import InputError
+from cmsweep.model.body import load_body
 from cmsweep.model.interface import Gains
 from cmsweep.model.params import make_params
 
@@ -70,10 +72,10 @@ PRESETS |= {
 
 
 def default_gains(model, sensor):
-    """Gains used when only (model, rule, sensor) are given: the Fig. 4 tension gains or the
-    Fig. 5 length gains for the muscle joint."""
-    if model.startswith("muscle_joint"):
-        return PRESETS["fig4" if sensor == "tension" else "fig5"].gains
-    if model.startswith("insect"):
-        return INSECT_GAINS
-    raise KeyError(f"no default gains for model {model!r}")
+    """Gains used when only (model, rule, sensor) are given: the body description's [gains.SENSOR]
+    (the muscle joint's are the Fig. 4 tension and Fig. 5 length gains, the insect's Table 3's)."""
+    gains = load_body(model).gains.get(sensor)
+    if gains is None:
+        raise InputError(f"model {model} gives no gains for its {sensor} sensor: add [gains.{sensor}] to its "
+                         f"description or start from a preset (--preset)")
+    return gains

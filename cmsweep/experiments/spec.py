@@ -221,6 +221,8 @@ def resolve(spec, flags, default_preset="fig7", min_steps=None):
     if model not in available_models():
         raise InputError(f"unknown model {model!r}; available: {', '.join(available_models())}")
     sensors = body_sensors(model)
+    if "sensor" not in merged and sensor not in sensors and sensors:
+        sensor = sensors[0]                 # another body without the preset's sensor: its first one
     if sensor not in sensors:
         raise InputError(f"model {model} has no sensor {sensor!r}; it has {', '.join(sensors)}")
     gains = base.gains

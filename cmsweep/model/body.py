@@ -9,6 +9,7 @@ normalisation constants that both backends use, so a new body needs no new rollo
 import contextlib
 import dataclasses
 import functools
+import os
 import pathlib
 import re
 import shutil
@@ -18,6 +19,7 @@ import mujoco
 import numpy as np
 
 from cmsweep.errors import BodyError, InputError
+from cmsweep.model.interface import GAIN_NAMES, Gains
 from cmsweep.model import body_fields, instance_models
 from cmsweep.model.normalisation import resolve_constant
 
@@ -36,6 +38,9 @@ def package_data(package, checkout_dir):
 
 
 MJCF_DIR = package_data("cmsweep.bodies", "mjcf")
+# folders of a researcher's own body descriptions (NAME.toml beside its MJCF), searched before the
+# shipped ones: a new body is its two files, no code
+BODIES_ENV = "CMSWEEP_BODIES"
 SENSOR_QUANTITIES = ("actuator_length", "actuator_force")
 
 
@@ -93,6 +98,9 @@ class Body:
     # body quantities the description chooses (its [body] table, a model.body_fields key), applied
     # on the MJCF as written: mj_model and the sensors' normalisation are the body with them
     chosen: tuple = ()
+    # sensor kind -> interface.Gains for a run that names only the body, rule and sensor (its
+    # [gains.KIND] tables)
+    gains: dict = dataclasses.field(default_factory=dict)
 
     @property
     def n_elements(self):
@@ -114,13 +122,27 @@ class Body:
         return data.xipos[self.global_body_id, :2] - self.global_origin
 
 
+def description_folders():
+    """Where body descriptions are looked up, first match first: the folders in $CMSWEEP_BODIES
+    (os.pathsep-separated), then the shipped mjcf/."""
+    extra = [pathlib.Path(f) for f in os.environ.get(BODIES_ENV, "").split(os.pathsep) if f]
+    return (*extra, MJCF_DIR)
+
+
+def _folder_of(name):
+    for folder in description_folders():
+        if (folder / f"{name}.toml").exists():
+            return folder
+    raise BodyError(f"unknown model {name!r}; available: {', '.join(available_models())}")
+
+
 def available_models():
-    return sorted(p.stem for p in MJCF_DIR.glob("*.toml"))
+    return sorted({p.stem for folder in description_folders() for p in folder.glob("*.toml")})
 
 
 def body_sensors(name):
     """The sensor kinds a body description declares, read without compiling its model."""
-    return tuple(tomllib.loads((MJCF_DIR / f"{name}.toml").read_text()).get("sensors", {}))
+    return tuple(tomllib.loads((_folder_of(name) / f"{name}.toml").read_text()).get("sensors", {}))
 
 
 def load_body(name, tc=None, as_written=False):
@@ -130,7 +152,7 @@ def load_body(name, tc=None, as_written=False):
 
     Cached: the same (name, tc, as_written) from the same folder of descriptions gives the same
     Body, so compiled rollouts are shared. Treat the Body and its mj_model as read-only."""
-    return _load(name, tc, as_written, MJCF_DIR)
+    return _load(name, tc, as_written, _folder_of(name))
 
 
 @functools.lru_cache(maxsize=None)
@@ -181,9 +203,15 @@ def _load(name, tc, as_written, folder):
     limited = model.actuator_ctrllimited[act_ids].astype(bool)
     low = np.where(limited, model.actuator_ctrlrange[act_ids, 0], -np.inf)
     high = np.where(limited, model.actuator_ctrlrange[act_ids, 1], np.inf)
+    gains = {}
+    for kind, table in _gains_table(name, desc, folder).items():
+        if kind not in sensors or set(table) != set(GAIN_NAMES):
+            raise BodyError(f"{name}: [gains.{kind}] must name a sensor of the body and give exactly "
+                            f"{', '.join(GAIN_NAMES)}")
+        gains[kind] = Gains(**{k: float(table[k]) for k in GAIN_NAMES})
     body = Body(name, model, tc, substeps, act_ids, low, high, sensors, gbody,
                 np.asarray(desc["global"].get("origin", [0.0, 0.0]), dtype=np.float64),
-                tuple(sorted(events, key=lambda e: e.t)), str(folder / desc["mjcf"]), goal)
+                tuple(sorted(events, key=lambda e: e.t)), str(folder / desc["mjcf"]), goal, gains=gains)
     return body if as_written else _with_chosen(body, _body_table(name, desc, folder))
 
 
@@ -198,6 +226,17 @@ def _body_table(name, desc, folder):
     if base == name or not path.exists():
         raise BodyError(f"{name}: [body] base {base!r} is not another body description")
     return {**_body_table(base, tomllib.loads(path.read_text()), folder), **table}
+
+
+def _gains_table(name, desc, folder):
+    """The description's [gains] tables (sensor kind -> the eight gains), or its base body's
+    (`base` in its [body] table) where it has none."""
+    if "gains" in desc:
+        return desc["gains"]
+    base = desc.get("body", {}).get("base")
+    if base is None or base == name or not (folder / f"{base}.toml").exists():
+        return {}
+    return _gains_table(base, tomllib.loads((folder / f"{base}.toml").read_text()), folder)
 
 
 def _with_chosen(body, table):

@@ -20,6 +20,7 @@ from cmsweep.errors import InputError
 from cmsweep.model.body import load_body
 from cmsweep.pipeline.output import write_json
 from cmsweep.experiments.stability import claim_rest_row
+from cmsweep.measures.table import is_mobile
 
 # what a claim's saved result keeps of its rest state's stability (reports.stability)
 REST_KEYS = ("multiplier_abs", "multiplier", "mode", "leading_kind", "stable", "bend_rad")
@@ -77,7 +78,7 @@ def _device(backend):
 def _figure(claim, body, runs, path):
     from cmsweep.reports.plots import insect_paths_and_legs, trajectory_and_clusters
     title = f"{claim.figure} ({claim.key}): {body.name}, a = {claim.experiment().a}"
-    if body.name.startswith("insect"):
+    if is_mobile(body):                  # a robot walking on the floor: its paths and legs
         insect_paths_and_legs(runs, title, path, body.goal)
     else:
         trajectory_and_clusters(runs[0].xy, runs[0].u_out, title + ", IC 0", path)
