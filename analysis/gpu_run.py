@@ -150,8 +150,11 @@ def main():
         from cmsweep.pipeline.sweep import run_sweep
         flags = {"a": "1.5,1.6", "eps": "0.1", "ics": 4, "steps": 60} if small else {}
         t = time.time()
-        _, cells, summary = run_sweep(resolve(load_spec("sweeps/fig7_full.toml"), flags), "/tmp/gpu_run_grid",
-                                      backend="mjx", chunk=4 if small else 26010, quiet=True, overwrite=True)
+        sweep = resolve(load_spec("sweeps/fig7_full.toml"), flags)
+        instances, cells, summary = run_sweep(sweep, "/tmp/gpu_run_grid", backend="mjx", chunk=4 if small else 26010,
+                                              quiet=True, overwrite=True)
+        from cmsweep.reports.sweep_figures import draw_sweep
+        draw_sweep("/tmp/gpu_run_grid", sweep, instances, cells, explore=False)
         notes["grid"] = summary | {"total_s": time.time() - t}
         print("GRID", json.dumps(notes["grid"], default=float), flush=True)
         cells.to_csv(f"{out}/fig7_full_cells.csv", index=False)

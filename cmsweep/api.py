@@ -51,7 +51,11 @@ def grid(spec=None, out=None, *, backend="auto", chunk=None, overwrite=False, qu
         with tempfile.TemporaryDirectory(prefix="cmsweep-") as tmp:
             return run_sweep(sweep, pathlib.Path(tmp) / sweep.name, backend, chunk, overwrite, quiet,
                              traces=traces)[0]
-    return run_sweep(sweep, sweep_dir(out, sweep), backend, chunk, overwrite, quiet, traces=traces)[0]
+    from cmsweep.reports.sweep_figures import draw_sweep
+    out = sweep_dir(out, sweep)
+    instances, cells, _ = run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces=traces)
+    draw_sweep(out, sweep, instances, cells)
+    return instances
 
 
 def analyse(trace, body):

@@ -85,3 +85,29 @@ def test_public_api_in_a_plain_interpreter(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["4", "[1.5,", "1.6]", "True"]
+
+
+# The package's layers, lowest first: a module imports only from its own layer and those below.
+# The package root (its version and lazy public names) and the atomic file writer are the base.
+LAYERS = (("cmsweep", "cmsweep.atomic", "cmsweep.errors"), ("cmsweep.model",), ("cmsweep.engine",),
+          ("cmsweep.measures",), ("cmsweep.pipeline",), ("cmsweep.experiments",), ("cmsweep.reports",),
+          ("cmsweep.api",), ("cmsweep.cli", "cmsweep.__main__"))
+# Imports that still run upward, each with what removes it: the sweep (experiments.spec.Sweep, its
+# instances and grid keys) is defined above the pipeline that runs it, until one resolver below
+# the pipeline builds every run's instances.
+UPWARD_KNOWN = {("cmsweep.pipeline.cells", "cmsweep.experiments.spec"),
+                ("cmsweep.pipeline.sweep", "cmsweep.experiments.spec")}
+
+
+def layer_of(module):
+    for i, names in enumerate(LAYERS):
+        if any(module == n or module.startswith(n + ".") for n in names if n != "cmsweep") or module == "cmsweep":
+            return i
+    raise AssertionError(f"{module} is in no layer")
+
+
+def test_imports_run_from_higher_layers_to_lower():
+    graph = import_graph()
+    upward = {(m, d) for m, deps in graph.items() for d in deps if layer_of(d) > layer_of(m)}
+    assert upward <= UPWARD_KNOWN, sorted(upward - UPWARD_KNOWN)
+    assert UPWARD_KNOWN <= upward, f"fixed, drop from UPWARD_KNOWN: {sorted(UPWARD_KNOWN - upward)}"

@@ -17,10 +17,17 @@ def _cmd_run(args):
     from cmsweep.engine import resolve_backend
     from cmsweep.experiments.spec import SPEC_KEYS, sweep_from
     from cmsweep.pipeline.instance import run_instance
+    from cmsweep.pipeline.output import check_writable
 
     backend = resolve_backend(args.backend)
     sweep = sweep_from(None, _experiment_options(args, SPEC_KEYS), default_preset="fig4")
-    trace, paths = run_instance(sweep, backend, args.out, plot=not args.no_plot)
+    paths = [check_writable(args.out)]
+    if not args.no_plot:                 # the plot beside the parquet, its path checked before the run
+        paths.append(check_writable(pathlib.Path(args.out).with_suffix(".png")))
+    trace, params = run_instance(sweep, backend, args.out)
+    if not args.no_plot:
+        from cmsweep.reports.plots import instance_figure
+        instance_figure(sweep.setup, params, sweep.seed, backend, trace, paths[1])
     print(f"wrote {' and '.join(map(str, paths))} ({sweep.setup.n_steps} steps, backend {backend}"
           f"{', DIVERGED' if trace.diverged else ''})")
     return 0
@@ -37,11 +44,13 @@ def _cmd_grid(args):
     sweep = make_sweep(args.spec, **_experiment_options(args, SPEC_KEYS))
     out = sweep_dir(args.out, sweep)
     try:
-        _, cells, summary = run_sweep(sweep, out, args.backend, args.chunk, args.overwrite, args.quiet,
-                                      traces=args.traces, ray=args.ray, ray_cpus=args.ray_cpus, explore=args.explore)
+        instances, cells, summary = run_sweep(sweep, out, args.backend, args.chunk, args.overwrite, args.quiet,
+                                              traces=args.traces, ray=args.ray, ray_cpus=args.ray_cpus)
     except TaskFailed as err:
         print(f"cmsweep: error: {err}; finished chunks are kept, the same command resumes", file=sys.stderr)
         return 1
+    from cmsweep.reports.sweep_figures import draw_sweep
+    draw_sweep(out, sweep, instances, cells, explore=args.explore)
     print(f"wrote {out}/instances.parquet ({summary['instances']} instances), cells.parquet "
           f"({len(cells)} cells), {'traces.parquet, ' if args.traces else ''}fig7.png{', explore.html' if args.explore else ''}; "
           f"{summary['wall_s']:.1f} s (compile {summary['compile_s']:.1f}, "

@@ -42,7 +42,7 @@ def load():
 def record(rows):
     """Add a bench run's rows (dicts with model, backend, rate; a backend 'mujoco (16 cores)' counts
     as mujoco) to the file for this device. Returns {model: fastest backend}."""
-    from cmsweep.pipeline.output import write_json
+    from cmsweep.atomic import write_json
     rates = {}
     for r in rows:
         name = r["backend"].split(" ")[0]

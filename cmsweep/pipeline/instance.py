@@ -1,8 +1,7 @@
 """One instance end to end (`python -m cmsweep run`): its per-step trace as parquet, with the
-run's parameters in the file's metadata, and a trajectory / cluster plot beside it."""
+run's parameters in the file's metadata."""
 
 import dataclasses
-import pathlib
 
 import numpy as np
 
@@ -18,24 +17,15 @@ def describe(setup, params, backend, seed):
             "body": dict(params.body)}
 
 
-def run_instance(sweep, backend, out, plot=True):
+def run_instance(sweep, backend, out):
     """Initial condition 0 of the sweep's first cell (seed = sweep.seed) on `backend`, written to
-    out (parquet) and, with plot, out with suffix .png. Both paths are checked before anything
-    runs. Returns (trace, list of written paths)."""
+    out (parquet; checked before anything runs). Returns (trace, params). The plot beside it is
+    the caller's (reports.plots.instance_figure)."""
     out = check_writable(out)
-    png = pathlib.Path(out).with_suffix(".png")
-    if plot:
-        check_writable(png)
     setup = sweep.setup
     body = load_body(setup.model, setup.tc)
     params = sweep.instance(0, 0, body.n_elements)
     trace = simulate(body, setup, params, backend)
     meta = describe(setup, params, backend, sweep.seed) | {"tc": body.tc, "diverged": bool(trace.diverged)}
     write_parquet(trace_frame(trace, body.tc), out, meta)
-    if not plot:
-        return trace, [out]
-    from cmsweep.reports.plots import trajectory_and_clusters
-    title = (f"{setup.model}, Type-{setup.rule}, {setup.sensor}, a={params.a}, eps1={params.eps1}, "
-             f"eps2={params.eps2}, seed={sweep.seed}, {backend}")
-    trajectory_and_clusters(trace.xy, trace.u_out, title, png)
-    return trace, [out, png]
+    return trace, params

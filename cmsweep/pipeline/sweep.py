@@ -1,6 +1,6 @@
 """Running a sweep: chunks of the batched rollout plus batched analysis, written atomically as
-they finish, resumable, merged into instances.parquet, cells.parquet, traces.parquet, fig7.png
-and explore.html.
+they finish, resumable, merged into instances.parquet, cells.parquet and traces.parquet; the
+caller draws fig7.png, orbit_diagram.png and explore.html from them (reports.sweep_figures).
 
 Layout of an output directory:
   run.json             configuration, package versions, and (when finished) timings and summary
@@ -9,8 +9,9 @@ Layout of an output directory:
   instances.parquet    one row per instance (parameters, ic, seed, every measure)
   cells.parquet        one row per parameter cell (probabilities, class distribution, means)
   traces.parquet       one row per instance: (x, y) per step, u_out at the end (pipeline/traces.py)
-  fig7.png             the two maps of Fig. 7
-  explore.html         the interactive explorer of the maps and runs (reports/explorer.py)
+  fig7.png             the two maps of Fig. 7            } drawn by the caller
+  orbit_diagram.png    late x, y against a               } (reports/sweep_figures.py)
+  explore.html         the interactive explorer of the maps and runs
 Re-running the same command computes only the chunks that are missing or damaged: a chunk file
 is kept only if it reads, its metadata is this configuration's and this chunk's, and its rows
 are this chunk's instances (and, when traces are kept, so does its traces file). A different
@@ -153,21 +154,21 @@ class Chunks:
 
 
 def run_sweep(sweep: Sweep, out, backend="auto", chunk=None, overwrite=False, quiet=False, traces=True,
-              ray=None, ray_cpus=None, explore=True):
+              ray=None, ray_cpus=None):
     """Run (or resume) a sweep into directory out: (instances, cells, summary). traces: keep
     every instance's trace in traces.parquet (False: none, and an older traces.parquet is
     removed). ray: the address of a Ray cluster (pipeline.ray_tasks.connect) to compute the
-    chunks on, one task each, with ray_cpus cores per CPU task; None: in this process. explore:
-    also write explore.html (`cmsweep explore DIR` builds it later from the files)."""
+    chunks on, one task each, with ray_cpus cores per CPU task; None: in this process. The
+    figures (fig7.png, orbit_diagram.png, explore.html) are the caller's to draw from these files
+    (reports.sweep_figures.draw_sweep)."""
     if ray is None:
-        return _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, explore=explore)
+        return _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces)
     from cmsweep.pipeline import ray_tasks
     with ray_tasks.connect(ray):
-        return _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=True, ray_cpus=ray_cpus,
-                          explore=explore)
+        return _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=True, ray_cpus=ray_cpus)
 
 
-def _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=False, ray_cpus=None, explore=True):
+def _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=False, ray_cpus=None):
     out = pathlib.Path(out)
     if cluster:
         from cmsweep.pipeline import ray_tasks
@@ -226,22 +227,16 @@ def _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=Fal
     instances = merge(sweep, out, config, [tables[i] for i in range(len(chunks))])
     cells = cell_table(instances)
     write_parquet(cells, out / "cells.parquet", {"config": config})
-    from cmsweep.reports.plots import fig7_maps
-    fig7_maps(cells, sweep, out / "fig7.png")
-    trace_table = _merge_traces(chunks, out, config) if traces else None
-    if not traces:
+    if traces:
+        _merge_traces(chunks, out, config)
+    else:
         (out / "traces.parquet").unlink(missing_ok=True)
-    if trace_table is not None and "a" in sweep.varied():
-        _orbit_diagram(out, sweep, instances)
     summary = {"instances": len(instances), "wall_s": time.time() - t_start, "chunks_computed": len(todo),
                "rank_corr_p_ordered_vs_class": rank_correlation(cells),
                "rank_corr_p_true_ordered_vs_class": rank_correlation(cells, "p_true_ordered")} | timing
     if cluster:
         summary["ray_tasks"] = len(todo)
     _write_json(out / "run.json", {"config": config, "versions": versions(), "summary": summary})
-    if explore:
-        from cmsweep.reports.explorer import write_explorer
-        write_explorer(out, instances, cells, trace_table, config)
     return instances, cells, summary
 
 
@@ -343,17 +338,6 @@ def merge(sweep, out, config, parts):
     df.insert(4, "reading", setup.reading)
     write_parquet(df, out / "instances.parquet", {"config": config, "versions": versions()})
     return df
-
-
-def _orbit_diagram(out, sweep, instances):
-    """OUT/orbit_diagram.png: the late (x, y) of every run against its a (reports.plots)."""
-    from cmsweep.measures.stability import ORBIT_SAMPLES
-    from cmsweep.reports.plots import orbit_diagram
-    tr = trace_files.read(out)
-    a = instances.set_index(["cell", "ic"])["a"].loc[list(zip(tr["cell"], tr["ic"]))].to_numpy()
-    orbit_diagram(a, tr["xy"][:, -ORBIT_SAMPLES:], "a", out / "orbit_diagram.png",
-                  title=f"{sweep.name}: {sweep.setup.model}, Type-{sweep.setup.rule}, {sweep.setup.sensor}, "
-                        f"the last {ORBIT_SAMPLES} chaos steps of every run")
 
 
 def _merge_traces(chunks, out, config):

@@ -8,6 +8,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+def instance_figure(setup, params, seed, backend, trace, png):
+    """`cmsweep run`'s plot of its one instance: trajectory_and_clusters titled with the run."""
+    title = (f"{setup.model}, Type-{setup.rule}, {setup.sensor}, a={params.a}, eps1={params.eps1}, "
+             f"eps2={params.eps2}, seed={seed}, {backend}")
+    trajectory_and_clusters(trace.xy, trace.u_out, title, png)
+
+
 def trajectory_and_clusters(xy, u_out, title, path, skip=10):
     """Left: (x, y) for chaos steps >= skip. Right: u_out_i against i, one line per step n >= skip
     (the paper plots n = 10, 11, 12, ...): clusters show as elements sharing values."""
