@@ -15,6 +15,7 @@ import ray
 
 from cmsweep.cli import main
 from cmsweep.pipeline import ray_tasks
+from cmsweep.pipeline import sweep as sweep_module
 
 # 2 cells x 2 ICs in chunks of 2: two tasks. mujoco is float64 and deterministic, so a chunk
 # computed anywhere equals the one-process run's to the bit.
@@ -57,10 +58,30 @@ def test_grid_as_ray_tasks_equals_the_one_process_run(cluster, one_process, tmp_
     assert {p.name for p in out.iterdir()} == {p.name for p in one_process.iterdir()}
 
 
+class FailingOnce(sweep_module.ChunkJob):
+    """A chunk job whose chunk 1 fails the first time any process computes it (until the marker
+    file exists). Sent to the tasks by value: its module is the test's, not the package's."""
+
+    marker = None
+
+    def __call__(self, i):
+        if i == 1 and not os.path.exists(self.marker):
+            open(self.marker, "w").close()
+            raise RuntimeError(f"injected fault in chunk {i}")
+        return super().__call__(i)
+
+
+ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+
+def _failing_chunk(monkeypatch, marker):
+    monkeypatch.setattr(FailingOnce, "marker", str(marker))
+    monkeypatch.setattr(sweep_module, "ChunkJob", FailingOnce)
+
+
 def test_a_task_that_fails_once_is_retried(cluster, one_process, tmp_path, monkeypatch):
     marker = tmp_path / "failed-once"
-    monkeypatch.setenv("CMSWEEP_TEST_FAIL_CHUNK", "1")
-    monkeypatch.setenv("CMSWEEP_TEST_FAIL_MARKER", str(marker))
+    _failing_chunk(monkeypatch, marker)
     out = tmp_path / "ray"
     assert _grid(out, "--ray", "local", "--ray-cpus", "1") == 0
     assert marker.exists()                     # the fault did happen, in a task
@@ -69,8 +90,7 @@ def test_a_task_that_fails_once_is_retried(cluster, one_process, tmp_path, monke
 
 def test_a_task_that_fails_on_every_try_is_one_error_line(cluster, tmp_path, monkeypatch, capsys):
     """Without retries the injected fault ends the run: the retry above is what saved it."""
-    monkeypatch.setenv("CMSWEEP_TEST_FAIL_CHUNK", "1")
-    monkeypatch.setenv("CMSWEEP_TEST_FAIL_MARKER", str(tmp_path / "failed-once"))
+    _failing_chunk(monkeypatch, tmp_path / "failed-once")
     monkeypatch.setattr(ray_tasks, "MAX_RETRIES", 0)
     assert _grid(tmp_path / "ray", "--ray", "local", "--ray-cpus", "1") == 1
     err = capsys.readouterr().err

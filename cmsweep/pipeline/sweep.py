@@ -292,7 +292,6 @@ class ChunkJob:
 
     def __call__(self, i):
         body, chunks, params = self._setup()
-        _test_fault(i)
         t = time.time()
         trace, compile_s = _simulate_chunk(self.sweep, body, self.config["backend"], params[chunks.span(i)],
                                            chunks.size, self.nthread)
@@ -307,15 +306,6 @@ class ChunkJob:
         write_parquet(df, chunks.path(i), chunks.metadata(i))
         return {"instances": len(df), "compile_s": compile_s, "simulate_s": t_sim - t - compile_s,
                 "analyse_s": t_an - t_sim, "compute_s": time.time() - t}
-
-
-def _test_fault(i):
-    """A test hook: CMSWEEP_TEST_FAIL_CHUNK=i makes computing chunk i fail once, the first time
-    (until the file CMSWEEP_TEST_FAIL_MARKER exists; it is created then)."""
-    fail, marker = os.environ.get("CMSWEEP_TEST_FAIL_CHUNK"), os.environ.get("CMSWEEP_TEST_FAIL_MARKER")
-    if fail is not None and marker and int(fail) == i and not os.path.exists(marker):
-        pathlib.Path(marker).touch()
-        raise RuntimeError(f"injected fault in chunk {i} (CMSWEEP_TEST_FAIL_CHUNK)")
 
 
 def _simulate_chunk(sweep, body, backend, params, chunk, nthread=None):
