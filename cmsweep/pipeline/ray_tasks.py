@@ -73,7 +73,7 @@ def cores_per_task(requested=None):
 
 def forwarded_env():
     """The driver's environment that its tasks get too: cmsweep's own variables (the compile
-    cache, test hooks) and XLA_FLAGS (--deterministic)."""
+    cache, the bodies folder) and XLA_FLAGS (--deterministic)."""
     return {k: v for k, v in os.environ.items() if k.startswith("CMSWEEP_") or k == "XLA_FLAGS"}
 
 
