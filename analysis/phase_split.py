@@ -6,8 +6,8 @@ split, per IC:
     python -m analysis.phase_split --claim insect_nofb --seeds 0:32 --out analysis/phase_split
 
 For each run of the claim (its preset, a and steps; `mujoco` backend, MuJoCo C float64): the two
-phase groups from the signs of the legs' last change of u_out (measures.legs.pattern_lock's
-pattern; legs.pattern_lock_s tells whether it ever changed), their sizes, the imbalance
+phase groups from the signs of the legs' last change of u_out (measures.legs.phase_split, the
+rows' legs.phase_majority; legs.pattern_lock_s tells whether it ever changed), their sizes, the imbalance
 |n_up - n_down|, whether the minority group is one contiguous arc of the rim, and the net speed
 over the second half of the run (measures.locomotion). Writes OUT/phase_split.csv and
 OUT/phase_split.md (speed by imbalance).
@@ -20,14 +20,6 @@ import numpy as np
 import pandas as pd
 
 from cmsweep.cli.arguments import parse_seeds
-
-
-def contiguous(mask):
-    """Whether the True legs of a ring (N,) form one arc (no True: False)."""
-    m = np.asarray(mask, bool)
-    if not m.any() or m.all():
-        return bool(m.all())
-    return int(np.sum(m & ~np.roll(m, 1))) == 1          # one start of a run of True on the ring
 
 
 def main():
@@ -53,11 +45,9 @@ def main():
     lock = legs.pattern_lock(u, body.tc)
     rows = []
     for i, seed in enumerate(seeds):
-        way = np.sign(u[i, -1] - u[i, -2])
-        up = way > 0
-        minority = up if up.sum() <= (~up).sum() else ~up
+        up, minority = legs.phase_split(u[i])
         rows.append({"seed": seed, "a": e.a, "n_up": int(up.sum()), "n_down": int((~up).sum()),
-                     "imbalance": int(abs(up.sum() - (~up).sum())), "minority_contiguous": contiguous(minority),
+                     "imbalance": int(abs(up.sum() - (~up).sum())), "minority_contiguous": legs.one_arc(minority),
                      "pattern_lock_s": float(lock[i]), "speed": float(loc["speed"][i])})
     table = pd.DataFrame(rows)
     out = pathlib.Path(args.out)

@@ -230,3 +230,23 @@ def test_columns_do_not_clash_and_the_onset_is_locomotions():
     assert len(set(names)) == len(names)
     assert not set(names) & set(table.COLUMNS + locomotion.COLUMNS + locomotion.GOAL_COLUMNS)
     assert "locomotion_onset_s" in locomotion.COLUMNS      # the time to steady locomotion, reused
+
+
+def test_phase_groups_of_two_band_legs():
+    """Legs alternating between two bands, each in the phase given: all in one phase (a hopper),
+    a 9:3 split whose three adjacent legs kick together, and 6:6 with every other leg opposite."""
+    T = 200
+    t = np.arange(T)[:, None]
+
+    def bands(phase):                                  # phase (N,) of +-1: high on even or odd steps
+        return 0.5 + 0.3 * phase[None, :] * np.where(t % 2 == 0, 1.0, -1.0)
+
+    one = np.ones(12)
+    nine_three = np.where(np.arange(12) < 3, -1.0, 1.0)
+    six_six = np.where(np.arange(12) % 2 == 0, -1.0, 1.0)
+    u = np.stack([bands(one), bands(nine_three), bands(six_six)])
+    out = legs.analyse_legs(np.stack([straight(T, 0)] * 3), u, TC, AZ, np.zeros(3, bool))
+    assert out["phase_majority"].tolist() == [12, 9, 6]
+    assert np.isnan(out["phase_minority_arc"][0]) and out["phase_minority_arc"][1:].tolist() == [1.0, 0.0]
+    rising, minority = legs.phase_split(bands(nine_three))
+    assert minority.sum() == 3 and legs.one_arc(np.roll(minority, 10)) and not legs.one_arc(six_six > 0)

@@ -78,6 +78,13 @@ COLUMNS (every mobile body):
                      initial condition gave it (pattern_lock_s 0 in every run, 8 ICs), with Fig.
                      14's feedback the legs' phases reorganise over the first seconds and then
                      lock (0.3-9.0 s, 8 ICs, the `mujoco` backend).
+  phase_majority     legs in the larger of the two phase groups at the run's end: the legs whose
+                     u_out rose over the last step against those whose did not (the band the
+                     leg is in; phase_split). 12 (N) = all legs in one phase, a hopper; 6 = an
+                     even split. Without feedback at a < 1.544 an unequal split drives the disc
+                     like a vibration conveyor toward the majority (analysis/phase_split).
+  phase_minority_arc whether the smaller phase group is one contiguous arc of the rim (1.0 / 0.0;
+                     NaN when all legs share a phase): adjacent legs kicking together.
 
 The time to steady locomotion is locomotion.COLUMNS' `locomotion_onset_s` (windows of 30 steps
 with speed >= 0.02 m/s and straightness >= 0.8 to the end of the run, for >= 15 s); it is not
@@ -133,7 +140,7 @@ ACQUIRE_S = 5.0
 STILL_CHANGE = 1e-9                     # |u_out| change of a leg that moves neither way
 
 COLUMNS = ("sync_group_size", "n_hind_sync", "hind_share", "sync_azimuth_deg", "n_leg_roles", "role_spread",
-           "pattern_lock_s")
+           "pattern_lock_s", "phase_majority", "phase_minority_arc")
 GOAL_COLUMNS = ("goal_acquired_s", "n_heading_losses", "mean_recovery_s", "recovered", "max_heading_error_deg")
 
 
@@ -212,6 +219,22 @@ def pattern_lock(u_out, tc):
     return np.where(tail[:, -1], first * tc, np.nan)
 
 
+def phase_split(u_out):
+    """The two phase groups at a run's end from u_out (T, N): (rising, a bool mask (N,) of the
+    legs whose u_out rose over the last step; the minority's mask)."""
+    u = np.asarray(u_out, np.float64)
+    rising = u[-1] - u[-2] > 0
+    return rising, (rising if rising.sum() <= (~rising).sum() else ~rising)
+
+
+def one_arc(mask):
+    """Whether the True legs of a ring (N,) form one contiguous arc (none True: False; all: True)."""
+    m = np.asarray(mask, bool)
+    if not m.any() or m.all():
+        return bool(m.all())
+    return int(np.sum(m & ~np.roll(m, 1))) == 1          # one start of a run of True on the ring
+
+
 def gallop_like(u_out, xy, tc, azimuth, yaw=None, end=None, steps=LATE_STEPS):
     """Fig. 16's "gallop-like locomotion", per instance: over the `steps` chaos steps before `end`
     (B,) (default the run's end), the legs move in two phase groups (the signs of their last change
@@ -268,6 +291,10 @@ def analyse_legs(xy, u_out, tc, azimuth, bad, yaw=None):
     for i in np.flatnonzero(~bad):
         late = u_out[i, -w:]
         out["n_leg_roles"][i], out["role_spread"][i] = roles(late)
+        if len(late) >= 2:
+            _, minority = phase_split(late)
+            out["phase_majority"][i] = len(minority) - minority.sum()
+            out["phase_minority_arc"][i] = float(one_arc(minority)) if minority.any() else np.nan
         if np.isfinite(heading[i]):
             size, n_hind, rel = kick_group(locomotion.leg_groups(late, w, SYNC_CORR), azimuth, heading[i])
             out["sync_group_size"][i], out["n_hind_sync"][i], out["sync_azimuth_deg"][i] = size, n_hind, rel
