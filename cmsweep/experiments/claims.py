@@ -169,10 +169,14 @@ def _locomotion(body, batch):
 
 def no_locomotion(body, runs, baseline):
     """Sec. 3.2.2 without feedback: no net locomotion, struggling around the same spot."""
-    loc = _locomotion(body, stack_traces(runs))
+    batch = stack_traces(runs)
+    bad = np.asarray(batch.diverged, bool)
+    loc = _locomotion(body, batch)
+    kick = legs.analyse_legs(batch.xy, batch.u_out, body.tc, legs.leg_azimuth(body), bad, yaw=batch.yaw)
     ok = (loc["speed"] < locomotion.MIN_SPEED) & ~np.isfinite(loc["locomotion_onset_s"])
     return np.mean(ok), (f"net speed < {locomotion.MIN_SPEED} m/s and no steady locomotion in "
-                         f"{int(ok.sum())}/{len(runs)} ICs; median speed {np.median(loc['speed']):.3f} m/s")
+                         f"{int(ok.sum())}/{len(runs)} ICs; median speed {np.median(loc['speed']):.3f} m/s; "
+                         f"{_phase_text(kick, bad, body.n_elements)}")
 
 
 def final_speed_cv(xy, tc, onset):
@@ -213,7 +217,14 @@ def steady_locomotion(body, runs, baseline):
                          f"{int(final.sum())}, of them at constant speed {int(constant.sum())}, kicking group of "
                          f"{HIND_LEGS[0]}-{HIND_LEGS[1]} hind legs {int(hind.sum())}); pattern locked in "
                          f"{int(locked.sum())}/{n}, median at {np.median(lock[locked]) if locked.any() else float('nan'):.1f} s"
-                         f"{walkers}")
+                         f"{walkers}; {_phase_text(kick, bad, body.n_elements)}")
+
+
+def _phase_text(kick, bad, n_legs):
+    """The phase groups of a claim's runs at their end (legs.phase_majority), for its measured text."""
+    major = kick["phase_majority"][~bad]
+    splits = {f"{int(m)}:{n_legs - int(m)}": int(c) for m, c in zip(*np.unique(major[np.isfinite(major)], return_counts=True))}
+    return f"phase groups at the end (larger:smaller, runs) {splits}"
 
 
 def legs_differentiate(body, runs, baseline):
