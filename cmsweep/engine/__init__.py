@@ -11,14 +11,57 @@ Backends (the closed loop itself, the order of a chaos step, is engine.loop's):
              the independent check of the other two
 """
 
+import dataclasses
 import os
+from collections.abc import Callable
 
 from cmsweep.errors import InputError
 from cmsweep.model.params import Params, stack
 from cmsweep.model.trace import Trace, unstack_trace
 
-BACKENDS = ("mjx", "warp", "mujoco", "reference")
-JAX_BACKENDS = ("mjx", "warp")       # the JAX loop of engine.mjx: batched, compiled per shape
+@dataclasses.dataclass(frozen=True)
+class Backend:
+    """One way to run instances of the closed loop. run(body, setup, plist, tangent, keys,
+    options) -> (batched Trace, seconds spent compiling), where plist is a list of Params, keys
+    their body fields (model.body_fields.keys, None: all the body as compiled) and options the
+    keyword options of `simulate` that this backend takes (its `options`; the others' are
+    ignored, so that one caller can pass a sweep's options to whichever backend runs it)."""
+
+    run: Callable
+    jax: bool = False                  # the JAX loop of engine.mjx: batched, compiled per shape
+    options: tuple = ()
+
+
+def _jax(impl):
+    def run(body, setup, plist, tangent, keys, options):
+        import jax
+        from cmsweep.engine.mjx import make_rollout
+        pad = max(0, (options.get("pad_to") or 0) - len(plist))
+        rollout = make_rollout(body, setup, tangent, impl=impl)
+        trace = rollout(stack(plist + [plist[-1]] * pad), keys and keys + [keys[-1]] * pad)
+        return jax.tree_util.tree_map(lambda x: x[: len(plist)] if x.ndim else x, trace), rollout.compile_s
+    return run
+
+
+def _mujoco(body, setup, plist, tangent, keys, options):
+    from cmsweep.engine.mujoco_batch import run_batch
+    return run_batch(body, setup, plist, tangent, options.get("nthread") or os.cpu_count(), keys), 0.0
+
+
+def _reference(body, setup, plist, tangent, keys, options):
+    from cmsweep.engine.reference import run_reference
+    return run_reference(body, setup, plist, tangent, options.get("on_substep"), keys), 0.0
+
+
+# The backends by name (module docstring). pad_to: pad the batch to this many instances, so that
+# chunks of a sweep share one compiled shape; nthread: MuJoCo C's threads (default all cores);
+# on_substep: called as on_substep(mjData, k) after every physics step of the first instance.
+BACKEND_TABLE = {"mjx": Backend(_jax("jax"), jax=True, options=("pad_to",)),
+                 "warp": Backend(_jax("warp"), jax=True, options=("pad_to",)),
+                 "mujoco": Backend(_mujoco, options=("nthread",)),
+                 "reference": Backend(_reference, options=("on_substep",))}
+BACKENDS = tuple(BACKEND_TABLE)
+JAX_BACKENDS = tuple(name for name, b in BACKEND_TABLE.items() if b.jax)
 
 
 def resolve_backend(backend, model=None):
@@ -29,7 +72,7 @@ def resolve_backend(backend, model=None):
         from cmsweep.engine import fastest
         return fastest.choose(model)
     if backend == "cpu":
-        raise InputError("backend 'cpu' is now two: 'mujoco' (MuJoCo C on all cores, batched) "
+        raise InputError("backend 'cpu' is two backends: 'mujoco' (MuJoCo C on all cores, batched) "
                          "or 'reference' (one instance at a time, float64)")
     if backend not in BACKENDS:
         raise InputError(f"unknown backend {backend!r}; expected auto, {', '.join(BACKENDS)}")
@@ -44,9 +87,8 @@ def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, 
     Params (returns that instance's Trace) or a sequence of them (returns a Trace with a leading
     instance axis), each with its own body fields (Params.body, checked here: InputError for a
     bad name or value). tangent: also the whole system's maximal exponent (lyap_true). Options of
-    one backend: pad_to (mjx: pad the batch to this many instances, so that chunks of a sweep
-    share one compiled shape), on_substep (reference: called as on_substep(mjData, k) after every
-    physics step of the first instance), nthread (mujoco: threads, default all cores).
+    one backend (BACKEND_TABLE): pad_to (mjx, warp), nthread (mujoco), on_substep (reference);
+    each backend ignores the others'.
     timings, if a dict, gets compile_s added (the seconds this call spent compiling)."""
     from cmsweep.model import body_fields
     from cmsweep.model.body import load_body
@@ -61,24 +103,12 @@ def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, 
     backend = resolve_backend(backend, body.name)
     keys = body_fields.keys(body, plist)
     keys = keys if any(keys) else None           # None: every instance is the body as compiled
-    compile_s = 0.0
-    if backend in JAX_BACKENDS:
-        import jax
-        from cmsweep.engine.mjx import make_rollout
-        pad = max(0, (pad_to or 0) - len(plist))
-        run = make_rollout(body, setup, tangent, impl="warp" if backend == "warp" else "jax")
-        trace = run(stack(plist + [plist[-1]] * pad), keys and keys + [keys[-1]] * pad)
-        trace = jax.tree_util.tree_map(lambda x: x[: len(plist)] if x.ndim else x, trace)
-        compile_s = run.compile_s
-    elif backend == "mujoco":
-        from cmsweep.engine.mujoco_batch import run_batch
-        trace = run_batch(body, setup, plist, tangent, nthread or os.cpu_count(), keys)
-    else:
-        from cmsweep.engine.reference import run_reference
-        trace = run_reference(body, setup, plist, tangent, on_substep, keys)
+    chosen = BACKEND_TABLE[backend]
+    given = {"pad_to": pad_to, "on_substep": on_substep, "nthread": nthread}
+    trace, compile_s = chosen.run(body, setup, plist, tangent, keys, {k: given[k] for k in chosen.options})
     if timings is not None:
         timings["compile_s"] = timings.get("compile_s", 0.0) + compile_s
     return unstack_trace(trace, 0) if single else trace
 
 
-__all__ = ["BACKENDS", "JAX_BACKENDS", "Trace", "resolve_backend", "simulate"]
+__all__ = ["BACKENDS", "BACKEND_TABLE", "Backend", "JAX_BACKENDS", "Trace", "resolve_backend", "simulate"]
