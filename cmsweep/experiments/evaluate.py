@@ -115,10 +115,14 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
     if workers > 1:
         import concurrent.futures
         import multiprocessing
-        # a fresh interpreter per worker (forkserver), not a fork of this process and its device runtime
-        with concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("forkserver"),
-                                                    initializer=_judging_worker_start) as pool:
-            verdicts = list(pool.map(judge_candidate, tasks, chunksize=max(1, len(tasks) // (4 * workers))))
+        import warnings
+        # a fresh interpreter per worker (forkserver), not a fork of this process and its device
+        # runtime: the server is started by fork + exec, which JAX's fork warning does not concern
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
+            with concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("forkserver"),
+                                                        initializer=_judging_worker_start) as pool:
+                verdicts = list(pool.map(judge_candidate, tasks, chunksize=max(1, len(tasks) // (4 * workers))))
     else:
         verdicts = [judge_candidate(t) for t in tasks]
     return [{claim.key: Judged(*v[:2], main if keep_runs else [], *v[2:])
