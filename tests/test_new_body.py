@@ -54,3 +54,9 @@ def test_the_default_gains_are_the_descriptions_and_equal_the_presets():
         assert default_gains(model, "angle") == INSECT_GAINS
     with pytest.raises(Exception, match=r"\[gains.angle\]"):
         default_gains("muscle_joint", "angle")
+
+
+def test_a_variant_belongs_to_its_base_bodys_family():
+    from cmsweep.model.body import body_family
+    assert [body_family(m) for m in ("muscle_joint_askew", "muscle_joint_48", "muscle_joint", "insect_goal")] == \
+        ["muscle_joint", "muscle_joint", "muscle_joint", "insect_goal"]

@@ -228,6 +228,14 @@ def _body_table(name, desc, folder):
     return {**_body_table(base, tomllib.loads(path.read_text()), folder), **table}
 
 
+def body_family(name):
+    """The body a description is built on: its [body] table's `base`, followed to the end (the
+    muscle joint's variants -> "muscle_joint"); the name itself for a body with no base."""
+    folder = _folder_of(name)
+    base = tomllib.loads((folder / f"{name}.toml").read_text()).get("body", {}).get("base")
+    return name if base is None or base == name else body_family(base)
+
+
 def _gains_table(name, desc, folder):
     """The description's [gains] tables (sensor kind -> the eight gains), or its base body's
     (`base` in its [body] table) where it has none."""

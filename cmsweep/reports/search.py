@@ -11,8 +11,10 @@ import numpy as np
 import pandas as pd
 
 from cmsweep.experiments.claims import CLAIMS, REPRODUCED
+from cmsweep.experiments.presets import PRESETS
 from cmsweep.experiments.search import best_candidates, best_row
 from cmsweep.experiments.space import check_choices
+from cmsweep.model.body import body_family
 from cmsweep.pipeline.output import write_atomic, write_json
 
 
@@ -81,7 +83,8 @@ def write_summary(out, space, table, config):
                                    "shares": {c[6:]: float(row[c]) for c in cols},
                                    "score": float(row["score"]), "seeds": config["seeds"]}, indent=1)
     tradeoff_figure(table, out / "tradeoffs.png")
-    if all(c.experiment().model.startswith("muscle_joint") for c in CLAIMS if c.key in config["claims"]):
+    fig7_body = PRESETS["fig7"].model          # the best candidate as a Fig. 7 grid, where it is that body's
+    if all(body_family(c.experiment().model) == fig7_body for c in CLAIMS if c.key in config["claims"]):
         write_atomic(out / "fig7_best.toml", lambda tmp: pathlib.Path(tmp).write_text(best_spec(best, out)))
     per_claim = ["| claim | best share | candidates reproducing it | best share with the overall best |",
                  "|---|---|---|---|"]
