@@ -199,7 +199,7 @@ def _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=Fal
         config["deterministic_ops"] = True
     _prepare_dir(out, config, overwrite)
 
-    rows, _ = sweep.instances(body.n_elements)
+    rows, params = sweep.instances(body.n_elements)
     chunks = Chunks(out / "chunks", config, rows, chunk)
     tables = _valid_chunks(chunks, traces)
     todo = [i for i in range(len(chunks)) if i not in tables]
@@ -210,7 +210,7 @@ def _run_sweep(sweep, out, backend, chunk, overwrite, quiet, traces, cluster=Fal
         job = ChunkJob(sweep, config, chunks.dir.resolve(), traces, nthread)   # the tasks' cwd is not ours
         done = ray_tasks.map_tasks(job, todo, resources, name=lambda i: f"chunk {i}")
     else:
-        job = ChunkJob(sweep, config, chunks.dir, traces)
+        job = ChunkJob.with_instances(sweep, config, traces, body, chunks, params)
         done = ((i, job(i)) for i in todo)
     for i, stats in done:
         for k in timing:
@@ -282,6 +282,14 @@ class ChunkJob:
     def __setstate__(self, state):
         for k, v in state.items():
             object.__setattr__(self, k, v)
+
+    @classmethod
+    def with_instances(cls, sweep, config, traces, body, chunks, params):
+        """A job for this process that takes the body, chunks and Params its caller built, instead
+        of building the sweep's instances a second time."""
+        job = cls(sweep, config, chunks.dir, traces)
+        object.__setattr__(job, "_made", (body, chunks, params))
+        return job
 
     def _setup(self):
         if "_made" not in self.__dict__:
