@@ -44,6 +44,10 @@ def test_a_new_body_runs_through_grid_run_stability_and_explore(tmp_path):
     assert r.returncode == 0 and (grid / "explore.html").stat().st_size > 0, r.stderr
     r = cli("grid", "--model", "arm2", "--out", str(tmp_path / "none"), bodies=False)      # not on the path: one line
     assert r.returncode != 0 and "unknown model 'arm2'" in r.stderr and "Traceback" not in r.stderr
+    env = {k: v for k, v in os.environ.items() if k != "CMSWEEP_BODIES"} | {"CMSWEEP_BODIES": str(tmp_path / "typo")}
+    r = subprocess.run([sys.executable, "-m", "cmsweep", "grid", "--model", "arm2", "--out", str(tmp_path / "none")],
+                       capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1 and "typo, not a folder" in r.stderr, r.stderr
 
 
 def test_the_default_gains_are_the_descriptions_and_equal_the_presets():

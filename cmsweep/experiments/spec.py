@@ -26,7 +26,7 @@ from cmsweep.model.interface import GAIN_NAMES, Gains
 from cmsweep.errors import InputError
 from cmsweep.model.params import READINGS, Params, Setup, check, initial_u
 from cmsweep.experiments.presets import PRESETS, default_gains
-from cmsweep.model.body import available_models, body_sensors, load_body, package_data
+from cmsweep.model.body import available_models, body_sensors, load_body, package_data, unknown_model
 
 SPECS_DIR = package_data("cmsweep.specs", "sweeps")       # the sweep specs and search spaces cmsweep ships
 
@@ -219,7 +219,7 @@ def resolve(spec, flags, default_preset="fig7", min_steps=None):
     base = PRESETS[preset]
     model, sensor = str(merged.get("model", base.model)), str(merged.get("sensor", base.sensor))
     if model not in available_models():
-        raise InputError(f"unknown model {model!r}; available: {', '.join(available_models())}")
+        raise unknown_model(model)
     sensors = body_sensors(model)
     if "sensor" not in merged and sensor not in sensors and sensors:
         sensor = sensors[0]                 # another body without the preset's sensor: its first one

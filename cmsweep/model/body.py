@@ -126,14 +126,22 @@ def description_folders():
     """Where body descriptions are looked up, first match first: the folders in $CMSWEEP_BODIES
     (os.pathsep-separated), then the shipped mjcf/."""
     extra = [pathlib.Path(f) for f in os.environ.get(BODIES_ENV, "").split(os.pathsep) if f]
-    return (*extra, MJCF_DIR)
+    return (*[f for f in extra if f.is_dir()], MJCF_DIR)
+
+
+def unknown_model(name):
+    """The one-line error for a model no description folder holds (naming a $CMSWEEP_BODIES
+    entry that is not a folder, the likely typo)."""
+    missing = [f for f in os.environ.get(BODIES_ENV, "").split(os.pathsep) if f and not pathlib.Path(f).is_dir()]
+    hint = f" ({BODIES_ENV} names {', '.join(missing)}, not a folder)" if missing else ""
+    return BodyError(f"unknown model {name!r}{hint}; available: {', '.join(available_models())}")
 
 
 def _folder_of(name):
     for folder in description_folders():
         if (folder / f"{name}.toml").exists():
             return folder
-    raise BodyError(f"unknown model {name!r}; available: {', '.join(available_models())}")
+    raise unknown_model(name)
 
 
 def available_models():
@@ -159,7 +167,7 @@ def load_body(name, tc=None, as_written=False):
 def _load(name, tc, as_written, folder):
     desc_path = folder / f"{name}.toml"
     if not desc_path.exists():
-        raise BodyError(f"unknown model {name!r}; available: {', '.join(available_models())}")
+        raise unknown_model(name)
     desc = tomllib.loads(desc_path.read_text())
     model = mujoco.MjModel.from_xml_path(str(folder / desc["mjcf"]))
 
