@@ -354,15 +354,12 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     claims = [c for c in CLAIMS if c.key in space.claims]
     if steps:
         claims = [dataclasses.replace(c, steps=steps) for c in claims]
-    opt = se.make_optimiser(space, population, 0)
-    opt.reseed_rng(0)
-    cands = [space.decode(x, c) for x, c in (se._ask(opt, space) for _ in range(population))]
+    _, cands = se.ask_generation(se.make_optimiser(space, population, 0), space, population, 0, 0)
     calls, real = [], ev.simulate
 
     def timed(body, setup, params, backend, **kw):
         t = time.time()
-        trace = real(body, setup, params, backend, **kw)
-        jax.block_until_ready(trace.xy) if hasattr(trace.xy, "block_until_ready") else None
+        trace = real(body, setup, params, backend, **kw)      # NumPy arrays: the device work is done
         calls.append({"model": setup.model, "rule": setup.rule, "reading": setup.reading, "steps": setup.n_steps,
                       "batch": len(params), "pad_to": kw.get("pad_to"), "s": time.time() - t})
         print("SEARCHGEN call", json.dumps(calls[-1]), flush=True)     # as it goes: a cut call keeps these

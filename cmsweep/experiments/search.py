@@ -66,6 +66,15 @@ def _ask(opt, space):
     return opt.ask(), np.zeros((0, 0))
 
 
+def ask_generation(opt, space, population, seed, generation):
+    """Generation `generation` of a search with `seed`: (the optimiser's points, the candidates
+    they decode to), the optimiser's random stream reseeded for that generation so that a resumed
+    search asks what the uninterrupted one would."""
+    opt.reseed_rng(seed * 100_003 + generation)
+    asked = [_ask(opt, space) for _ in range(population)]
+    return asked, [space.decode(x, c) for x, c in asked]
+
+
 @dataclasses.dataclass
 class SearchState:
     optimiser: object
@@ -147,9 +156,7 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
     near_weight = 0.5 / (len(seeds) * REPRODUCED) if space.tie_break else 0.0
     while state.generation * population < budget:
         g = state.generation
-        state.optimiser.reseed_rng(seed * 100_003 + g)
-        asked = [_ask(state.optimiser, space) for _ in range(population)]
-        cands = [space.decode(x, c) for x, c in asked]
+        asked, cands = ask_generation(state.optimiser, space, population, seed, g)
         t0 = time.perf_counter()
         shares = judge(cands)
         seconds = time.perf_counter() - t0
