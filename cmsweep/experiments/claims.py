@@ -170,13 +170,11 @@ def _locomotion(body, batch):
 def no_locomotion(body, runs, baseline):
     """Sec. 3.2.2 without feedback: no net locomotion, struggling around the same spot."""
     batch = stack_traces(runs)
-    bad = np.asarray(batch.diverged, bool)
     loc = _locomotion(body, batch)
-    kick = legs.analyse_legs(batch.xy, batch.u_out, body.tc, legs.leg_azimuth(body), bad, yaw=batch.yaw)
     ok = (loc["speed"] < locomotion.MIN_SPEED) & ~np.isfinite(loc["locomotion_onset_s"])
     return np.mean(ok), (f"net speed < {locomotion.MIN_SPEED} m/s and no steady locomotion in "
                          f"{int(ok.sum())}/{len(runs)} ICs; median speed {np.median(loc['speed']):.3f} m/s; "
-                         f"{_phase_text(kick, bad, body.n_elements)}")
+                         f"{_phase_text(runs, body.n_elements)}")
 
 
 def final_speed_cv(xy, tc, onset):
@@ -217,13 +215,15 @@ def steady_locomotion(body, runs, baseline):
                          f"{int(final.sum())}, of them at constant speed {int(constant.sum())}, kicking group of "
                          f"{HIND_LEGS[0]}-{HIND_LEGS[1]} hind legs {int(hind.sum())}); pattern locked in "
                          f"{int(locked.sum())}/{n}, median at {np.median(lock[locked]) if locked.any() else float('nan'):.1f} s"
-                         f"{walkers}; {_phase_text(kick, bad, body.n_elements)}")
+                         f"{walkers}; {_phase_text(runs, body.n_elements)}")
 
 
-def _phase_text(kick, bad, n_legs):
-    """The phase groups of a claim's runs at their end (legs.phase_majority), for its measured text."""
-    major = kick["phase_majority"][~bad]
-    splits = {f"{int(m)}:{n_legs - int(m)}": int(c) for m, c in zip(*np.unique(major[np.isfinite(major)], return_counts=True))}
+def _phase_text(runs, n_legs):
+    """The phase groups of a claim's runs at their end (legs.phase_groups; diverged runs left
+    out), for its measured text."""
+    major = [legs.phase_groups(np.asarray(t.u_out))[0] for t in runs
+             if not t.diverged and np.isfinite(np.asarray(t.u_out)[-2:]).all()]
+    splits = {f"{m}:{n_legs - m}": int(c) for m, c in zip(*np.unique(np.array(major, int), return_counts=True))}
     return f"phase groups at the end (larger:smaller, runs) {splits}"
 
 

@@ -227,6 +227,12 @@ def phase_split(u_out):
     return rising, (rising if rising.sum() <= (~rising).sum() else ~rising)
 
 
+def phase_groups(u_out):
+    """(phase_majority, phase_minority_arc) of one run's u_out (T, N), T >= 2 (module docstring)."""
+    _, minority = phase_split(u_out)
+    return len(minority) - int(minority.sum()), (float(one_arc(minority)) if minority.any() else np.nan)
+
+
 def one_arc(mask):
     """Whether the True legs of a ring (N,) form one contiguous arc (none True: False; all: True)."""
     m = np.asarray(mask, bool)
@@ -292,9 +298,7 @@ def analyse_legs(xy, u_out, tc, azimuth, bad, yaw=None):
         late = u_out[i, -w:]
         out["n_leg_roles"][i], out["role_spread"][i] = roles(late)
         if len(late) >= 2:
-            _, minority = phase_split(late)
-            out["phase_majority"][i] = len(minority) - minority.sum()
-            out["phase_minority_arc"][i] = float(one_arc(minority)) if minority.any() else np.nan
+            out["phase_majority"][i], out["phase_minority_arc"][i] = phase_groups(late)
         if np.isfinite(heading[i]):
             size, n_hind, rel = kick_group(locomotion.leg_groups(late, w, SYNC_CORR), azimuth, heading[i])
             out["sync_group_size"][i], out["n_hind_sync"][i], out["sync_azimuth_deg"][i] = size, n_hind, rel
