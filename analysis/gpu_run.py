@@ -341,6 +341,8 @@ def main():
     print("DONE", f"{time.time() - T0:.0f} s", json.dumps(notes, default=float), flush=True)
 
 
+# --- Helpers of the items, each run in this process or a child process ---
+
 def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     """searchgen: where one search generation's time goes (module docstring). steps, if given,
     shortens every claim's runs (a CPU check of the script)."""

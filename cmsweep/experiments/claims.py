@@ -80,6 +80,8 @@ class Claim:
                                    a=e.a if self.a is None else self.a, eps1=eps1, eps2=eps2)
 
 
+# --- The muscle joint's predicates (section 3.1): Table 2 classes, motion types, the obstacle ---
+
 def _classes(body, runs):
     return [classify(t.xy, body.tc) for t in runs]
 
@@ -162,6 +164,8 @@ def recovers_from_obstacle(body, runs, baseline):
                          f"{RECOVERY_S:.0f} s in {int(ok.sum())}/{len(runs)}{med}")
 
 
+# --- The insect's predicates (section 3.2): locomotion, the legs' phases and roles ---
+
 def _locomotion(body, batch):
     """locomotion's columns of a batched Trace (stack_traces of a claim's runs)."""
     return locomotion.analyse_locomotion(batch.xy, batch.u_out, body.tc, np.asarray(batch.diverged, bool))
@@ -240,6 +244,8 @@ def legs_differentiate(body, runs, baseline):
                          f"{counts})")
 
 
+# --- The goal robot's predicates (section 3.2.3, Fig. 16) ---
+
 def _goal_runs(body, runs):
     """(analyse_goal's columns, the step each run reached the goal or its length (B,), xy, yaw)."""
     batch = stack_traces(runs)
@@ -307,6 +313,8 @@ def goal_progress(body, runs, baseline):
     way = (start - g["goal_distance_min"]) / np.maximum(start - body.goal.radius, 1e-9)
     return float(np.mean(np.clip(np.nan_to_num(way), 0.0, 1.0)))
 
+
+# --- The claims: each run-level sentence of the paper with its setup and predicate ---
 
 CLAIMS = (
     Claim("fig3", "Fig. 3", "no sensor feedback: chaotic motion, no element clusters", "fig3", no_feedback_chaos),
