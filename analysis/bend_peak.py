@@ -1,6 +1,6 @@
 """The muscle joint's bend at every physics step of every claim's runs: does the 0.5 rad cone hold?
 
-    python -m analysis.bend_peak --seeds 0:32 --out analysis/joint_limit
+    python -m analysis.bend_peak --seeds 0:32 --out analysis/results/joint_limit
 
 `max_bend_rad` (measures.motion.max_bend) reads the bend from the global variable once per chaos
 step; the link can swing past that sample within a chaos period. Here each run of each
@@ -39,7 +39,7 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--seeds", default="0:32")
     p.add_argument("--claims", default=None, help="comma list (default: the muscle-joint claims)")
-    p.add_argument("--out", default="analysis/joint_limit")
+    p.add_argument("--out", default="analysis/results/joint_limit")
     args = p.parse_args()
     from cmsweep.engine.reference import run_reference
     from cmsweep.experiments.claims import CLAIMS, MUSCLE_CLAIMS

@@ -1,6 +1,6 @@
 """Fig. 16 against the goal robot's weight: does a weight lighter than the robot reach the goal?
 
-    python -m analysis.goal_weight --masses 0.25,0.5,1.0,1.28,1.5 --seeds 0:8 --out analysis/goal_weight
+    python -m analysis.goal_weight --masses 0.25,0.5,1.0,1.28,1.5 --seeds 0:8 --out analysis/results/goal_weight
 
 Each mass of the weight (body field goal.weight_mass; the committed robot's is 1.5 kg, the robot
 itself 1.28 kg) judged on Fig. 16's claim (every clause) and on its no-feedback control, `mujoco`
@@ -17,7 +17,7 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--masses", default="0.25,0.5,1.0,1.28,1.5")
     p.add_argument("--seeds", default="0:8")
-    p.add_argument("--out", default="analysis/goal_weight")
+    p.add_argument("--out", default="analysis/results/goal_weight")
     args = p.parse_args()
     from cmsweep.experiments.claims import CLAIMS
     from cmsweep.experiments.evaluate import evaluate

@@ -10,7 +10,7 @@ fig16`), which ran twice on the same H200 at the same commit and gave 29/32 and 
 the goal. Prints, per body and setting: seconds per run and, between the two runs of one process
 and between the two processes, how many ICs differ at all, the largest |x, y| difference, and the
 first chaos step at which any IC differs. The run on one H100 (`--steps 40`):
-analysis/determinism/gpu_determinism_h100.txt, docs/performance.md "Determinism".
+analysis/results/determinism/gpu_determinism_h100.txt, docs/performance.md "Determinism".
 """
 
 import argparse

@@ -19,14 +19,14 @@ a call stopped at its limit still returns what finished. Items:
   rollout    MJX rollout at 1024, 4096 and 26,010 (batch scaling)
   bigbatch   MJX rollout at 65,536 and 262,144 (how far the batch scaling goes past the grid)
   breakdown  ms per batched physics step at 26,010: mjx.forward, mjx.step, physics.step, unroll 4
-  reproduce  `cmsweep reproduce --backend mjx --out analysis/reproduce_gpu` (resumes: only the
+  reproduce  `cmsweep reproduce --backend mjx --out analysis/results/reproduce_gpu` (resumes: only the
              claims not saved there yet), in a child process with the time left; tarred to DIR
   elements   24 and 48 fibres, batched MuJoCo C at 4096 and MJX at 26,010
   cost       XLA's cost analysis of one physics step (bench.step_cost)
   multiproc  a small grid through a local Ray cluster (`--ray local`: each chunk a task on a GPU
              of its own) against the one-process run: equal tables? (The jax.distributed path
              this replaces wrote nothing in 266 s with two processes on one H200:
-             analysis/determinism/multiproc_one_gpu_h200.txt)
+             analysis/results/determinism/multiproc_one_gpu_h200.txt)
   tuning     the muscle joint at 26,010 and the insect at 32 in child processes, one per setting
              of TUNING (XLA flags, MJX's sparse Jacobian): rate, and the largest |x, y| difference from the default run
              after one chaos step
@@ -59,10 +59,10 @@ a call stopped at its limit still returns what finished. Items:
              differ, analysis.gpu_determinism)
 
 --small shrinks every size so the script can be checked on a CPU. The committed runs on one H100:
-analysis/bench/h100_linesearch50.* from an earlier order of the same items (before the insect's
-line-search cap); analysis/bench/h100_targets.* and the full grid in analysis/grid_h100 from
+analysis/results/bench/h100_linesearch50.* from an earlier order of the same items (before the insect's
+line-search cap); analysis/results/bench/h100_targets.* and the full grid in analysis/results/grid_h100 from
 `--limit 540` at commit e1855be, before `bigbatch` existed (docs/performance.md, "Targets");
-analysis/bench/h100_fibres_24_48_tuning.* from `--only elements,cost,tuning --limit 230` at commit
+analysis/results/bench/h100_fibres_24_48_tuning.* from `--only elements,cost,tuning --limit 230` at commit
 1275c1c.
 """
 
@@ -165,7 +165,7 @@ def main():
         notes["breakdown"] = step_breakdown(big)
 
     def reproduce():
-        target = "/tmp/gpu_run_reproduce" if small else "analysis/reproduce_gpu"
+        target = "/tmp/gpu_run_reproduce" if small else "analysis/results/reproduce_gpu"
         extra = ["--quick", "--claims", "fig3,fig14"] if small else []
         cmd = ["timeout", str(int(left() - 30)), sys.executable, "-m", "cmsweep", "reproduce", "--backend", "mjx",
                *extra, "--out", target]

@@ -2,7 +2,7 @@
 mean heading stability per cell, and the share of ICs in steady locomotion.
 
     python -m cmsweep grid --spec sweeps/insect_map.toml --out runs/insect_map
-    python -m analysis.insect_map runs/insect_map/cells.parquet --out analysis/figures/insect_map_cpu.png
+    python -m analysis.insect_map runs/insect_map/cells.parquet --out analysis/results/figures/insect_map_cpu.png
 """
 
 import argparse

@@ -9,18 +9,18 @@ the batched engine ran the goal controller) and is scored by the shares the repr
 uses (cmsweep.measures.locomotion). Results go to a CSV, one row per candidate, so the search can
 be read and re-ranked later.
 
-    python -m analysis.insect_search --out analysis/searches/insect_search.csv [--ics 32]
-    python -m analysis.insect_search --out analysis/searches/insect_search_refine.csv --refine
-    python -m analysis.insect_search --out analysis/searches/insect_search_goal.csv --goal
-    python -m analysis.insect_search --out analysis/searches/insect_search_goal_long.csv --goal-long
-    python -m analysis.insect_search --out analysis/searches/insect_search_goal_splay.csv --goal-splay
-    python -m analysis.insect_search --out analysis/searches/insect_search_goal_refine.csv --goal-refine --seed 32
-    python -m analysis.insect_search --out analysis/searches/insect_search_scale.csv --scale
-    python -m analysis.insect_search --out analysis/searches/insect_search_torque.csv --torque
-    python -m analysis.insect_search --out analysis/searches/insect_search_swing.csv --swing
-    python -m analysis.insect_search --out analysis/searches/insect_search_goal_parallel.csv --goal-parallel
-    python -m analysis.insect_search --out analysis/searches/insect_search_goal_steer.csv --goal-steer
-    python -m analysis.insect_search --out analysis/searches/insect_search_goal_steer_refine.csv --goal-steer-refine --seed 32
+    python -m analysis.insect_search --out analysis/results/searches/insect_search.csv [--ics 32]
+    python -m analysis.insect_search --out analysis/results/searches/insect_search_refine.csv --refine
+    python -m analysis.insect_search --out analysis/results/searches/insect_search_goal.csv --goal
+    python -m analysis.insect_search --out analysis/results/searches/insect_search_goal_long.csv --goal-long
+    python -m analysis.insect_search --out analysis/results/searches/insect_search_goal_splay.csv --goal-splay
+    python -m analysis.insect_search --out analysis/results/searches/insect_search_goal_refine.csv --goal-refine --seed 32
+    python -m analysis.insect_search --out analysis/results/searches/insect_search_scale.csv --scale
+    python -m analysis.insect_search --out analysis/results/searches/insect_search_torque.csv --torque
+    python -m analysis.insect_search --out analysis/results/searches/insect_search_swing.csv --swing
+    python -m analysis.insect_search --out analysis/results/searches/insect_search_goal_parallel.csv --goal-parallel
+    python -m analysis.insect_search --out analysis/results/searches/insect_search_goal_steer.csv --goal-steer
+    python -m analysis.insect_search --out analysis/results/searches/insect_search_goal_steer_refine.csv --goal-steer-refine --seed 32
 """
 
 import argparse

@@ -9,7 +9,7 @@ sensor, scored by each claim's predicate (the report's own measures), over the s
 report, on the float64 reference backend. The tension claims (Figs 3, 4, 10) do not read this
 sensor.
 
-    python -m analysis.length_search --out analysis/searches/length_search.csv [--ics 32]
+    python -m analysis.length_search --out analysis/results/searches/length_search.csv [--ics 32]
 """
 
 import dataclasses

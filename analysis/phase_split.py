@@ -3,7 +3,7 @@ logistic map's attractor in the phase its initial condition gave it, so the legs
 phase groups, and an unequal split drives the disc like a vibration conveyor. Speed against the
 split, per IC:
 
-    python -m analysis.phase_split --claim insect_nofb --seeds 0:32 --out analysis/phase_split
+    python -m analysis.phase_split --claim insect_nofb --seeds 0:32 --out analysis/results/phase_split
 
 For each run of the claim (its preset, a and steps; `mujoco` backend, MuJoCo C float64): the two
 phase groups from the signs of the legs' last change of u_out (measures.legs.phase_split, the
@@ -26,7 +26,7 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--claim", default="insect_nofb")
     p.add_argument("--seeds", default="0:32")
-    p.add_argument("--out", default="analysis/phase_split")
+    p.add_argument("--out", default="analysis/results/phase_split")
     args = p.parse_args()
     from cmsweep.experiments.claims import CLAIMS
     from cmsweep.experiments.evaluate import evaluate

@@ -7,7 +7,7 @@ tension stays relative to the muscle's own strength. Each f runs the claims on t
 reference backend over the report's ICs and is scored by each claim's predicate (the report's own
 measures).
 
-    python -m analysis.strength_search --out analysis/searches/strength_search.csv [--factors 0.5,0.75,1,1.5,2]
+    python -m analysis.strength_search --out analysis/results/searches/strength_search.csv [--factors 0.5,0.75,1,1.5,2]
 """
 
 import copy

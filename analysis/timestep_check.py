@@ -1,8 +1,8 @@
 """The claims of one body family judged at other physics time steps: is a verdict the body's, or
 the integrator's?
 
-    python -m analysis.timestep_check --dt 0.01,0.005,0.0025 --seeds 0:32 --out analysis/timestep
-    python -m analysis.timestep_check --family insect --dt 0.01,0.005 --out analysis/timestep_insect
+    python -m analysis.timestep_check --dt 0.01,0.005,0.0025 --seeds 0:32 --out analysis/results/timestep
+    python -m analysis.timestep_check --family insect --dt 0.01,0.005 --out analysis/results/timestep_insect
     python -m analysis.timestep_check --family insect --dt 0.01 --option ls_iterations=50 ...
 
 For each time step the family's MJCFs (muscle_joint*: all variants; insect*: the robot and the goal
@@ -21,14 +21,14 @@ import tempfile
 
 from cmsweep.cli.arguments import parse_seeds
 
-CANDIDATE_FILES = {"best_dt0.01": "analysis/searches/muscle_joint_stable/best.json"}
+CANDIDATE_FILES = {"best_dt0.01": "analysis/results/searches/muscle_joint_stable/best.json"}
 
 
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--dt", default="0.01,0.005,0.0025")
     p.add_argument("--seeds", default="0:32")
-    p.add_argument("--out", default="analysis/timestep")
+    p.add_argument("--out", default="analysis/results/timestep")
     p.add_argument("--family", choices=("muscle_joint", "insect"), default="muscle_joint")
     p.add_argument("--candidate", action="append", default=[], metavar="NAME=PATH",
                    help="also judge the choices of a search's best.json under NAME (repeatable)")

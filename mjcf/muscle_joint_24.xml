@@ -142,7 +142,7 @@
        step allows) and engaged from 0.35 rad (margin 0.15): the link swings at up to 20 rad/s, 0.1 rad
        a physics step, so a limit engaged only near 0.5 rad is crossed by that much before it acts.
        Engaged early it holds every claim's run within 0.5 rad at every physics step
-       (analysis/joint_limit, docs/model.md); pushed against it by half the fibres the link rests at
+       (analysis/results/joint_limit, docs/model.md); pushed against it by half the fibres the link rests at
        0.36-0.43 rad. -->
   <tendon>
     <fixed name="cone0" limited="true" range="-2 0.5" margin="0.15" solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"><joint joint="bend_x" coef="-0.000000"/><joint joint="bend_y" coef="1.000000"/></fixed>

@@ -74,7 +74,7 @@ def test_max_bend_from_the_global_variable_is_the_joints_bend(chosen_body):
     (MuJoCo C, every physics step of a Fig. 5 run, the instant each chaos step is recorded), and
     the 0.5 rad cone: the swing of Fig. 5 runs into its soft stop (from 0.35 rad) and stays within
     the cone (measured 0.389 rad at the chaos steps; 0.470 at the physics steps over 32 ICs,
-    analysis/joint_limit)."""
+    analysis/results/joint_limit)."""
     import numpy as np
     from cmsweep.engine import simulate
     from cmsweep.experiments.presets import PRESETS

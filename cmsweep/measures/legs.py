@@ -82,7 +82,7 @@ COLUMNS (every mobile body):
                      u_out rose over the last step against those whose did not (the band the
                      leg is in; phase_split). 12 (N) = all legs in one phase, a hopper; 6 = an
                      even split. Without feedback at a < 1.544 an unequal split drives the disc
-                     like a vibration conveyor toward the majority (analysis/phase_split).
+                     like a vibration conveyor toward the majority (analysis/results/phase_split).
   phase_minority_arc whether the smaller phase group is one contiguous arc of the rim (1.0 / 0.0;
                      NaN when all legs share a phase): adjacent legs kicking together.
 
