@@ -54,11 +54,12 @@ def main():
         for role, model in (("main", None), ("baseline", claim.baseline_model)):
             if role == "baseline" and model is None:
                 continue
-            e, setup, _ = configure(claim, {}, model)
+            sweep = configure(claim, {}, model)
+            setup = sweep.setup
             body = load_body(setup.model, setup.tc)
-            for seed in parse_seeds(args.seeds):
+            for seed, params in zip(parse_seeds(args.seeds), sweep.instances(body.n_elements, parse_seeds(args.seeds))[1]):
                 hook, peak = link_bend(body)
-                run_reference(body, setup, [e.params(seed, body.n_elements)], on_substep=hook)
+                run_reference(body, setup, [params], on_substep=hook)
                 rows.append({"claim": key, "body": setup.model, "role": role, "seed": seed, "peak_bend_rad": peak[0]})
             last = [r["peak_bend_rad"] for r in rows if r["claim"] == key and r["role"] == role]
             print(f"{key:10s} {setup.model:32s} max {max(last):.3f} rad", flush=True)

@@ -10,7 +10,7 @@ import sys
 
 import pandas as pd
 
-from cmsweep.experiments.spec import resolve
+from cmsweep.config.spec import resolve
 from cmsweep.reports.plots import fig7_maps
 from cmsweep.pipeline.cells import rank_correlation
 

@@ -146,7 +146,7 @@ def main():
             json.dump({"rows": rows, "notes": notes}, f, indent=1, default=float)
 
     def grid():
-        from cmsweep.experiments.spec import load_spec, resolve
+        from cmsweep.config.spec import load_spec, resolve
         from cmsweep.pipeline.sweep import run_sweep
         flags = {"a": "1.5,1.6", "eps": "0.1", "ics": 4, "steps": 60} if small else {}
         t = time.time()
@@ -418,7 +418,7 @@ def tune_child(sparse, batch, n_steps, ref_path, label, preset="fig7"):
     import numpy as np
 
     from cmsweep.engine import simulate
-    from cmsweep.experiments.presets import PRESETS
+    from cmsweep.config.presets import PRESETS
     from cmsweep.model.body import load_body
     from cmsweep.model.params import Setup
     from cmsweep.reports.bench import bench_rollout
@@ -474,7 +474,7 @@ def _grid_chunk(small, n_steps):
     (sweeps/fig7_full.toml: 26,010 instances; with small its first 8)."""
     import dataclasses
 
-    from cmsweep.experiments.spec import load_spec, resolve
+    from cmsweep.config.spec import load_spec, resolve
     from cmsweep.model.body import load_body
     from cmsweep.model.params import stack
 

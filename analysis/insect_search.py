@@ -36,7 +36,7 @@ import numpy as np
 import pandas as pd
 
 from cmsweep.engine import simulate
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 from cmsweep.measures.table import analyse
 from cmsweep.model.body import load_body
 from cmsweep.model.params import Setup, make_params

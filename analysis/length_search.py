@@ -14,7 +14,7 @@ sensor.
 
 import dataclasses
 
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 from cmsweep.experiments.claims import CLAIMS
 
 from analysis.claim_search import main

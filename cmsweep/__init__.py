@@ -15,7 +15,7 @@ __version__ = "0.1.0"
 # before anything imports mujoco, and a command should not pay for modules it does not use.
 _EXPORTS = {"analyse": "cmsweep.api", "grid": "cmsweep.api", "make_sweep": "cmsweep.api",
             "BACKENDS": "cmsweep.engine", "simulate": "cmsweep.engine", "InputError": "cmsweep.errors",
-            "PRESETS": "cmsweep.experiments.presets", "Experiment": "cmsweep.experiments.presets",
+            "PRESETS": "cmsweep.config.presets", "Experiment": "cmsweep.config.presets",
             "load_body": "cmsweep.model.body", "Gains": "cmsweep.model.interface",
             "Params": "cmsweep.model.params", "Setup": "cmsweep.model.params", "Trace": "cmsweep.model.trace"}
 __all__ = sorted(_EXPORTS)

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from cmsweep.errors import InputError
-from cmsweep.experiments.spec import sweep_from
+from cmsweep.config.spec import sweep_from
 from cmsweep.measures import table
 
 

@@ -3,7 +3,7 @@ import pytest
 
 from cmsweep.model.body import descriptions_at, descriptions_from, load_body
 from cmsweep.model.params import Setup
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 
 # Short runs keep the suite fast on 2 cores; compiled rollouts are cached per (body, setup)
 # inside cmsweep, so tests that use the same setup share one compilation.

@@ -90,13 +90,8 @@ def test_public_api_in_a_plain_interpreter(tmp_path):
 # The package's layers, lowest first: a module imports only from its own layer and those below.
 # The package root (its version and lazy public names) and the atomic file writer are the base.
 LAYERS = (("cmsweep", "cmsweep.atomic", "cmsweep.errors"), ("cmsweep.model",), ("cmsweep.engine",),
-          ("cmsweep.measures",), ("cmsweep.pipeline",), ("cmsweep.experiments",), ("cmsweep.reports",),
-          ("cmsweep.api",), ("cmsweep.cli", "cmsweep.__main__"))
-# Imports that still run upward, each with what removes it: the sweep (experiments.spec.Sweep, its
-# instances and grid keys) is defined above the pipeline that runs it, until one resolver below
-# the pipeline builds every run's instances.
-UPWARD_KNOWN = {("cmsweep.pipeline.cells", "cmsweep.experiments.spec"),
-                ("cmsweep.pipeline.sweep", "cmsweep.experiments.spec")}
+          ("cmsweep.measures",), ("cmsweep.config",), ("cmsweep.pipeline",), ("cmsweep.experiments",),
+          ("cmsweep.reports",), ("cmsweep.api",), ("cmsweep.cli", "cmsweep.__main__"))
 
 
 def layer_of(module):
@@ -109,5 +104,4 @@ def layer_of(module):
 def test_imports_run_from_higher_layers_to_lower():
     graph = import_graph()
     upward = {(m, d) for m, deps in graph.items() for d in deps if layer_of(d) > layer_of(m)}
-    assert upward <= UPWARD_KNOWN, sorted(upward - UPWARD_KNOWN)
-    assert UPWARD_KNOWN <= upward, f"fixed, drop from UPWARD_KNOWN: {sorted(UPWARD_KNOWN - upward)}"
+    assert not upward, sorted(upward)

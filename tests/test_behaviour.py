@@ -6,7 +6,7 @@ import numpy as np
 
 from cmsweep.engine import simulate
 from cmsweep.model.params import Setup
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 from cmsweep.measures.clusters import count_clusters
 from cmsweep.measures.rhythm import RHYTHMIC, rhythmicity
 from conftest import preset_params

@@ -7,7 +7,7 @@ from cmsweep.engine import reference as exact
 from cmsweep.model.body import BodyError, load_body
 from cmsweep.model.interface import motor_command, sensor_value
 from conftest import preset_params
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 
 
 def test_muscle_joint_structure(body):

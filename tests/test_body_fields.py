@@ -11,7 +11,7 @@ import pytest
 
 from cmsweep.engine import simulate
 from cmsweep.errors import InputError
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 from cmsweep.model import body_fields, instance_models
 from cmsweep.model.body import SensorSpec, load_body
 from cmsweep.model.normalisation import resolve_constant
@@ -203,7 +203,7 @@ def test_grid_sweeps_a_body_field_into_columns_cells_and_maps(tmp_path):
 
 
 def test_a_spec_takes_a_body_table(tmp_path):
-    from cmsweep.experiments.spec import sweep_from
+    from cmsweep.config.spec import sweep_from
     spec = tmp_path / "s.toml"
     spec.write_text('preset = "fig5"\nsteps = 60\n[body]\nmass_scale = "1,2"\nsensor.length.zero = 0.5\n')
     sweep = sweep_from(spec, {"a": "1.6"})

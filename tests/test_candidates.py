@@ -22,10 +22,12 @@ def test_candidate_keys_reach_their_claim_only():
     fig6 = next(c for c in CLAIMS if c.key == "fig6")
     fig5 = next(c for c in CLAIMS if c.key == "fig5")
     cand = {"fig6.rule": "B", "fig6.eps": 0.2, "reading": "older", "body.damping": 0.3}
-    e, setup, body = configure(fig6, cand)
-    assert (e.rule, e.eps1, e.eps2, setup.rule, setup.reading, body) == ("B", 0.2, 0.2, "B", "older", {"damping": 0.3})
-    e5, setup5, _ = configure(fig5, cand)
-    assert (e5.rule, e5.eps1) == ("B", 0.0) and setup5.reading == "older"
+    _, [p] = configure(fig6, cand).instances(12, [0])
+    setup = configure(fig6, cand).setup
+    assert (p.eps1, p.eps2, setup.rule, setup.reading, p.body) == (0.2, 0.2, "B", "older", {"damping": 0.3})
+    _, [p5] = configure(fig5, cand).instances(12, [0])
+    setup5 = configure(fig5, cand).setup
+    assert (setup5.rule, p5.eps1) == ("B", 0.0) and setup5.reading == "older"
 
 
 def test_goal_progress_is_the_share_of_the_way_to_the_goal():
@@ -50,8 +52,8 @@ def test_goal_progress_is_the_share_of_the_way_to_the_goal():
 def test_the_goal_robots_own_parts_reach_its_claims_only():
     fig14, fig16 = (next(c for c in CLAIMS if c.key == k) for k in ("fig14", "fig16"))
     cand = {"body.goal.weight_mass": 0.8, "body.leg.mass": 0.05}
-    assert configure(fig14, cand)[2] == {"leg.mass": 0.05}
-    assert configure(fig16, cand)[2] == {"goal.weight_mass": 0.8, "leg.mass": 0.05}
+    assert configure(fig14, cand).instances(12, [0])[1][0].body == {"leg.mass": 0.05}
+    assert configure(fig16, cand).instances(12, [0])[1][0].body == {"goal.weight_mass": 0.8, "leg.mass": 0.05}
 
 
 def test_reproduce_takes_seeds_and_choices_and_records_them(tmp_path):
@@ -120,12 +122,12 @@ def test_a_setup_group_is_padded_to_its_own_power_of_two():
 
 def test_a_tc_choice_keeps_whole_physics_steps_and_the_claims_duration():
     fig14 = next(c for c in CLAIMS if c.key == "fig14")
-    _, setup, _ = configure(fig14, {"tc": 0.2349})
+    setup = configure(fig14, {"tc": 0.2349}).setup
     # 94 of the insect's 0.0025 s physics steps (0.23 when it stepped at 0.01 s), for the claim's 60 s
     own = load_body("insect").tc
     assert setup.tc == pytest.approx(0.235) and setup.n_steps == round(fig14.steps * own / 0.235)
     assert setup.n_steps * setup.tc == pytest.approx(60.0, abs=0.235)
-    assert configure(fig14, {})[1].tc is None
+    assert configure(fig14, {}).setup.tc is None
 
 
 def test_reproduce_judges_the_map_claims_on_a_grid(tmp_path, capsys):
@@ -178,8 +180,9 @@ def test_every_committed_space_loads_and_its_start_is_a_valid_body(path):
     start = dict(space.fixed) | {c.key: (c.values[0] if c.categorical else c.start) for c in space.choices
                                  if c.categorical or c.start is not None}
     for claim in claims:
-        e, setup, body = configure(claim, start)
-        own = load_body(e.model)
-        body_fields.check(own, body)                        # raises InputError on a field it lacks
+        sweep = configure(claim, start)
+        setup = sweep.setup
+        own = load_body(setup.model)
+        body_fields.check(own, sweep.instances(own.n_elements, [0])[1][0].body)   # InputError on a field it lacks
         tc = setup.tc or own.tc                             # the claim keeps its duration in seconds
         assert setup.n_steps * tc == pytest.approx(claim.steps * own.tc, abs=tc)

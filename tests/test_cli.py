@@ -33,7 +33,7 @@ def test_cpu_and_mjx_runs_agree(tmp_path):
     from divergence import PRECISION_SEED, assert_within_envelope, rounding_envelope
     from cmsweep.cli.arguments import parser
     from cmsweep.cli.commands import _experiment_options
-    from cmsweep.experiments.spec import SPEC_KEYS, sweep_from
+    from cmsweep.config.spec import SPEC_KEYS, sweep_from
     from cmsweep.model.body import load_body
     for b in ("reference", "mjx"):
         assert main(RUN + ["--backend", b, "--no-plot", "--out", str(tmp_path / f"{b}.parquet")]) == 0
@@ -54,7 +54,7 @@ def test_run_flags_reach_the_simulation(tmp_path):
     from cmsweep.model.body import load_body
     from cmsweep.engine import simulate
     from cmsweep.model.params import Setup, gains_with, initial_u, make_params
-    from cmsweep.experiments.presets import PRESETS
+    from cmsweep.config.presets import PRESETS
 
     out = tmp_path / "b.parquet"
     assert main(["run", "--rule", "B", "--sensor", "length", "--a", "1.62", "--eps1", "0.2", "--eps2", "0.4",

@@ -7,7 +7,7 @@ from cmsweep.model import chaos_np
 from cmsweep.model.body import load_body
 from cmsweep.engine import simulate
 from cmsweep.model.params import Setup
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 from conftest import preset_params
 from cmsweep.model.trace import unstack_trace
 from divergence import FLOAT64_SEED, assert_within_envelope, rounding_envelope

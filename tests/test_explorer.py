@@ -82,7 +82,7 @@ def test_render_command_names_the_same_instance(sweep_dir, tmp_path):
     """The page's `render` line writes a one-cell spec and picks the IC: that spec's instance is
     the sweep's (parameters and initial u)."""
     from cmsweep.api import make_sweep
-    from cmsweep.experiments.spec import sweep_from
+    from cmsweep.config.spec import sweep_from
 
     data, _ = page_parts(sweep_dir / "explore.html")
     cmd = fill(data["commands"]["render"], data, 2, 1)

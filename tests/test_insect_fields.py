@@ -14,7 +14,7 @@ import pytest
 
 from cmsweep.engine import simulate
 from cmsweep.errors import InputError
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 from cmsweep.model import body_fields, instance_models
 from cmsweep.model.body import MJCF_DIR, load_body
 from cmsweep.model.normalisation import resolve_constant

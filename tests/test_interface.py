@@ -1,7 +1,7 @@
 import numpy as np
 
 from cmsweep.model.interface import Gains, element_output, motor_command, sensor_value
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 
 
 def test_equations_7_to_10():

@@ -77,7 +77,7 @@ def test_max_bend_from_the_global_variable_is_the_joints_bend(chosen_body):
     analysis/results/joint_limit)."""
     import numpy as np
     from cmsweep.engine import simulate
-    from cmsweep.experiments.presets import PRESETS
+    from cmsweep.config.presets import PRESETS
     from cmsweep.measures.motion import bend_lever, max_bend
     from cmsweep.model.params import Setup
 

@@ -12,7 +12,7 @@ import sys
 import pandas as pd
 import pytest
 
-from cmsweep.experiments.presets import INSECT_GAINS, PRESETS, default_gains
+from cmsweep.config.presets import INSECT_GAINS, PRESETS, default_gains
 
 FIXTURES = pathlib.Path(__file__).parent / "fixtures" / "bodies"
 

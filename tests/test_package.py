@@ -34,7 +34,7 @@ def run(target, cwd, *args):
 
 def test_the_wheel_ships_bodies_and_specs_and_runs_outside_the_source_tree(installed, tmp_path):
     where = run(installed, tmp_path, "-c", "import cmsweep; from cmsweep.model.body import MJCF_DIR, available_models; "
-                                          "from cmsweep.experiments.spec import SPECS_DIR; "
+                                          "from cmsweep.config.spec import SPECS_DIR; "
                                           "print(cmsweep.__file__); print(MJCF_DIR); print(SPECS_DIR); print(available_models())")
     assert where.returncode == 0, where.stderr
     module, bodies, specs, models = where.stdout.splitlines()
@@ -55,7 +55,7 @@ def test_the_wheel_ships_bodies_and_specs_and_runs_outside_the_source_tree(insta
 
 def test_a_spec_is_found_by_name_or_by_path_and_a_missing_one_is_one_line(tmp_path, monkeypatch):
     from cmsweep.errors import InputError
-    from cmsweep.experiments.spec import SPECS_DIR, shipped
+    from cmsweep.config.spec import SPECS_DIR, shipped
     monkeypatch.chdir(tmp_path)             # where no sweeps/ folder is
     assert shipped("fig7") == shipped("fig7.toml") == shipped("sweeps/fig7.toml") == SPECS_DIR / "fig7.toml"
     assert shipped("search/muscle_joint") == SPECS_DIR / "search" / "muscle_joint.toml"

@@ -14,7 +14,7 @@ from cmsweep.engine import simulate
 from cmsweep.engine.loop import chaos_step, columns, no_reading
 from cmsweep.engine.reference import ReferencePhysics
 from cmsweep.errors import InputError
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 from cmsweep.model import chaos_np
 from cmsweep.model.params import Setup
 

@@ -82,7 +82,7 @@ def test_reference_run_trace_equals_the_fixture(tmp_path, preset):
 
 def test_reference_twin_exponent_matches_the_fixture():
     from cmsweep.engine import simulate
-    from cmsweep.experiments.presets import PRESETS
+    from cmsweep.config.presets import PRESETS
     from cmsweep.model.body import load_body
     from cmsweep.model.params import Setup
 

@@ -6,7 +6,7 @@ import shutil
 import pandas as pd
 import pytest
 
-from cmsweep.experiments.spec import resolve
+from cmsweep.config.spec import resolve
 from cmsweep.pipeline.output import read_metadata, write_parquet
 from cmsweep.pipeline.sweep import run_sweep
 

@@ -23,7 +23,7 @@ CHILD = textwrap.dedent("""
     from conftest import preset_params, SHORT
     from cmsweep.model.body import load_body
     from cmsweep.model.params import Setup, stack
-    from cmsweep.experiments.presets import PRESETS
+    from cmsweep.config.presets import PRESETS
     from cmsweep.engine.mjx import make_rollout
     body = load_body("muscle_joint", as_written=True)      # the `body` fixture's
     e = PRESETS["fig4"]

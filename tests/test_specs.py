@@ -5,7 +5,7 @@ import pathlib
 import pytest
 
 from cmsweep.model.body import available_models
-from cmsweep.experiments.spec import instance_count, load_spec, resolve
+from cmsweep.config.spec import instance_count, load_spec, resolve
 
 SPECS = sorted((pathlib.Path(__file__).parent.parent / "sweeps").glob("*.toml"))
 
@@ -30,7 +30,7 @@ def test_fig7_specs_are_the_paper_grid():
 def test_spec_runs_its_presets_experiment(path):
     """A spec with `preset = X` runs X's model (unless it names another body), rule, sensor and
     caption parameters in every cell, except the keys the spec itself sets."""
-    from cmsweep.experiments.presets import PRESETS
+    from cmsweep.config.presets import PRESETS
 
     spec = load_spec(path)
     e = PRESETS[spec["preset"]]

@@ -12,7 +12,7 @@ import pytest
 
 from cmsweep.engine import simulate
 from cmsweep.engine.step_map import StepMap
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 from cmsweep.measures import stability as st
 from cmsweep.model.params import Setup
 
@@ -207,9 +207,10 @@ def test_the_insect_standing_on_the_floor():
     from cmsweep.experiments.evaluate import configure
     from cmsweep.model.body import load_body
     claims = {c.key: c for c in CLAIMS}
-    e, setup, _ = configure(claims["fig14"], {})
+    sweep = configure(claims["fig14"], {})
+    setup = sweep.setup
     body = load_body(setup.model, setup.tc)
-    F, fp = rest_fixed_point(body, setup, [e.params(0, body.n_elements)])
+    F, fp = rest_fixed_point(body, setup, sweep.instances(body.n_elements, [0])[1])
     assert fp.converged[0]
     z = fp.z[0]
     q = F.qpos(z[None])[0]

@@ -158,7 +158,7 @@ def test_fig7_maps_gives_the_tangent_probability_its_own_map_when_cells_are_too_
     third panel beside the two (the full-resolution grid has 2,601 cells)."""
     import matplotlib.image as mpimg
 
-    from cmsweep.experiments.spec import load_spec, resolve
+    from cmsweep.config.spec import load_spec, resolve
     from cmsweep.reports.plots import fig7_maps
 
     sweep = resolve(load_spec("sweeps/fig7_full.toml"), {})
@@ -185,7 +185,7 @@ def test_a_grid_that_sweeps_a_draws_its_orbit_diagram(tiny_run, tmp_path):
 def test_the_class_map_draws_each_cells_majority_class(tiny_run, tmp_path):
     """fig7.png's class panel is cells.parquet's majority_class in every cell (not a rounded mean
     of the class score: 2 A + 1 C is A, not B), and its axes span the swept range."""
-    from cmsweep.experiments.spec import load_spec, resolve
+    from cmsweep.config.spec import load_spec, resolve
     from cmsweep.reports.plots import fig7_maps
 
     cells = pd.read_parquet(tiny_run / "cells.parquet")

@@ -10,7 +10,7 @@ from divergence import PRECISION_SEED, assert_within_envelope, rounding_envelope
 import pytest
 
 from cmsweep.engine import simulate
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 from cmsweep.model.body import load_body
 from cmsweep.model.params import Setup
 from cmsweep.model.trace import Trace, stack_traces, unstack_trace

@@ -9,7 +9,7 @@ from cmsweep.engine import reference as exact
 from cmsweep.model.body import load_body
 from cmsweep.engine import simulate
 from cmsweep.model.params import Setup, make_params
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 from cmsweep.engine.loop import chaos_step, columns
 
 VARIANTS = {"muscle_joint_askew": 24, "muscle_joint_disproportionate": 16, "muscle_joint_obstacle": 12}

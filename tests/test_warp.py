@@ -12,7 +12,7 @@ pytest.importorskip("warp", reason="the warp extra (pip install -e '.[warp]') is
 
 from cmsweep.engine import simulate                      # noqa: E402
 from cmsweep.errors import InputError                    # noqa: E402
-from cmsweep.experiments.presets import PRESETS          # noqa: E402
+from cmsweep.config.presets import PRESETS          # noqa: E402
 from cmsweep.model.body import descriptions_from, load_body    # noqa: E402
 from cmsweep.model.params import Setup                   # noqa: E402
 from cmsweep.reports.verify import XY_TOL, horizon       # noqa: E402

@@ -3,8 +3,8 @@
 import argparse
 
 from cmsweep.errors import InputError
-from cmsweep.experiments.presets import PRESETS
-from cmsweep.experiments.spec import add_flags
+from cmsweep.config.presets import PRESETS
+from cmsweep.config.spec import add_flags
 from cmsweep.model.body import available_models
 from cmsweep.model.interface import GAIN_NAMES
 

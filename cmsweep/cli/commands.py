@@ -7,7 +7,7 @@ import sys
 import numpy as np
 
 from cmsweep.errors import InputError
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 
 def _experiment_options(args, keys):
     return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
@@ -15,7 +15,7 @@ def _experiment_options(args, keys):
 
 def _cmd_run(args):
     from cmsweep.engine import resolve_backend
-    from cmsweep.experiments.spec import SPEC_KEYS, sweep_from
+    from cmsweep.config.spec import SPEC_KEYS, sweep_from
     from cmsweep.pipeline.instance import run_instance
     from cmsweep.pipeline.output import check_writable
 
@@ -35,7 +35,7 @@ def _cmd_run(args):
 
 def _cmd_grid(args):
     from cmsweep.api import make_sweep, sweep_dir
-    from cmsweep.experiments.spec import SPEC_KEYS
+    from cmsweep.config.spec import SPEC_KEYS
     from cmsweep.pipeline.ray_tasks import TaskFailed
     from cmsweep.pipeline.sweep import run_sweep
 
@@ -151,7 +151,7 @@ def _cmd_reproduce(args):
 
 
 def _cmd_render(args):
-    from cmsweep.experiments.spec import sweep_from
+    from cmsweep.config.spec import sweep_from
     from cmsweep.model.body import load_body
     from cmsweep.pipeline.output import check_writable
     from cmsweep.reports.render import render_run
@@ -264,7 +264,7 @@ def _cmd_itinerancy(args):
 
 
 def _cmd_stability(args):
-    from cmsweep.experiments.spec import SPEC_KEYS, sweep_from
+    from cmsweep.config.spec import SPEC_KEYS, sweep_from
     from cmsweep.experiments import stability
     from cmsweep.reports.stability import format_table, write_rows
 

@@ -1,7 +1,7 @@
 """The paper's claims (muscle joint, section 3.1; insect robot, section 3.2) as data, and the
 predicates that judge them.
 
-A claim is a preset of experiments.presets with small overrides (another a, a body variant, the
+A claim is a preset of config.presets with small overrides (another a, a body variant, the
 number of chaos steps, eps) and a predicate. A predicate is a pure function
 `predicate(body, runs, baseline) -> (share, measured)`: runs are the single-instance Traces of
 the claim's initial conditions, baseline those of the same claim on `baseline_model`'s body
@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 from cmsweep.measures import legs, locomotion
 from cmsweep.measures.clusters import count_clusters
 from cmsweep.measures.motion import direction, direction_switches, motion_type, straightness

@@ -9,7 +9,9 @@ A candidate is a dict of free choices (experiments.space's keys):
   "reading"       the update rule's reading of the sensor (Setup.reading: "same" or "older")
   "tc"            the chaos period Tc (s), taken to the nearest whole number of physics steps
   "CLAIM.rule", "CLAIM.eps", "CLAIM.a"   a setting of one claim only (Fig. 6's rule and eps, say)
-The empty candidate is the committed model as the presets and claims give it.
+The empty candidate is the committed model as the presets and claims give it. A claim under a
+candidate is stated as options of the one resolver (claim_settings -> config.spec.resolve), so its
+runs are built as a sweep's are, with the same epsilon convention ("CLAIM.eps" is eps1 = eps2).
 
 All runs of a generation that share a static setup (body, rule, sensor, steps, reading) go to
 the engine as one batch, whichever claims and candidates they belong to; on mjx each batch is
@@ -22,10 +24,10 @@ import dataclasses
 
 import numpy as np
 
+from cmsweep.config.spec import resolve
 from cmsweep.engine import JAX_BACKENDS, resolve_backend, simulate
 from cmsweep.errors import InputError
 from cmsweep.model.body import load_body
-from cmsweep.model.params import Setup
 from cmsweep.model.trace import unstack_trace
 
 CLAIM_SETTINGS = ("rule", "eps", "a")
@@ -39,32 +41,34 @@ def split_key(key):
     return (scope, name) if dot else ("", key)
 
 
-def configure(claim, candidate, model=None):
-    """(Experiment, Setup, body overrides) of `claim` under `candidate`; model: run on this body
-    instead of the claim's (its baseline)."""
+def claim_settings(claim, candidate, model=None):
+    """`claim` under `candidate` as options of the one resolver (config.spec.resolve): its preset,
+    body (model: its baseline's instead), a, eps, rule and chaos steps with the candidate's own
+    keys for this claim, the reading, Tc and the body fields; the goal robot's parts only on a
+    goal-directed body."""
     e = claim.experiment(model)
     own = {name: v for k, v in candidate.items() for scope, name in [split_key(k)] if scope == claim.key}
-    if "eps" in own:
-        e = dataclasses.replace(e, eps1=float(own["eps"]), eps2=float(own["eps"]))
-    if "a" in own:
-        e = dataclasses.replace(e, a=float(own["a"]))
-    if "rule" in own:
-        e = dataclasses.replace(e, rule=str(own["rule"]))
-    tc, steps = None, claim.steps
+    options = {"preset": claim.preset, "model": e.model, "rule": str(own.get("rule", e.rule)),
+               "a": float(own.get("a", e.a)), "steps": claim.steps, "reading": str(candidate.get("reading", "same"))}
+    if "eps" in own or e.eps1 == e.eps2:
+        options["eps"] = float(own.get("eps", e.eps1))
+    else:
+        options["eps1"], options["eps2"] = e.eps1, e.eps2
     if "tc" in candidate:               # Tc must be whole physics steps (model.body.load_body) ...
-        own = load_body(e.model)
-        dt = own.mj_model.opt.timestep
-        tc = round(max(1, round(float(candidate["tc"]) / dt)) * dt, 12)
-        steps = max(1, round(claim.steps * own.tc / tc))        # ... and the claim keeps its duration in seconds
-    setup = Setup(e.model, e.rule, e.sensor, steps, tc=tc, reading=str(candidate.get("reading", "same")))
-    body = {name: v for k, v in candidate.items() for scope, name in [split_key(k)] if scope == "body"}
-    if load_body(e.model).goal is None:      # the goal robot's own parts: only its claims take them
-        body = {name: v for name, v in body.items() if not name.startswith("goal.")}
-    return e, setup, body
+        body = load_body(e.model)
+        dt = body.mj_model.opt.timestep
+        options["tc"] = round(max(1, round(float(candidate["tc"]) / dt)) * dt, 12)
+        options["steps"] = max(1, round(claim.steps * body.tc / options["tc"]))   # ... the claim keeps its seconds
+    goal = load_body(e.model).goal is not None
+    options |= {k: v for k, v in candidate.items()
+                if k.startswith("body.") and (goal or not k.startswith("body.goal."))}
+    return options
 
 
-def _with_body(params, body):
-    return dataclasses.replace(params, body=body) if body else params
+def configure(claim, candidate, model=None):
+    """The Sweep (one cell) of `claim` under `candidate`: resolve of claim_settings. Its setup
+    groups the runs; its instances(n_elements, seeds) are the runs."""
+    return resolve({}, claim_settings(claim, candidate, model), default_preset=claim.preset)
 
 
 def padded_size(n):
@@ -93,15 +97,17 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
         raise InputError("evaluate needs at least one seed")
     backend = resolve_backend(backend)
     groups = {}                                  # Setup -> [(claim index, role, candidate index, params list)]
+    setups = {}                                  # (claim index, candidate index) -> its Setup
     for ci, claim in enumerate(claims):
         for role, model in (("main", None), ("baseline", claim.baseline_model)):
             if role == "baseline" and model is None:
                 continue
             for k, cand in enumerate(candidates):
-                e, setup, body_values = configure(claim, cand, model)
-                n = load_body(setup.model, setup.tc).n_elements
-                groups.setdefault(setup, []).append(
-                    (ci, role, k, [_with_body(e.params(s, n), body_values) for s in seeds]))
+                sweep = configure(claim, cand, model)
+                n = load_body(sweep.setup.model, sweep.setup.tc).n_elements
+                groups.setdefault(sweep.setup, []).append((ci, role, k, sweep.instances(n, seeds)[1]))
+                if role == "main":
+                    setups[ci, k] = sweep.setup
     runs = {}
     for setup, items in groups.items():
         body = load_body(setup.model, setup.tc)
@@ -109,8 +115,8 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
         trace = simulate(body, setup, plist, backend, pad_to=padded_size(len(plist)) if backend in JAX_BACKENDS else None)
         for j, (ci, role, k, _) in enumerate(items):
             runs[ci, role, k] = [unstack_trace(trace, j * len(seeds) + i) for i in range(len(seeds))]
-    tasks = [[(claim, configure(claim, cand)[1], runs[ci, "main", k], runs.get((ci, "baseline", k)))
-              for ci, claim in enumerate(claims)] for k, cand in enumerate(candidates)]
+    tasks = [[(claim, setups[ci, k], runs[ci, "main", k], runs.get((ci, "baseline", k)))
+              for ci, claim in enumerate(claims)] for k in range(len(candidates))]
     workers = judging_workers(len(candidates)) if workers is None else workers
     if workers > 1:
         import concurrent.futures

@@ -199,9 +199,9 @@ def check_choices(choices, known_field=None, where="--choices"):
 
 
 def load_space(path, known_field=None):
-    """A search space from its file, or from one cmsweep ships (experiments.spec.shipped:
+    """A search space from its file, or from one cmsweep ships (config.spec.shipped:
     "search/muscle_joint" finds sweeps/search/muscle_joint.toml from any directory)."""
-    from cmsweep.experiments.spec import shipped
+    from cmsweep.config.spec import shipped
     path = shipped(path, "space file")
     if not path.is_file():
         raise InputError(f"space file {path} does not exist")

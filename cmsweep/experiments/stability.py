@@ -14,7 +14,6 @@ and Newton on F^k from its last state: a rhythm's own multipliers (the orbit's F
 multipliers), or no orbit where Newton does not converge (the run is not near one).
 """
 
-import dataclasses
 
 import numpy as np
 
@@ -162,10 +161,9 @@ def claim_rest_rows(claim, candidates, jacobian="fd"):
     from cmsweep.experiments.evaluate import configure
     groups = {}
     for k, cand in enumerate(candidates):
-        e, setup, body_values = configure(claim, cand)
-        body = load_body(setup.model, setup.tc)
-        params = e.params(0, body.n_elements)
-        groups.setdefault(setup, []).append((k, dataclasses.replace(params, body=body_values) if body_values else params))
+        sweep = configure(claim, cand)
+        body = load_body(sweep.setup.model, sweep.setup.tc)
+        groups.setdefault(sweep.setup, []).append((k, sweep.instances(body.n_elements, [0])[1][0]))
     rows = [None] * len(candidates)
     for setup, items in groups.items():
         body = load_body(setup.model, setup.tc)

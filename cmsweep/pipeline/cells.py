@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from cmsweep.experiments.spec import GRID_KEYS
+from cmsweep.config.spec import GRID_KEYS
 
 CLASS_SCORE = {"A": 2, "B": 1, "C": 0}      # order classes, most ordered first
 

@@ -39,7 +39,7 @@ import pyarrow as pa
 
 from cmsweep.engine import JAX_BACKENDS, determinism, resolve_backend, simulate
 from cmsweep.errors import InputError
-from cmsweep.experiments.spec import Sweep, instance_count
+from cmsweep.config.spec import Sweep, instance_count
 from cmsweep.measures.table import analyse
 from cmsweep.model.body import load_body
 from cmsweep.pipeline import traces as trace_files

@@ -12,7 +12,7 @@ from cmsweep.model.body import load_body
 from cmsweep.engine import simulate
 from cmsweep.model.params import Setup
 from cmsweep.model.trace import unstack_trace
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 from cmsweep.measures.clusters import count_clusters
 from cmsweep.measures.table import analyse
 from cmsweep.measures.rhythm import RHYTHMIC, rhythm_onset, rhythmicity

@@ -60,7 +60,7 @@ def _peak_mem():
 def bench_rollout(batch_sizes, n_steps=310, tangent=False, repeats=1, preset="fig7", model=None, impl="jax"):
     from cmsweep.model.body import load_body
     from cmsweep.model.params import Setup, stack
-    from cmsweep.experiments.presets import PRESETS
+    from cmsweep.config.presets import PRESETS
     from cmsweep.engine.mjx import make_rollout
 
     e = PRESETS[preset]
@@ -122,7 +122,7 @@ def bench_numpy(backend, n_instances, n_steps=310, preset="fig7", model=None):
     from cmsweep.engine.mujoco_batch import sensing_model, setup_quantities
     from cmsweep.model.body import load_body
     from cmsweep.model.params import Setup
-    from cmsweep.experiments.presets import PRESETS
+    from cmsweep.config.presets import PRESETS
 
     e = PRESETS[preset]
     body = load_body(model or e.model)
@@ -210,7 +210,7 @@ def bench_open_loop(n_instances, n_steps=310, preset="fig7", model=None):
     """The two open-loop rows (module docstring, mujoco-open) for the batch of the `mujoco` row."""
     from cmsweep.model.body import load_body
     from cmsweep.model.params import Setup
-    from cmsweep.experiments.presets import PRESETS
+    from cmsweep.config.presets import PRESETS
 
     e = PRESETS[preset]
     body = load_body(model or e.model)
@@ -239,7 +239,7 @@ def step_cost(batch=4096):
     from cmsweep.engine import mjx_physics as physics
     from cmsweep.engine._mjx import mjx
     from cmsweep.model.body import load_body
-    from cmsweep.experiments.presets import PRESETS
+    from cmsweep.config.presets import PRESETS
     from cmsweep.engine.mjx import initial_data
 
     body = load_body(PRESETS["fig7"].model)

@@ -30,7 +30,7 @@ import pyarrow as pa
 
 from cmsweep.engine import BACKENDS
 from cmsweep.errors import InputError
-from cmsweep.experiments.spec import GRID_KEYS
+from cmsweep.config.spec import GRID_KEYS
 from cmsweep.pipeline import traces as trace_files
 from cmsweep.pipeline.cells import parameter_columns
 from cmsweep.pipeline.output import read_sweep_parquet, write_atomic

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from cmsweep.experiments.claims import CLAIMS, REPRODUCED
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 from cmsweep.experiments.search import best_candidates, best_row
 from cmsweep.experiments.space import check_choices
 from cmsweep.model.body import body_family

@@ -26,7 +26,7 @@ from cmsweep.model.body import load_body
 from cmsweep.model.interface import motor_command
 from cmsweep.model.params import Setup
 from cmsweep.model.trace import unstack_trace
-from cmsweep.experiments.presets import PRESETS
+from cmsweep.config.presets import PRESETS
 from cmsweep.measures.rhythm import rhythm_peak
 from cmsweep.engine import simulate
 from cmsweep.engine.mjx import Impl, physics_chaos_step, warp_sizes

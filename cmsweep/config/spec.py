@@ -25,7 +25,7 @@ from cmsweep.model import body_fields
 from cmsweep.model.interface import GAIN_NAMES, Gains
 from cmsweep.errors import InputError
 from cmsweep.model.params import READINGS, Params, Setup, check, initial_u
-from cmsweep.experiments.presets import PRESETS, default_gains
+from cmsweep.config.presets import PRESETS, default_gains
 from cmsweep.model.body import available_models, body_sensors, load_body, package_data, unknown_model
 
 SPECS_DIR = package_data("cmsweep.specs", "sweeps")       # the sweep specs and search spaces cmsweep ships
@@ -151,21 +151,30 @@ class Sweep:
 
     def instance(self, cell, ic, n_elements):
         """The Params of initial condition ic of cell number `cell` (as in instances())."""
-        return self._params(self.cells()[cell], ic, n_elements)
+        return self._params(self.cells()[cell], self.seed + ic, n_elements)
 
-    def _params(self, cell, ic, n_elements):
+    def _params(self, cell, seed, n_elements):
         gains = Gains(**{g: cell[g] for g in GAIN_NAMES})
         body = {k[len("body."):]: cell[k] for k in self.body_keys()}
-        return Params(cell["a"], cell["eps1"], cell["eps2"], gains, initial_u(self.seed + ic, n_elements), body)
+        return Params(cell["a"], cell["eps1"], cell["eps2"], gains, initial_u(seed, n_elements), body)
 
-    def instances(self, n_elements):
-        """(rows, params): one row dict and one Params per (cell, ic). Initial condition ic of
-        every cell uses seed + ic, so each cell sees the same ICs (comparable cells)."""
+    def row_of(self, params):
+        """The parameter columns of a row (GRID_KEYS, then the body axes), read from the Params
+        that runs: a row says what ran."""
+        body = {"body." + k: params.body[k[len("body."):]] for k in self.body_keys()}
+        return {"a": params.a, "eps1": params.eps1, "eps2": params.eps2, **dataclasses.asdict(params.gains), **body}
+
+    def instances(self, n_elements, seeds=None):
+        """(rows, params): one Params per (cell, initial condition) and its row. Initial condition
+        ic of every cell uses seed + ic (or seeds[ic] where seeds are given: a claim's held-out
+        ICs), so each cell sees the same ICs (comparable cells)."""
+        seeds = range(self.seed, self.seed + self.ics) if seeds is None else list(seeds)
         rows, params = [], []
         for c, cell in enumerate(self.cells()):
-            for ic in range(self.ics):
-                rows.append({"cell": c, "ic": ic, "seed": self.seed + ic, **cell})
-                params.append(self._params(cell, ic, n_elements))
+            for ic, seed in enumerate(seeds):
+                p = self._params(cell, seed, n_elements)
+                rows.append({"cell": c, "ic": ic, "seed": seed, **self.row_of(p)})
+                params.append(p)
         return rows, params
 
 
@@ -249,7 +258,11 @@ def resolve(spec, flags, default_preset="fig7", min_steps=None):
     else:
         axes = {k: parse_values(merged.get(k, defaults[k]), k) for k in ("a", "eps1", "eps2")}
     axes.update({k: parse_values(merged.get(k, defaults[k]), k.replace("_", "-")) for k in GAIN_NAMES})
-    axes.update({k: parse_values(merged[k], k) for k in BODY_KEYS if k in merged})
+    # every body.NAME given, the shipped bodies' fields in BODY_KEYS order (a sweep's identity)
+    # and any other (a field of a body in $CMSWEEP_BODIES) after them; each checked on the body
+    body_axes = sorted((k for k in merged if k.startswith("body.")),
+                       key=lambda k: (BODY_KEYS.index(k) if k in BODY_KEYS else len(BODY_KEYS), k))
+    axes.update({k: parse_values(merged[k], k) for k in body_axes})
     setup = Setup(model, str(merged.get("rule", base.rule)), sensor, int(merged.get("steps", 310)),
                   None if merged.get("tc") is None else float(merged["tc"]), str(merged.get("reading", "same")))
     if min_steps is not None and setup.n_steps < min_steps:
