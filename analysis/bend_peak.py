@@ -11,16 +11,15 @@ OUT/bend_peak.md (per claim and body: the largest and median peak, and how many 
 0.5 rad by more than 5 %).
 """
 
-import argparse
 import pathlib
 
 import numpy as np
 import pandas as pd
 
+from analysis.script import parser, write_markdown
 from cmsweep.cli.arguments import parse_seeds
 
 LIMIT_RAD, TOLERANCE = 0.5, 0.05
-
 
 def link_bend(body):
     """on_substep hook and its record: the largest angle between the global body's z axis and its
@@ -34,12 +33,9 @@ def link_bend(body):
 
     return on_substep, peak
 
-
 def main():
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--seeds", default="0:32")
+    p = parser(__doc__, "0:32", "joint_limit")
     p.add_argument("--claims", default=None, help="comma list (default: the muscle-joint claims)")
-    p.add_argument("--out", default="analysis/results/joint_limit")
     args = p.parse_args()
     from cmsweep.engine.reference import run_reference
     from cmsweep.experiments.claims import CLAIMS, MUSCLE_CLAIMS
@@ -76,9 +72,7 @@ def main():
     for (key, model), g in table.groupby(["claim", "body"], sort=False):
         pk = g["peak_bend_rad"]
         lines.append(f"| {key} | {model} | {len(g)} | {pk.max():.3f} | {pk.median():.3f} | {(pk > over).sum()} |")
-    (out / "bend_peak.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
-
+    write_markdown(out, "bend_peak.md", lines)
 
 if __name__ == "__main__":
     main()

@@ -7,17 +7,14 @@ itself 1.28 kg) judged on Fig. 16's claim (every clause) and on its no-feedback 
 backend (MuJoCo C float64). Writes OUT/goal_weight.md, a line per mass.
 """
 
-import argparse
-import pathlib
 
+from analysis.script import parser, write_markdown
 from cmsweep.cli.arguments import parse_seeds
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p = parser(__doc__, "0:8", "goal_weight")
     p.add_argument("--masses", default="0.25,0.5,1.0,1.28,1.5")
-    p.add_argument("--seeds", default="0:8")
-    p.add_argument("--out", default="analysis/results/goal_weight")
     args = p.parse_args()
     from cmsweep.experiments.claims import CLAIMS
     from cmsweep.experiments.evaluate import evaluate
@@ -30,10 +27,7 @@ def main():
              "|---|---|---|"]
     for m, r in zip(masses, judged):
         lines.append(f"| {m} | {r['fig16'].measured} | {r['fig16_nofb'].measured} |")
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "goal_weight.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    write_markdown(args.out, "goal_weight.md", lines)
 
 
 if __name__ == "__main__":

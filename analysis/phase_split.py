@@ -13,20 +13,18 @@ over the second half of the run (measures.locomotion). Writes OUT/phase_split.cs
 OUT/phase_split.md (speed by imbalance).
 """
 
-import argparse
 import pathlib
 
 import numpy as np
 import pandas as pd
 
+from analysis.script import parser, write_markdown
 from cmsweep.cli.arguments import parse_seeds
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p = parser(__doc__, "0:32", "phase_split")
     p.add_argument("--claim", default="insect_nofb")
-    p.add_argument("--seeds", default="0:32")
-    p.add_argument("--out", default="analysis/results/phase_split")
     args = p.parse_args()
     from cmsweep.experiments.claims import CLAIMS
     from cmsweep.experiments.evaluate import evaluate
@@ -61,8 +59,7 @@ def main():
     for k, g in table.groupby("imbalance"):
         lines.append(f"| {k} | {len(g)} | {int(g['minority_contiguous'].sum())} | {g['speed'].median():.3f} | "
                      f"{g['speed'].max():.3f} |")
-    (out / "phase_split.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    write_markdown(out, "phase_split.md", lines)
 
 
 if __name__ == "__main__":

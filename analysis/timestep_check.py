@@ -14,21 +14,18 @@ MJCFs' <option> (the solver's line search, say), to tell the step from the solve
 to dt{dt}_{KEY}{VALUE}. One JSON per (dt, candidate, claim), kept: the command resumes.
 """
 
-import argparse
 import json
 import pathlib
 import tempfile
 
+from analysis.script import parser
 from cmsweep.cli.arguments import parse_seeds
 
 CANDIDATE_FILES = {"best_dt0.01": "analysis/results/searches/muscle_joint_stable/best.json"}
 
-
 def main():
-    p = argparse.ArgumentParser()
+    p = parser(__doc__, "0:32", "timestep")
     p.add_argument("--dt", default="0.01,0.005,0.0025")
-    p.add_argument("--seeds", default="0:32")
-    p.add_argument("--out", default="analysis/results/timestep")
     p.add_argument("--family", choices=("muscle_joint", "insect"), default="muscle_joint")
     p.add_argument("--candidate", action="append", default=[], metavar="NAME=PATH",
                    help="also judge the choices of a search's best.json under NAME (repeatable)")
@@ -66,7 +63,6 @@ def main():
                                              "measured": j.measured, "diverged": j.diverged,
                                              "seeds": [seeds[0], seeds[-1] + 1]}, indent=1))
                     print(dt, name, c.key, f"{j.share:.2f}", j.measured, flush=True)
-
 
 if __name__ == "__main__":
     main()
