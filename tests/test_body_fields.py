@@ -111,7 +111,7 @@ def test_mass_scale_recomputes_the_derived_constants(body, tmp_path):
 
 
 def test_mjx_batches_only_the_leaves_that_differ(body):
-    from cmsweep.engine.mjx import variation
+    from cmsweep.engine.mjx_models import variation
     keys = [(), body_fields.check(body, {"damping": 0.3}), body_fields.check(body, {"sensor.tension.scale": -0.3})]
     changed, (leaves, norm) = variation(body, "tension", keys)
     assert len(changed) == 1 and leaves[0].shape == (3, 2)          # dof_damping of the joint's 2 dofs

@@ -186,3 +186,20 @@ def test_every_committed_space_loads_and_its_start_is_a_valid_body(path):
         body_fields.check(own, sweep.instances(own.n_elements, [0])[1][0].body)   # InputError on a field it lacks
         tc = setup.tc or own.tc                             # the claim keeps its duration in seconds
         assert setup.n_steps * tc == pytest.approx(claim.steps * own.tc, abs=tc)
+
+
+def test_a_claim_under_a_candidate_runs_what_the_same_sweep_runs():
+    """configure states a claim and a candidate as options of the one resolver: Fig. 4 with its eps
+    and a body field chosen gives the instances of the sweep with those flags."""
+    from cmsweep.config.presets import PRESETS
+    from cmsweep.config.spec import sweep_from
+    fig4 = next(c for c in CLAIMS if c.key == "fig4")
+    sweep = configure(fig4, {"fig4.eps": 0.2, "body.damping": 0.3, "reading": "older"})
+    same = sweep_from(None, {"preset": "fig4", "eps": "0.2", "body.damping": "0.3", "reading": "older",
+                             "steps": fig4.steps})
+    assert sweep.setup == same.setup and sweep.setup.reading == "older"
+    (rows, [p]), (rows_same, [q]) = sweep.instances(12, [5]), same.instances(12, [5])
+    assert rows == rows_same
+    assert (p.a, p.eps1, p.eps2, p.gains, p.body) == (q.a, q.eps1, q.eps2, q.gains, q.body) == \
+        (PRESETS["fig4"].a, 0.2, 0.2, PRESETS["fig4"].gains, {"damping": 0.3})
+    np.testing.assert_array_equal(p.u0, q.u0)

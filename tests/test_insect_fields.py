@@ -201,10 +201,10 @@ def test_goal_parts_are_refused_on_a_robot_without_them():
 def test_mjx_batches_every_insect_field_as_leaves():
     """No insect field changes a static leaf of mjx.Model (the collision set, the geom types, the
     joint structure): each is a batched leaf of unchanged shape."""
-    from cmsweep.engine.mjx import _model_leaves, variation
+    from cmsweep.engine.mjx_models import model_leaves, variation
     for name, cases in (("insect", CASES), ("insect_goal", GOAL_CASES)):
         body = load_body(name)
-        base, _ = _model_leaves(body, ())
+        base, _ = model_leaves(body, ())
         keys = [()] + [body_fields.check(body, {f: v}) for f, (v, _) in cases.items()]
         changed, (leaves, _) = variation(body, "angle", keys)
         assert changed

@@ -69,13 +69,13 @@ def test_closed_loop_tracks_cpu_over_initial_horizon(body, fig4_setup, fig4_batc
 
 def test_second_call_compiles_nothing(body, fig4_setup, fig4_batch):
     plist, run, _ = fig4_batch
-    from cmsweep.engine import mjx as rollout
-    compiled, executables = run.compile_s, len(rollout._EXECUTABLES)
+    from cmsweep.engine.executables import EXECUTABLES
+    compiled, n_executables = run.compile_s, len(EXECUTABLES)
     new = [preset_params("fig4", s, body) for s in (7, 8, 9)]
     new = [type(p)(1.5, 0.1, 0.2, p.gains, p.u0) for p in new]
     out = run(stack(new))
-    again = make_rollout(body, fig4_setup)(stack(new))       # a new closure shares the executable
-    assert run.compile_s == compiled and len(rollout._EXECUTABLES) == executables
+    again = make_rollout(body, fig4_setup)(stack(new))       # a new Rollout shares the executable
+    assert run.compile_s == compiled and len(EXECUTABLES) == n_executables
     np.testing.assert_array_equal(again.xy, out.xy)
     assert np.isfinite(out.xy).all()
     # the call's device memory (XLA's memory analysis) holds at least its inputs and the trace

@@ -2,10 +2,11 @@
 
 import pathlib
 
+import numpy as np
 import pytest
 
 from cmsweep.model.body import available_models
-from cmsweep.config.spec import instance_count, load_spec, resolve
+from cmsweep.config.spec import instance_count, load_spec, resolve, sweep_from
 
 SPECS = sorted((pathlib.Path(__file__).parent.parent / "sweeps").glob("*.toml"))
 
@@ -43,3 +44,19 @@ def test_spec_runs_its_presets_experiment(path):
             if key not in spec and not (key.startswith("eps") and "eps" in spec):
                 assert cell[key] == pytest.approx(value), (key, cell)
     assert sweep.ics == spec["ics"] >= 32 or path.stem == "insect_map"
+
+
+def test_rows_are_read_from_the_params_that_run():
+    """A sweep's row states the instance that runs (Sweep.row_of of its Params), and explicit
+    seeds (a claim's held-out ICs) replace seed .. seed + ics - 1."""
+    from cmsweep.model.params import initial_u
+    sweep = sweep_from(None, {"a": "1.5,1.6", "eps": "0.1", "body.damping": "0.2,0.3", "ics": 2, "steps": 60})
+    rows, params = sweep.instances(12)
+    assert len(rows) == len(params) == 8
+    assert {(r["a"], r["body.damping"]) for r in rows} == {(a, d) for a in (1.5, 1.6) for d in (0.2, 0.3)}
+    for r, p in zip(rows, params):
+        assert (r["a"], r["eps1"], r["eps2"], r["g_u"], r["body.damping"]) == (p.a, p.eps1, p.eps2, p.gains.g_u,
+                                                                             p.body["damping"])
+        assert r["seed"] == sweep.seed + r["ic"] and np.array_equal(p.u0, initial_u(r["seed"], 12))
+    rows, held = sweep.instances(12, seeds=[1000, 1001])
+    assert [r["seed"] for r in rows[:2]] == [1000, 1001] and np.array_equal(held[1].u0, initial_u(1001, 12))

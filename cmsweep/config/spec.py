@@ -161,7 +161,7 @@ class Sweep:
     def row_of(self, params):
         """The parameter columns of a row (GRID_KEYS, then the body axes), read from the Params
         that runs: a row says what ran."""
-        body = {"body." + k: params.body[k[len("body."):]] for k in self.body_keys()}
+        body = {k: params.body[k[len("body."):]] for k in self.body_keys()}
         return {"a": params.a, "eps1": params.eps1, "eps2": params.eps2, **dataclasses.asdict(params.gains), **body}
 
     def instances(self, n_elements, seeds=None):

@@ -6,31 +6,27 @@ Tc/dt physics substeps, then reading the sensors and updating the elements.
 reuses the compiled code. With tangent=True the same scan also pushes a tangent vector through
 every chaos step (`tangent.benettin`), giving the system's true maximal exponent per instance.
 
-Instances with body fields (Params.body) get their own model as brax's domain randomisation does
-(DomainRandomizationVmapWrapper; mujoco_playground's randomize + tree_replace): each distinct set
-of values is built on the CPU as an MjModel with its derived constants recomputed
-(model.body_fields), put on the device, and only the mjx.Model leaves that differ from the body's
-are batched (`variation`); every other leaf stays shared (vmap's in_axes None). The instances'
-sensor normalisation is batched the same way when it differs.
+Instances with body fields (Params.body) batch the leaves of their own models (engine.mjx_models);
+the executables are compiled ahead of time and kept per process (engine.executables). This module
+holds the physics adapter (MjxPhysics), the rollout and, by jvp, the chaos-step map's Jacobian.
 """
 
 import dataclasses
 import functools
-import time
 
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from jax.sharding import Mesh, NamedSharding
-from jax.sharding import PartitionSpec as P
-from cmsweep.engine import compile_cache
+
 from cmsweep.engine import mjx_physics as physics
 from cmsweep.engine._mjx import mjx
+from cmsweep.engine.executables import executable, shard_over_devices
 from cmsweep.engine.loop import TANGENT_SKIP, chaos_step, no_reading
 from cmsweep.engine.tangent import benettin, twin
 from cmsweep.errors import InputError
-from cmsweep.model import body_fields, chaos, goal, instance_models
+from cmsweep.engine.mjx_models import variation, with_leaves
+from cmsweep.model import body_fields, chaos, goal
 from cmsweep.model.trace import Trace
 
 
@@ -156,16 +152,6 @@ class MjxPhysics:
         return ~jnp.all(jnp.isfinite(d.qpos)) | ~jnp.all(jnp.isfinite(d.qvel))
 
 
-def with_leaves(mx, changed, leaves):
-    """mx with its leaves number `changed` (in tree_flatten order) replaced by `leaves`."""
-    if not changed:
-        return mx
-    flat, tree = jax.tree_util.tree_flatten(mx)
-    for j, leaf in zip(changed, leaves):
-        flat[j] = leaf
-    return jax.tree_util.tree_unflatten(tree, flat)
-
-
 def rollout_one(body, setup, tangent, mx, params, varied=None, changed=(), impl=Impl()):
     """The closed loop of one instance: lax.scan of engine.loop.chaos_step. A diverging instance
     keeps running (its NaNs stay in its own lane of the batch) and is flagged. varied: this
@@ -222,110 +208,10 @@ def full_precision_jit(fn):
     return jax.jit(run)
 
 
-@functools.lru_cache(maxsize=1024)
-def _model_leaves(body, key, impl="jax"):
-    """(leaves as NumPy arrays, tree structure) of the mjx.Model (of MJX implementation `impl`) of
-    an instance's physical key."""
-    mx = mjx.put_model(instance_models.instance_model(body, key), impl=impl)
-    field, reads = UNREAD_STATIC[impl]
-    if key and not reads(body.mj_model):
-        own = getattr(mjx.put_model(body.mj_model, impl=impl)._impl, field)
-        mx = mx.replace(_impl=mx._impl.replace(**{field: own}))
-    flat, tree = jax.tree_util.tree_flatten(mx)
-    return tuple(np.asarray(x) for x in flat), tree
-
-
-def _has_hfield(m):
-    return bool(np.any(m.geom_type == int(mujoco.mjtGeom.mjGEOM_HFIELD)))
-
-
-def _sleeps(m):
-    return bool(m.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP))
-
-
-# Static (structure-selecting) copies that an implementation keeps of quantities a geometry field
-# (leg.length, torso.radius) changes, each read only by a feature these bodies may lack: where the
-# body lacks it, the body's own copy stands in, so that the field stays a batched leaf (the traced
-# quantity itself is the instance's). impl -> (field of mjx.Model._impl, whether a body reads it).
-#   jax   geom_rbound_hfield (the geoms' bounding radii), sizing a heightfield collision's grid
-#   warp  dof_length, weighing velocities when bodies may sleep (mjENBL_SLEEP)
-UNREAD_STATIC = {"jax": ("geom_rbound_hfield", _has_hfield), "warp": ("dof_length", _sleeps)}
-
-
-def _same(a, b):
-    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
-
-
-def variation(body, kind, keys, impl="jax"):
-    """What differs between the instances of `keys` (model.body_fields.keys): (changed: numbers of
-    the mjx.Model leaves that differ from the body's, varied: (those leaves per instance, the
-    sensor norm per instance or None when every instance has the body's)). A field that changes
-    the model's structure (a static field of mjx.Model, which selects code) is refused."""
-    base, tree = _model_leaves(body, (), impl)
-    number = {k: i for i, k in enumerate(dict.fromkeys(keys))}
-    distinct = list(number)
-    index = np.array([number[k] for k in keys])
-    per = []
-    for k in distinct:
-        leaves, t = _model_leaves(body, body_fields.physical(k), impl)
-        try:
-            same_tree = t == tree
-        except ValueError:                    # static NumPy fields that differ compare ambiguously
-            same_tree = False
-        if not same_tree:
-            raise InputError(f"body fields {dict(k)} change a static field of the MJX model; sweep them on "
-                             f"the mujoco or reference backend")
-        per.append(leaves)
-    changed = tuple(j for j in range(len(base)) if any(not _same(p[j], base[j]) for p in per))
-    leaves = tuple(np.stack([p[j] for p in per])[index] for j in changed)
-    norms = [instance_models.sensor_norm(body, kind, k) for k in distinct]
-    spec = body.sensors[kind]
-    norm = None
-    if any(not (np.array_equal(o, spec.offset) and np.array_equal(c, spec.scale)) for o, c in norms):
-        norm = tuple(np.stack([n[i] for n in norms])[index].astype(np.float32) for i in (0, 1))
-    return changed, (leaves, norm)
-
-
-def shard_over_devices(batch, devices):
-    """Place a batch with its leading axis split over `devices` (padded with copies of the last
-    instance to a multiple of their number). Returns (sharded batch, padding, replicated sharding)."""
-    n_dev = len(devices)
-    size = len(jax.tree_util.tree_leaves(batch)[0])
-    pad = (-size) % n_dev
-    if pad:
-        batch = jax.tree_util.tree_map(lambda x: np.concatenate([x, np.repeat(x[-1:], pad, axis=0)]), batch)
-    mesh = Mesh(np.array(devices), ("batch",))
-    return jax.device_put(batch, NamedSharding(mesh, P("batch"))), pad, NamedSharding(mesh, P())
-
-
-# Compiled executables, one per (body, setup, tangent, batch shapes, devices): compiled ahead of
-# time so that the compile time is measured apart from the run (sweep summaries, bench).
-_EXECUTABLES = {}
-
-
-def _executable(fn, key, *args, exportable=False):
-    """(executable, its device memory in bytes, seconds spent compiling it now: 0.0 when cached in
-    this process). The XLA compile inside `.compile()` goes through JAX's persistent cache, set up
-    here before the first one (engine.compile_cache), so another process finds it on disk; an
-    exportable program (one device, the jax implementation) is also traced and lowered once for
-    all processes (compile_cache.lowered). The seconds count tracing, lowering and compiling."""
-    if key in _EXECUTABLES:
-        return *_EXECUTABLES[key], 0.0
-    compile_cache.enable()
-    t = time.perf_counter()
-    lowered, restructure = compile_cache.lowered(fn, compile_cache.program_key(key), args) if exportable else (fn.lower(*args), None)
-    compiled = lowered.compile()
-    exe = compiled if restructure is None else \
-        (lambda *a: restructure(compiled(*jax.tree_util.tree_leaves(a))))
-    _EXECUTABLES[key] = exe, _memory_bytes(compiled)
-    return *_EXECUTABLES[key], time.perf_counter() - t
-
-
 def make_rollout(body, setup, tangent=False, devices=None, impl="jax"):
-    """A function run(batch_params, keys=None) -> Trace (NumPy arrays), compiled once per (body,
-    setup, tangent), batch shape and set of varied model leaves; `run.compile_s` adds up the
-    seconds this function spent compiling. keys: each instance's body fields
-    (model.body_fields.keys), None for the body as compiled.
+    """A Rollout: run(batch_params, keys=None) -> Trace (NumPy arrays), compiled once per (body,
+    setup, tangent), batch shape and set of varied model leaves. keys: each instance's body
+    fields (model.body_fields.keys), None for the body as compiled.
 
     The batch is split over all local devices (or `devices`), so a machine with several GPUs uses
     all of them with no change to the caller; each instance's lane is independent, so the result
@@ -340,31 +226,43 @@ def make_rollout(body, setup, tangent=False, devices=None, impl="jax"):
     if impl == "warp":
         _require_warp()
         devices = devices[:1]
-    mx = mjx.put_model(body.mj_model, impl=impl)
+    return Rollout(body, setup, tangent, tuple(devices), impl, mjx.put_model(body.mj_model, impl=impl))
 
-    def call(changed, mx_, args):
-        shapes = tuple((x.shape, str(x.dtype)) for x in jax.tree_util.tree_leaves(args))
-        key = (body, setup, tangent, changed, shapes, tuple(str(d) for d in devices), impl)
-        how = Impl(impl, len(jax.tree_util.tree_leaves(args[0])[0]) if impl == "warp" else 0)
-        exe, run.memory_bytes, seconds = _executable(_compiled(body, setup, tangent, changed, how), key, mx_, *args,
-                                                     exportable=impl == "jax" and len(devices) == 1)
-        run.compile_s += seconds
-        return exe(mx_, *args)
 
-    def run(batch, keys=None):
-        changed, varied = variation(body, setup.sensor, keys, impl) if keys and any(keys) else ((), ((), None))
+@dataclasses.dataclass(eq=False)
+class Rollout:
+    """make_rollout's callable. compile_s adds up the seconds its calls spent compiling;
+    memory_bytes is the device memory of the last call's executable (executables.memory_bytes)."""
+
+    body: object
+    setup: object
+    tangent: bool
+    devices: tuple
+    impl: str
+    mx: object                          # the body's mjx.Model, shared by every instance
+    compile_s: float = 0.0
+    memory_bytes: float = float("nan")
+
+    def __call__(self, batch, keys=None):
+        changed, varied = variation(self.body, self.setup.sensor, keys, self.impl) if keys and any(keys) \
+            else ((), ((), None))
         args = jax.tree_util.tree_map(np.asarray, (batch, varied))
-        if len(devices) == 1:
-            out = call(changed, jax.device_put(mx, devices[0]), jax.device_put(args, devices[0]))
+        if len(self.devices) == 1:
+            out = self._run(changed, jax.device_put(self.mx, self.devices[0]), jax.device_put(args, self.devices[0]))
             return jax.tree_util.tree_map(np.asarray, out)
-        sharded, pad, replicated = shard_over_devices(args, devices)
-        out = call(changed, jax.device_put(mx, replicated), sharded)
+        sharded, pad, replicated = shard_over_devices(args, self.devices)
+        out = self._run(changed, jax.device_put(self.mx, replicated), sharded)
         size = len(jax.tree_util.tree_leaves(batch)[0])
         return jax.tree_util.tree_map(lambda x: np.asarray(x)[:size] if np.ndim(x) else np.asarray(x), out)
 
-    run.compile_s = 0.0
-    run.memory_bytes = float("nan")     # device memory of the last call's executable (set by call)
-    return run
+    def _run(self, changed, mx, args):
+        shapes = tuple((x.shape, str(x.dtype)) for x in jax.tree_util.tree_leaves(args))
+        key = (self.body, self.setup, self.tangent, changed, shapes, tuple(str(d) for d in self.devices), self.impl)
+        how = Impl(self.impl, len(jax.tree_util.tree_leaves(args[0])[0]) if self.impl == "warp" else 0)
+        exe, self.memory_bytes, seconds = executable(_compiled(self.body, self.setup, self.tangent, changed, how), key,
+                                                     mx, *args, exportable=self.impl == "jax" and len(self.devices) == 1)
+        self.compile_s += seconds
+        return exe(mx, *args)
 
 
 def warp_missing():
@@ -382,17 +280,6 @@ def _require_warp():
     why = warp_missing()
     if why:
         raise InputError(f"the warp backend needs warp-lang (pip install -e \".[warp]\"): {why}")
-
-
-def _memory_bytes(exe):
-    """Arguments + outputs + temporaries of a compiled executable, from XLA's memory analysis (per
-    device; NaN where the backend does not report it): what one call needs, unlike the process-wide
-    peak counter."""
-    try:
-        m = exe.memory_analysis()
-        return float(m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes)
-    except Exception:                  # backends without memory analysis
-        return float("nan")
 
 
 # The chaos-step map of engine.step_map, differentiated (`stability --jacobian jvp`,

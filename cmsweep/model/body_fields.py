@@ -30,7 +30,7 @@ batched leaves like any other.
 What the bodies cannot express is refused (InputError): muscle.* on bodies without muscles (the
 insect's hips are torque motors), fibre.* on bodies without tendon fibres, leg.* and torso.* on
 bodies without such legs, sensor.KIND.zero on a sensor that is not a muscle length; on mjx, a field
-whose model differs in a static (structure-selecting) leaf of mjx.Model (engine.mjx.variation).
+whose model differs in a static (structure-selecting) leaf of mjx.Model (engine.mjx_models.variation).
 Not offered: per-element values (every field sets all elements alike), friction and contact
 parameters, the leg capsules' radius.
 """

@@ -1,0 +1,91 @@
+"""Per-instance MJX models: instances with body fields (Params.body) get their own model as brax's
+domain randomisation does (DomainRandomizationVmapWrapper; mujoco_playground's randomize +
+tree_replace). Each distinct set of values is built on the CPU as an MjModel with its derived
+constants recomputed (model.instance_models), put on the device, and only the mjx.Model leaves
+that differ from the body's are batched (`variation`); every other leaf stays shared (vmap's
+in_axes None). The instances' sensor normalisation is batched the same way when it differs.
+"""
+
+import functools
+
+import jax
+import mujoco
+import numpy as np
+
+from cmsweep.engine._mjx import mjx
+from cmsweep.errors import InputError
+from cmsweep.model import body_fields, instance_models
+
+
+@functools.lru_cache(maxsize=1024)
+def model_leaves(body, key, impl="jax"):
+    """(leaves as NumPy arrays, tree structure) of the mjx.Model (of MJX implementation `impl`) of
+    an instance's physical key."""
+    mx = mjx.put_model(instance_models.instance_model(body, key), impl=impl)
+    field, reads = UNREAD_STATIC[impl]
+    if key and not reads(body.mj_model):
+        own = getattr(mjx.put_model(body.mj_model, impl=impl)._impl, field)
+        mx = mx.replace(_impl=mx._impl.replace(**{field: own}))
+    flat, tree = jax.tree_util.tree_flatten(mx)
+    return tuple(np.asarray(x) for x in flat), tree
+
+
+def _has_hfield(m):
+    return bool(np.any(m.geom_type == int(mujoco.mjtGeom.mjGEOM_HFIELD)))
+
+
+def _sleeps(m):
+    return bool(m.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP))
+
+
+# Static (structure-selecting) copies that an implementation keeps of quantities a geometry field
+# (leg.length, torso.radius) changes, each read only by a feature these bodies may lack: where the
+# body lacks it, the body's own copy stands in, so that the field stays a batched leaf (the traced
+# quantity itself is the instance's). impl -> (field of mjx.Model._impl, whether a body reads it).
+#   jax   geom_rbound_hfield (the geoms' bounding radii), sizing a heightfield collision's grid
+#   warp  dof_length, weighing velocities when bodies may sleep (mjENBL_SLEEP)
+UNREAD_STATIC = {"jax": ("geom_rbound_hfield", _has_hfield), "warp": ("dof_length", _sleeps)}
+
+
+def _same(a, b):
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+def variation(body, kind, keys, impl="jax"):
+    """What differs between the instances of `keys` (model.body_fields.keys): (changed: numbers of
+    the mjx.Model leaves that differ from the body's, varied: (those leaves per instance, the
+    sensor norm per instance or None when every instance has the body's)). A field that changes
+    the model's structure (a static field of mjx.Model, which selects code) is refused."""
+    base, tree = model_leaves(body, (), impl)
+    number = {k: i for i, k in enumerate(dict.fromkeys(keys))}
+    distinct = list(number)
+    index = np.array([number[k] for k in keys])
+    per = []
+    for k in distinct:
+        leaves, t = model_leaves(body, body_fields.physical(k), impl)
+        try:
+            same_tree = t == tree
+        except ValueError:                    # static NumPy fields that differ compare ambiguously
+            same_tree = False
+        if not same_tree:
+            raise InputError(f"body fields {dict(k)} change a static field of the MJX model; sweep them on "
+                             f"the mujoco or reference backend")
+        per.append(leaves)
+    changed = tuple(j for j in range(len(base)) if any(not _same(p[j], base[j]) for p in per))
+    leaves = tuple(np.stack([p[j] for p in per])[index] for j in changed)
+    norms = [instance_models.sensor_norm(body, kind, k) for k in distinct]
+    spec = body.sensors[kind]
+    norm = None
+    if any(not (np.array_equal(o, spec.offset) and np.array_equal(c, spec.scale)) for o, c in norms):
+        norm = tuple(np.stack([n[i] for n in norms])[index].astype(np.float32) for i in (0, 1))
+    return changed, (leaves, norm)
+
+
+def with_leaves(mx, changed, leaves):
+    """mx with its leaves number `changed` (in tree_flatten order) replaced by `leaves`."""
+    if not changed:
+        return mx
+    flat, tree = jax.tree_util.tree_flatten(mx)
+    for j, leaf in zip(changed, leaves):
+        flat[j] = leaf
+    return jax.tree_util.tree_unflatten(tree, flat)
