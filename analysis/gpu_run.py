@@ -47,11 +47,12 @@ a call stopped at its limit still returns what finished. Items:
              choice in its own CMSWEEP_FASTEST file; then warp with the twin exponent at 26,010
   gridwarp   the full Fig. 7 grid (sweeps/fig7_full.toml, --no-explore) on --backend warp and then
              on mjx, each in its own process: whole-job split, and how far the two tables agree
-  searchgen  one muscle-joint search generation (sweeps/search/muscle_joint.toml's claims, the
-             first generation's candidates, SEARCH_POPULATION x 8 ICs) on mjx, stage by stage:
-             each setup group's simulate (batch, padded size, steps, seconds) twice, cold (with its
-             compile) and warm; the claims' predicates; the rest-state Newton per claim on the
-             host's MuJoCo C (the search's multiplier tie-break)
+  searchgen  two muscle-joint search generations (sweeps/search/muscle_joint.toml's claims,
+             SEARCH_POPULATION x 8 ICs) on mjx, stage by stage: the first (with its compiles),
+             then the next one's new candidates (compiled shapes reused): the instance models'
+             build over the host's cores, each setup group's simulate (batch, padded size, steps,
+             seconds), the claims' predicates; the rest-state Newton per claim on the host's
+             MuJoCo C (the search's multiplier tie-break)
   multigpu   `cmsweep bench` (rollouts at 4096, 26,010 and 26,010 per GPU; the insect) and
              the full Fig. 7 grid on all local GPUs, then the same on the first of them
              (CUDA_VISIBLE_DEVICES), each in its own process: speed-ups, and how far the tables
@@ -356,8 +357,12 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     claims = [c for c in CLAIMS if c.key in space.claims]
     if steps:
         claims = [dataclasses.replace(c, steps=steps) for c in claims]
-    _, cands = se.ask_generation(se.make_optimiser(space, population, 0), space, population, 0, 0)
-    calls, real = [], ev.simulate
+    opt = se.make_optimiser(space, population, 0)
+    generations = {"first": se.ask_generation(opt, space, population, 0, 0)[1],      # compiles
+                   "next": se.ask_generation(opt, space, population, 0, 1)[1]}       # new candidates, same shapes
+    cands = generations["first"]
+    calls, real, real_build = [], ev.simulate, ev.instance_models.build_missing
+    built = []
 
     def timed(body, setup, params, backend, **kw):
         t = time.time()
@@ -367,19 +372,28 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
         print("SEARCHGEN call", json.dumps(calls[-1]), flush=True)     # as it goes: a cut call keeps these
         return trace
 
-    ev.simulate = timed
-    res = {"population": population, "seeds": n_seeds, "claims": len(claims)}
+    def timed_build(*args, **kw):
+        t = time.time()
+        real_build(*args, **kw)
+        built.append(time.time() - t)
+        print("SEARCHGEN models built", f"{built[-1]:.1f} s", flush=True)
+
+    ev.simulate, ev.instance_models.build_missing = timed, timed_build
+    res = {"population": population, "seeds": n_seeds, "claims": len(claims), "host_cores": os.cpu_count()}
     try:
-        for tag in ("cold", "warm"):
+        for tag, generation in generations.items():
             calls.clear()
+            built.clear()
             t = time.time()
-            ev.evaluate(claims, cands, range(1000, 1000 + n_seeds), backend)
+            ev.evaluate(claims, generation, range(1000, 1000 + n_seeds), backend)
             total = time.time() - t
-            res[tag] = {"total_s": total, "simulate_s": sum(c["s"] for c in calls),
-                        "predicates_and_host_s": total - sum(c["s"] for c in calls), "calls": list(calls)}
-            print("SEARCHGEN", tag, json.dumps(res[tag], default=str), flush=True)
+            sim = sum(c["s"] for c in calls)
+            res[tag] = {"total_s": total, "simulate_s": sim, "build_models_s": sum(built),
+                        "predicates_and_host_s": total - sim - sum(built), "calls": list(calls)}
+            print("SEARCHGEN", tag, json.dumps({k: v for k, v in res[tag].items() if k != "calls"}, default=str),
+                  flush=True)
     finally:
-        ev.simulate = real
+        ev.simulate, ev.instance_models.build_missing = real, real_build
     newton = {}
     for c in claims:
         t = time.time()

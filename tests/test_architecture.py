@@ -88,8 +88,9 @@ def test_public_api_in_a_plain_interpreter(tmp_path):
 
 
 # The package's layers, lowest first: a module imports only from its own layer and those below.
-# The package root (its version and lazy public names) and the atomic file writer are the base.
-LAYERS = (("cmsweep", "cmsweep.atomic", "cmsweep.errors"), ("cmsweep.model",), ("cmsweep.engine",),
+# The package root (its version and lazy public names), the atomic file writer, errors and the
+# worker-process pool are the base.
+LAYERS = (("cmsweep", "cmsweep.atomic", "cmsweep.errors", "cmsweep.processes"), ("cmsweep.model",), ("cmsweep.engine",),
           ("cmsweep.measures",), ("cmsweep.config",), ("cmsweep.pipeline",), ("cmsweep.experiments",),
           ("cmsweep.reports",), ("cmsweep.api",), ("cmsweep.cli", "cmsweep.__main__"))
 

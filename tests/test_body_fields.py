@@ -257,3 +257,25 @@ def test_a_description_body_table_is_the_mjcf_with_those_fields(body, tmp_path, 
         (tmp_path / "bad_joint.toml").write_text(desc.replace('mjcf = "muscle_joint.xml"', f'mjcf = "{body.mjcf_path}"')
                                                  + '\n[body]\n"dampin" = 0.3\n')
         load_body("bad_joint")
+
+
+def test_instance_models_built_in_workers_are_the_models_built_here():
+    """build_missing over two worker processes (processes.map_spread) leaves in the cache the
+    same MjModel, bit for bit, as a build in this process; each model is built once."""
+    import pickle
+    from cmsweep import processes
+    from cmsweep.model import instance_models
+    from cmsweep.model.body import load_body
+    body = load_body("muscle_joint")
+    keys = [body_fields.check(body, {"damping": d, "fibre.radius": r}) for d, r in ((0.2, 0.12), (0.3, 0.15), (0.2, 0.12))]
+    for k in keys:
+        instance_models._MODELS.pop((body, body_fields.physical(k)), None)
+    tasks = []
+    instance_models.build_missing([(body, keys)], lambda fn, t: tasks.extend(t) or processes.map_spread(fn, t, 2),
+                                  tasks_per_call=2)
+    assert sorted(len(k) for _, k in tasks) == [1, 1]                  # two distinct keys, two tasks
+    for k in keys[:2]:
+        there = instance_models.instance_model(body, k)
+        here = instance_models.build(body, body_fields.physical(k))
+        assert pickle.dumps(there) == pickle.dumps(here)
+    assert instance_models.instance_model(body, keys[0]).dof_damping[0] == pytest.approx(0.2)

@@ -17,7 +17,7 @@ from cmsweep.errors import InputError
 from cmsweep.model import body_fields, instance_models
 
 
-@functools.lru_cache(maxsize=1024)
+@functools.lru_cache(maxsize=instance_models.MAX_MODELS)
 def model_leaves(body, key, impl="jax"):
     """(leaves as NumPy arrays, tree structure) of the mjx.Model (of MJX implementation `impl`) of
     an instance's physical key."""

@@ -24,9 +24,11 @@ import dataclasses
 
 import numpy as np
 
+from cmsweep import processes
 from cmsweep.config.spec import resolve
 from cmsweep.engine import JAX_BACKENDS, resolve_backend, simulate
 from cmsweep.errors import InputError
+from cmsweep.model import body_fields, instance_models
 from cmsweep.model.body import load_body
 from cmsweep.model.trace import unstack_trace
 
@@ -91,7 +93,8 @@ class Judged:
 
 def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, workers=None):
     """Every claim under every candidate on ICs `seeds`: a list (one per candidate) of dicts
-    claim key -> Judged. The predicates run in `workers` processes (default judging_workers)."""
+    claim key -> Judged. The predicates run in `workers` processes (default judging_workers), and
+    on a JAX backend the candidates' instance models are built in as many first."""
     seeds = list(seeds)
     if not seeds:
         raise InputError("evaluate needs at least one seed")
@@ -108,6 +111,13 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
                 groups.setdefault(sweep.setup, []).append((ci, role, k, sweep.instances(n, seeds)[1]))
                 if role == "main":
                     setups[ci, k] = sweep.setup
+    workers = judging_workers(len(candidates)) if workers is None else workers
+    if backend in JAX_BACKENDS:         # a generation's new models built once, over the host's cores
+        bodies = {setup: load_body(setup.model, setup.tc) for setup in groups}
+        requests = [(bodies[setup], body_fields.keys(bodies[setup], [p for *_, plist in items for p in plist]))
+                    for setup, items in groups.items()]
+        instance_models.build_missing(requests, lambda fn, tasks: processes.map_spread(fn, tasks, workers),
+                                      tasks_per_call=4 * workers)
     runs = {}
     for setup, items in groups.items():
         body = load_body(setup.model, setup.tc)
@@ -117,20 +127,7 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
             runs[ci, role, k] = [unstack_trace(trace, j * len(seeds) + i) for i in range(len(seeds))]
     tasks = [[(claim, setups[ci, k], runs[ci, "main", k], runs.get((ci, "baseline", k)))
               for ci, claim in enumerate(claims)] for k in range(len(candidates))]
-    workers = judging_workers(len(candidates)) if workers is None else workers
-    if workers > 1:
-        import concurrent.futures
-        import multiprocessing
-        import warnings
-        # a fresh interpreter per worker (forkserver), not a fork of this process and its device
-        # runtime: the server is started by fork + exec, which JAX's fork warning does not concern
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
-            with concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("forkserver"),
-                                                        initializer=_judging_worker_start) as pool:
-                verdicts = list(pool.map(judge_candidate, tasks, chunksize=max(1, len(tasks) // (4 * workers))))
-    else:
-        verdicts = [judge_candidate(t) for t in tasks]
+    verdicts = processes.map_spread(judge_candidate, tasks, workers)
     return [{claim.key: Judged(*v[:2], main if keep_runs else [], *v[2:])
              for (claim, _, main, _), v in zip(task, got)} for task, got in zip(tasks, verdicts)]
 
@@ -140,17 +137,9 @@ CANDIDATES_PER_WORKER = 16
 
 
 def judging_workers(n_candidates):
-    """Processes that judge a generation of n_candidates: one per core, as many as have
-    CANDIDATES_PER_WORKER each (a process costs about a second to start); 1 judges in this one."""
-    import os
-    return max(1, min(len(os.sched_getaffinity(0)), n_candidates // CANDIDATES_PER_WORKER))
-
-
-def _judging_worker_start():
-    """A judging worker computes on the host: its measures' few JAX calls stay off the device that
-    the parent process holds."""
-    import jax
-    jax.config.update("jax_platforms", "cpu")
+    """Processes that judge a generation of n_candidates (processes.workers_for): one per core, as
+    many as have CANDIDATES_PER_WORKER each; 1 judges in this one."""
+    return processes.workers_for(n_candidates, CANDIDATES_PER_WORKER)
 
 
 def judge_candidate(task):

@@ -3,6 +3,7 @@ model.body_fields: "spec" recompiles the MJCF with MjSpec, "model" edits a copy 
 model then mj_setConst and the compiler's statistics, "sensor" resolves the normalisation again
 from the instance's model). The engine's adapters call instance_model / build / lane_norms."""
 
+import collections
 import copy
 import functools
 import math
@@ -149,12 +150,60 @@ APPLY = {"damping": _joints("dof_damping"), "stiffness": _joints("jnt_stiffness"
          "goal.weight_arm": _weight_arm, "goal.lock_kp": _lock_gain(1), "goal.lock_kd": _lock_gain(2)}
 
 
-@functools.lru_cache(maxsize=1024)
+# Built instance models, (body, physical key) -> MjModel, least recently used first; bounded so
+# that a long search does not keep every candidate's model, large enough for one generation (256
+# candidates on the muscle joint's four bodies need about 1,000) to be built once and reused by
+# every setup that runs it.
+_MODELS = collections.OrderedDict()
+MAX_MODELS = 4096
+
+
 def instance_model(body, key):
     """The body's MjModel with the values of `key` (check()) applied; the body's own model when
     none changes it. Cached: treat it as read-only."""
     key = physical(key)
-    return body.mj_model if not key or key == physical(body.chosen) else build(body, key)
+    if not key or key == physical(body.chosen):
+        return body.mj_model
+    if (body, key) in _MODELS:
+        _MODELS.move_to_end((body, key))
+        return _MODELS[body, key]
+    return _keep(body, key, build(body, key))
+
+
+def _keep(body, key, m):
+    _MODELS[body, key] = m
+    while len(_MODELS) > MAX_MODELS:
+        _MODELS.popitem(last=False)
+    return m
+
+
+def build_missing(requests, map_fn=None, tasks_per_call=1):
+    """Build the instance models that requests ([(body, keys)], keys as model.body_fields.keys
+    gives them) need and the cache lacks, so that instance_model finds them: each built once,
+    the work split into about tasks_per_call tasks run by map_fn(fn, tasks) (a list of
+    fn(task), in order: processes.map_spread over worker processes; default here). What a
+    worker builds is the same model, bit for bit, as a build in this process."""
+    todo = []
+    for body, keys in requests:
+        own = physical(body.chosen)
+        todo += [(body, k) for k in dict.fromkeys(map(physical, keys)) if k and k != own and (body, k) not in _MODELS]
+    if not todo:
+        return
+    size = -(-len(todo) // max(1, tasks_per_call))
+    tasks = []
+    for i in range(0, len(todo), size):
+        part = todo[i:i + size]
+        for body in dict.fromkeys(b for b, _ in part):          # one task per body in each part
+            tasks.append((body, [k for b, k in part if b is body]))
+    results = (map_fn or (lambda fn, items: [fn(t) for t in items]))(_build_all, tasks)
+    for (body, keys), models in zip(tasks, results):
+        for k, m in zip(keys, models):
+            _keep(body, k, m)
+
+
+def _build_all(task):
+    body, keys = task
+    return [build(body, k) for k in keys]
 
 
 def build(body, key, edit_spec=None):

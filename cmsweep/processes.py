@@ -1,0 +1,49 @@
+"""Host work spread over worker processes: one pool definition for every layer (building a
+generation's per-instance models, judging its candidates).
+
+Each worker is a fresh interpreter (forkserver), not a fork of this process and its device
+runtime: the server is started by fork + exec, which JAX's warning about os.fork does not concern.
+Workers compute on the host (JAX on its CPU), leaving the device to the parent process.
+"""
+
+import concurrent.futures
+import contextlib
+import multiprocessing
+import os
+import warnings
+
+
+def cores():
+    """The cores this process may run on."""
+    return len(os.sched_getaffinity(0))
+
+
+def workers_for(n_items, per_worker):
+    """Processes for n_items of work: one per core, as many as have per_worker items each (a
+    process costs about a second to start); 1 means this process does the work."""
+    return max(1, min(cores(), n_items // per_worker))
+
+
+def _start_on_host():
+    import jax
+    jax.config.update("jax_platforms", "cpu")
+
+
+@contextlib.contextmanager
+def pool(workers):
+    """A ProcessPoolExecutor of `workers` fresh host processes (module docstring)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
+        with concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("forkserver"),
+                                                    initializer=_start_on_host) as executor:
+            yield executor
+
+
+def map_spread(fn, items, workers):
+    """[fn(item) for item in items], in `workers` processes where more than one (fn and the items
+    must pickle), in order."""
+    items = list(items)
+    if workers <= 1 or len(items) <= 1:
+        return [fn(item) for item in items]
+    with pool(workers) as executor:
+        return list(executor.map(fn, items, chunksize=max(1, len(items) // (4 * workers))))
