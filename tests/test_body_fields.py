@@ -279,3 +279,9 @@ def test_instance_models_built_in_workers_are_the_models_built_here():
         here = instance_models.build(body, body_fields.physical(k))
         assert pickle.dumps(there) == pickle.dumps(here)
     assert instance_models.instance_model(body, keys[0]).dof_damping[0] == pytest.approx(0.2)
+    # a model that crossed the process boundary batches on MJX as one built here (its signature,
+    # which pickling drops, is not taken for a change of structure)
+    from cmsweep.engine.mjx_models import model_leaves, variation
+    model_leaves.cache_clear()
+    changed, (leaves, _) = variation(body, "tension", keys)
+    assert changed and len(leaves[0]) == 3

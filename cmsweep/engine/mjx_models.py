@@ -21,7 +21,13 @@ from cmsweep.model import body_fields, instance_models
 def model_leaves(body, key, impl="jax"):
     """(leaves as NumPy arrays, tree structure) of the mjx.Model (of MJX implementation `impl`) of
     an instance's physical key."""
-    mx = mjx.put_model(instance_models.instance_model(body, key), impl=impl)
+    m = instance_models.instance_model(body, key)
+    mx = mjx.put_model(m, impl=impl)
+    if m.signature != body.mj_model.signature:
+        # a model built in a worker process (instance_models.build_missing) comes back with
+        # signature 0, which pickling does not keep; the structure it hashes is checked by the
+        # other static fields (variation)
+        mx = mx.replace(signature=body.mj_model.signature)
     field, reads = UNREAD_STATIC[impl]
     if key and not reads(body.mj_model):
         own = getattr(mjx.put_model(body.mj_model, impl=impl)._impl, field)
