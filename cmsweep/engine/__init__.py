@@ -79,6 +79,16 @@ def resolve_backend(backend, model=None):
     return backend
 
 
+def compiled_batches(body, setup, backend, tangent=False):
+    """The batch sizes (padding included) this process has compiled `backend`'s rollout for on
+    this body and setup: empty for a backend that does not compile per shape."""
+    if not BACKEND_TABLE[resolve_backend(backend)].jax:
+        return frozenset()
+    from cmsweep.engine.mjx import COMPILED_BATCHES
+    impl = "warp" if resolve_backend(backend) == "warp" else "jax"
+    return frozenset(COMPILED_BATCHES.get((body, setup, tangent, impl), ()))
+
+
 def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, timings=None,
              on_substep=None, nthread=None):
     """Run instances of the closed loop.
@@ -111,4 +121,5 @@ def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, 
     return unstack_trace(trace, 0) if single else trace
 
 
-__all__ = ["BACKENDS", "BACKEND_TABLE", "Backend", "JAX_BACKENDS", "Trace", "resolve_backend", "simulate"]
+__all__ = ["BACKENDS", "BACKEND_TABLE", "Backend", "JAX_BACKENDS", "Trace", "compiled_batches", "resolve_backend",
+           "simulate"]

@@ -208,6 +208,11 @@ def full_precision_jit(fn):
     return jax.jit(run)
 
 
+# The batch sizes this process has compiled a rollout for, per (body, setup, tangent, impl): a
+# caller that pads its batches (experiments.evaluate.padded_size) reuses one of them.
+COMPILED_BATCHES = {}
+
+
 def make_rollout(body, setup, tangent=False, devices=None, impl="jax"):
     """A Rollout: run(batch_params, keys=None) -> Trace (NumPy arrays), compiled once per (body,
     setup, tangent), batch shape and set of varied model leaves. keys: each instance's body
@@ -261,6 +266,8 @@ class Rollout:
         how = Impl(self.impl, len(jax.tree_util.tree_leaves(args[0])[0]) if self.impl == "warp" else 0)
         exe, self.memory_bytes, seconds = executable(_compiled(self.body, self.setup, self.tangent, changed, how), key,
                                                      mx, *args, exportable=self.impl == "jax" and len(self.devices) == 1)
+        COMPILED_BATCHES.setdefault((self.body, self.setup, self.tangent, self.impl), set()).add(
+            len(jax.tree_util.tree_leaves(args[0])[0]))
         self.compile_s += seconds
         return exe(mx, *args)
 

@@ -30,10 +30,15 @@ def model_leaves(body, key, impl="jax"):
         mx = mx.replace(signature=body.mj_model.signature)
     field, reads = UNREAD_STATIC[impl]
     if key and not reads(body.mj_model):
-        own = getattr(mjx.put_model(body.mj_model, impl=impl)._impl, field)
-        mx = mx.replace(_impl=mx._impl.replace(**{field: own}))
+        mx = mx.replace(_impl=mx._impl.replace(**{field: _own_static(body, impl)}))
     flat, tree = jax.tree_util.tree_flatten(mx)
     return tuple(np.asarray(x) for x in flat), tree
+
+
+@functools.lru_cache(maxsize=None)
+def _own_static(body, impl):
+    """The body's own copy of UNREAD_STATIC's field (put once per body, not once per instance)."""
+    return getattr(mjx.put_model(body.mj_model, impl=impl)._impl, UNREAD_STATIC[impl][0])
 
 
 def _has_hfield(m):

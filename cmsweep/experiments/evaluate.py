@@ -26,7 +26,7 @@ import numpy as np
 
 from cmsweep import processes
 from cmsweep.config.spec import resolve
-from cmsweep.engine import JAX_BACKENDS, resolve_backend, simulate
+from cmsweep.engine import JAX_BACKENDS, compiled_batches, resolve_backend, simulate
 from cmsweep.errors import InputError
 from cmsweep.model import body_fields, instance_models
 from cmsweep.model.body import load_body
@@ -73,13 +73,17 @@ def configure(claim, candidate, model=None):
     return resolve({}, claim_settings(claim, candidate, model), default_preset=claim.preset)
 
 
-def padded_size(n):
-    """The batch a setup group of n runs is padded to on a JAX backend: the next power of two, so
-    that generations whose groups split differently (by reading, rule or Tc) reuse a few compiled
-    shapes per setup, and padding never costs more than the group's own work (one size for all
-    groups, the largest group's, would run 98,304 instances for the 22,528 runs of a muscle-joint
-    generation of 256 candidates)."""
-    return 1 << max(n - 1, 0).bit_length()
+def padded_size(n, compiled=()):
+    """The batch a setup group of n runs is padded to on a JAX backend: the smallest batch already
+    compiled for its setup (`compiled`, engine.compiled_batches) that holds it and is at most twice
+    its next power of two, else that power of two. So a group pays a compile (10-30 s on a GPU)
+    only for a size its setup has not run, and padding costs at most three times the group's own
+    work: groups split differently from one generation to the next (the readings' shares move a
+    group across a power of two), and one size for all groups, the largest group's, would run
+    98,304 instances for the 22,528 runs of a muscle-joint generation of 256 candidates."""
+    power = 1 << max(n - 1, 0).bit_length()
+    fits = [s for s in compiled if n <= s <= 2 * power]
+    return min(fits) if fits else power
 
 
 @dataclasses.dataclass(frozen=True)
@@ -122,7 +126,8 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
     for setup, items in groups.items():
         body = load_body(setup.model, setup.tc)
         plist = [p for *_, plist in items for p in plist]
-        trace = simulate(body, setup, plist, backend, pad_to=padded_size(len(plist)) if backend in JAX_BACKENDS else None)
+        pad = padded_size(len(plist), compiled_batches(body, setup, backend)) if backend in JAX_BACKENDS else None
+        trace = simulate(body, setup, plist, backend, pad_to=pad)
         for j, (ci, role, k, _) in enumerate(items):
             runs[ci, role, k] = [unstack_trace(trace, j * len(seeds) + i) for i in range(len(seeds))]
     tasks = [[(claim, setups[ci, k], runs[ci, "main", k], runs.get((ci, "baseline", k)))
