@@ -361,7 +361,8 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     generations = {"first": se.ask_generation(opt, space, population, 0, 0)[1],      # compiles
                    "next": se.ask_generation(opt, space, population, 0, 1)[1]}       # new candidates, same shapes
     cands = generations["first"]
-    calls, real, real_build = [], ev.simulate, ev.instance_models.build_missing
+    from cmsweep.engine import mjx_models
+    calls, real, real_build = [], ev.simulate, mjx_models.build_missing
     built = []
 
     def timed(body, setup, params, backend, **kw):
@@ -378,7 +379,7 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
         built.append(time.time() - t)
         print("SEARCHGEN models built", f"{built[-1]:.1f} s", flush=True)
 
-    ev.simulate, ev.instance_models.build_missing = timed, timed_build
+    ev.simulate, mjx_models.build_missing = timed, timed_build
     res = {"population": population, "seeds": n_seeds, "claims": len(claims), "host_cores": os.cpu_count()}
     try:
         for tag, generation in generations.items():
@@ -393,7 +394,7 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
             print("SEARCHGEN", tag, json.dumps({k: v for k, v in res[tag].items() if k != "calls"}, default=str),
                   flush=True)
     finally:
-        ev.simulate, ev.instance_models.build_missing = real, real_build
+        ev.simulate, mjx_models.build_missing = real, real_build
     newton = {}
     for c in claims:
         t = time.time()

@@ -260,28 +260,30 @@ def test_a_description_body_table_is_the_mjcf_with_those_fields(body, tmp_path, 
 
 
 def test_instance_models_built_in_workers_are_the_models_built_here():
-    """build_missing over two worker processes (processes.map_spread) leaves in the cache the
-    same MjModel, bit for bit, as a build in this process; each model is built once."""
+    """mjx_models.build_missing over two worker processes (processes.map_spread) leaves in the
+    caches the same MjModel, bit for bit, and the same mjx.Model leaves as a build in this process
+    (the MjModel's signature, which pickling drops, taken from the body); each model built once."""
     import pickle
     from cmsweep import processes
+    from cmsweep.engine import mjx_models
     from cmsweep.model import instance_models
     from cmsweep.model.body import load_body
     body = load_body("muscle_joint")
     keys = [body_fields.check(body, {"damping": d, "fibre.radius": r}) for d, r in ((0.2, 0.12), (0.3, 0.15), (0.2, 0.12))]
     for k in keys:
         instance_models._MODELS.pop((body, body_fields.physical(k)), None)
+        mjx_models._LEAVES.pop((body, body_fields.physical(k), "jax"), None)
     tasks = []
-    instance_models.build_missing([(body, keys)], lambda fn, t: tasks.extend(t) or processes.map_spread(fn, t, 2),
-                                  tasks_per_call=2)
-    assert sorted(len(k) for _, k in tasks) == [1, 1]                  # two distinct keys, two tasks
+    mjx_models.build_missing([(body, keys)], lambda fn, t: tasks.extend(t) or processes.map_spread(fn, t, 2),
+                             tasks_per_call=2)
+    assert sorted(len(k) for _, k, _ in tasks) == [1, 1]               # two distinct keys, two tasks
     for k in keys[:2]:
-        there = instance_models.instance_model(body, k)
-        here = instance_models.build(body, body_fields.physical(k))
+        k = body_fields.physical(k)
+        there, (leaves, tree) = instance_models.instance_model(body, k), mjx_models.model_leaves(body, k)
+        here = instance_models.build(body, k)
         assert pickle.dumps(there) == pickle.dumps(here)
+        want, want_tree = mjx_models._leaves_of(body, here, k, "jax", body.mj_model.signature)
+        assert tree == want_tree and all(np.array_equal(a, b) for a, b in zip(leaves, want))
     assert instance_models.instance_model(body, keys[0]).dof_damping[0] == pytest.approx(0.2)
-    # a model that crossed the process boundary batches on MJX as one built here (its signature,
-    # which pickling drops, is not taken for a change of structure)
-    from cmsweep.engine.mjx_models import model_leaves, variation
-    model_leaves.cache_clear()
-    changed, (leaves, _) = variation(body, "tension", keys)
+    changed, (leaves, _) = mjx_models.variation(body, "tension", keys)   # they batch as models built here
     assert changed and len(leaves[0]) == 3

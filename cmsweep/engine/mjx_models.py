@@ -6,6 +6,7 @@ that differ from the body's are batched (`variation`); every other leaf stays sh
 in_axes None). The instances' sensor normalisation is batched the same way when it differs.
 """
 
+import collections
 import functools
 
 import jax
@@ -17,22 +18,73 @@ from cmsweep.errors import InputError
 from cmsweep.model import body_fields, instance_models
 
 
-@functools.lru_cache(maxsize=instance_models.MAX_MODELS)
+# (body, physical key, impl) -> (leaves, tree) of the instance's mjx.Model, least recently used
+# first, as many as instance_models keeps of the MjModels they come from.
+_LEAVES = collections.OrderedDict()
+
+
 def model_leaves(body, key, impl="jax"):
     """(leaves as NumPy arrays, tree structure) of the mjx.Model (of MJX implementation `impl`) of
-    an instance's physical key."""
-    m = instance_models.instance_model(body, key)
+    an instance's physical key. Cached (build_missing fills the cache from worker processes)."""
+    if (body, key, impl) in _LEAVES:
+        _LEAVES.move_to_end((body, key, impl))
+        return _LEAVES[body, key, impl]
+    return _keep(body, key, impl, _leaves_of(body, instance_models.instance_model(body, key), key, impl,
+                                               body.mj_model.signature))
+
+
+def _keep(body, key, impl, leaves):
+    _LEAVES[body, key, impl] = leaves
+    while len(_LEAVES) > instance_models.MAX_MODELS:
+        _LEAVES.popitem(last=False)
+    return leaves
+
+
+def _leaves_of(body, m, key, impl, signature):
     mx = mjx.put_model(m, impl=impl)
-    if m.signature != body.mj_model.signature:
-        # a model built in a worker process (instance_models.build_missing) comes back with
-        # signature 0, which pickling does not keep; the structure it hashes is checked by the
-        # other static fields (variation)
-        mx = mx.replace(signature=body.mj_model.signature)
+    # the body's signature (the hash of its structure): an MjModel that crossed a process boundary
+    # has signature 0 (pickling does not keep it), and whether an instance keeps the structure is
+    # checked by the other static fields (variation)
+    mx = mx.replace(signature=signature)
     field, reads = UNREAD_STATIC[impl]
     if key and not reads(body.mj_model):
         mx = mx.replace(_impl=mx._impl.replace(**{field: _own_static(body, impl)}))
     flat, tree = jax.tree_util.tree_flatten(mx)
     return tuple(np.asarray(x) for x in flat), tree
+
+
+def build_missing(requests, map_fn=None, tasks_per_call=1):
+    """Build the instance models that requests ([(body, keys)], keys as model.body_fields.keys
+    gives them) need on MJX's jax implementation and the caches lack: the MjModel
+    (instance_models) and its mjx.Model leaves, both in the task of map_fn(fn, tasks) that builds
+    it (processes.map_spread over worker processes; default here), about tasks_per_call tasks."""
+    todo = []
+    for body, keys in requests:
+        own = body_fields.physical(body.chosen)
+        todo += [(body, k) for k in dict.fromkeys(map(body_fields.physical, keys))
+                 if k and k != own and (body, k, "jax") not in _LEAVES]
+    if not todo:
+        return
+    size = -(-len(todo) // max(1, tasks_per_call))
+    tasks = []
+    for i in range(0, len(todo), size):
+        part = todo[i:i + size]
+        for body in dict.fromkeys(b for b, _ in part):          # one task per body in each part
+            tasks.append((body, [k for b, k in part if b is body], body.mj_model.signature))
+    results = (map_fn or (lambda fn, items: [fn(t) for t in items]))(_build_with_leaves, tasks)
+    for (body, keys, _), built in zip(tasks, results):
+        for k, (m, leaves) in zip(keys, built):
+            instance_models.keep(body, k, m)
+            _keep(body, k, "jax", leaves)
+
+
+def _build_with_leaves(task):
+    body, keys, signature = task
+    out = []
+    for k in keys:
+        m = instance_models.instance_model(body, k)
+        out.append((m, _leaves_of(body, m, k, "jax", signature)))
+    return out
 
 
 @functools.lru_cache(maxsize=None)

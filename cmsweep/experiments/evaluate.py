@@ -28,7 +28,7 @@ from cmsweep import processes
 from cmsweep.config.spec import resolve
 from cmsweep.engine import JAX_BACKENDS, compiled_batches, resolve_backend, simulate
 from cmsweep.errors import InputError
-from cmsweep.model import body_fields, instance_models
+from cmsweep.model import body_fields
 from cmsweep.model.body import load_body
 from cmsweep.model.trace import unstack_trace
 
@@ -116,12 +116,13 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
                 if role == "main":
                     setups[ci, k] = sweep.setup
     workers = judging_workers(len(candidates)) if workers is None else workers
-    if backend in JAX_BACKENDS:         # a generation's new models built once, over the host's cores
+    if backend in JAX_BACKENDS:         # a generation's new models and their MJX leaves built once, over the host's cores
         bodies = {setup: load_body(setup.model, setup.tc) for setup in groups}
         requests = [(bodies[setup], body_fields.keys(bodies[setup], [p for *_, plist in items for p in plist]))
                     for setup, items in groups.items()]
-        instance_models.build_missing(requests, lambda fn, tasks: processes.map_spread(fn, tasks, workers),
-                                      tasks_per_call=4 * workers)
+        from cmsweep.engine import mjx_models
+        mjx_models.build_missing(requests, lambda fn, tasks: processes.map_spread(fn, tasks, workers),
+                                 tasks_per_call=4 * workers)
     runs = {}
     for setup, items in groups.items():
         body = load_body(setup.model, setup.tc)

@@ -167,43 +167,15 @@ def instance_model(body, key):
     if (body, key) in _MODELS:
         _MODELS.move_to_end((body, key))
         return _MODELS[body, key]
-    return _keep(body, key, build(body, key))
+    return keep(body, key, build(body, key))
 
 
-def _keep(body, key, m):
+def keep(body, key, m):
+    """Cache m as the instance model of (body, physical key): a model built elsewhere (a worker)."""
     _MODELS[body, key] = m
     while len(_MODELS) > MAX_MODELS:
         _MODELS.popitem(last=False)
     return m
-
-
-def build_missing(requests, map_fn=None, tasks_per_call=1):
-    """Build the instance models that requests ([(body, keys)], keys as model.body_fields.keys
-    gives them) need and the cache lacks, so that instance_model finds them: each built once,
-    the work split into about tasks_per_call tasks run by map_fn(fn, tasks) (a list of
-    fn(task), in order: processes.map_spread over worker processes; default here). What a
-    worker builds is the same model, bit for bit, as a build in this process."""
-    todo = []
-    for body, keys in requests:
-        own = physical(body.chosen)
-        todo += [(body, k) for k in dict.fromkeys(map(physical, keys)) if k and k != own and (body, k) not in _MODELS]
-    if not todo:
-        return
-    size = -(-len(todo) // max(1, tasks_per_call))
-    tasks = []
-    for i in range(0, len(todo), size):
-        part = todo[i:i + size]
-        for body in dict.fromkeys(b for b, _ in part):          # one task per body in each part
-            tasks.append((body, [k for b, k in part if b is body]))
-    results = (map_fn or (lambda fn, items: [fn(t) for t in items]))(_build_all, tasks)
-    for (body, keys), models in zip(tasks, results):
-        for k, m in zip(keys, models):
-            _keep(body, k, m)
-
-
-def _build_all(task):
-    body, keys = task
-    return [build(body, k) for k in keys]
 
 
 def build(body, key, edit_spec=None):
