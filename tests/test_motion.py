@@ -51,6 +51,12 @@ def test_a_diverged_window_is_not_called_still():
     assert motion_type(xy) == "diverged"
 
 
+def test_a_run_shorter_than_the_window_is_a_clear_error():
+    from cmsweep.errors import InputError
+    with pytest.raises(InputError, match="reads chaos steps 150 on; this run has 60"):
+        motion_type(np.zeros((60, 2)))
+
+
 def test_motion_type_judges_only_its_window():
     """A switch of direction at step 80 is outside steps 150.. : one steady oscillation there."""
     early_switch = np.concatenate([swing(10, period=3)[:80], swing(100, period=3)[80:]])

@@ -18,6 +18,8 @@ All take the (x, y) trace of one run (n_steps, 2), sampled every chaos step.
 
 import numpy as np
 
+from cmsweep.errors import InputError
+
 from cmsweep.measures import order
 from cmsweep.measures.order import run_patterns
 from cmsweep.measures.rhythm import rhythmicity
@@ -111,6 +113,8 @@ def motion_type(xy, start=150):
     aperiodic    anything else;
     diverged     the state became non-finite in the window (no motion type)."""
     w = xy[start:]
+    if len(w) < 2:
+        raise InputError(f"the motion type reads chaos steps {start} on; this run has {len(xy)}")
     if not np.all(np.isfinite(w)):
         return "diverged"
     if np.ptp(w, axis=0).max() < STILL:
