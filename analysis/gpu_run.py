@@ -398,7 +398,7 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     newton = {}
     for c in claims:
         t = time.time()
-        rows = claim_rest_rows(c, cands)
+        rows = claim_rest_rows(c, cands, "jvp" if backend in ("mjx", "warp") else "fd")   # as the search takes it
         newton[c.key] = {"s": time.time() - t, "rows": sum(r is not None for r in rows)}
         print("SEARCHGEN newton", c.key, newton[c.key], flush=True)
     res["rest_newton"] = newton

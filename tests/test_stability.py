@@ -256,3 +256,12 @@ def test_the_older_reading_is_part_of_the_state(chosen_body):
     assert same[1].converged.all() and older[1].converged.all()
     mu_same, mu_older = (st.multipliers(fp.jacobian[0]).values[0] for _, fp in (same, older))
     assert abs(mu_same - mu_older) > 1.0
+
+
+def test_the_jvp_jacobian_is_taken_where_the_body_can_take_it():
+    """A search on the device asks for jvp Jacobians (experiments.search); the insect, with its
+    free joint, takes the central differences instead of refusing."""
+    from cmsweep.experiments.stability import jacobian_for
+    from cmsweep.model.body import load_body
+    assert jacobian_for(load_body("muscle_joint"), "jvp") == "jvp"
+    assert jacobian_for(load_body("insect"), "jvp") == "fd" and jacobian_for(load_body("muscle_joint"), "fd") == "fd"

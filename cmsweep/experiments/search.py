@@ -41,6 +41,7 @@ import time
 import numpy as np
 import pandas as pd
 
+from cmsweep.engine import JAX_BACKENDS, resolve_backend
 from cmsweep.errors import InputError
 from cmsweep.experiments.claims import REPRODUCED
 from cmsweep.experiments.evaluate import evaluate, score
@@ -151,7 +152,7 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
                                       if any(c.nearness for c in claims) else 0.0}
                                      for r in evaluate(claims, cands, seeds, backend)])
     if space.tie_break == "multiplier":
-        judge = _with_rest_multipliers(judge, claims)
+        judge = _with_rest_multipliers(judge, claims, "jvp" if resolve_backend(backend) in JAX_BACKENDS else "fd")
     # all the nearness there is (1) is worth half of one IC's share of one claim
     near_weight = 0.5 / (len(seeds) * REPRODUCED) if space.tie_break else 0.0
     while state.generation * population < budget:
@@ -190,14 +191,16 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
 REST_MU = "rest_mu."       # a judged candidate's |mu| of a claim's rest state: REST_MU + claim key
 
 
-def _with_rest_multipliers(judge, claims):
+def _with_rest_multipliers(judge, claims, jacobian="fd"):
     """judge, with each candidate's rest-state multipliers per claim (REST_MU keys) and, as its
-    tie-break (NEAR), their mean of min(|mu|, 1) over the claims whose body has a rest state."""
+    tie-break (NEAR), their mean of min(|mu|, 1) over the claims whose body has a rest state;
+    the Jacobians by `jacobian` (experiments.stability.claim_rest_rows: jvp on the device for a
+    search that runs there)."""
     from cmsweep.experiments.stability import claim_rest_rows
 
     def judged(cands):
         out = judge(cands)
-        per_claim = {c.key: claim_rest_rows(c, cands) for c in claims}
+        per_claim = {c.key: claim_rest_rows(c, cands, jacobian) for c in claims}
         for k, row in enumerate(out):
             mus = {key: rows[k]["multiplier_abs"] for key, rows in per_claim.items() if rows[k] is not None}
             row.update({REST_MU + key: mu for key, mu in mus.items()})
