@@ -206,3 +206,25 @@ def test_a_claim_under_a_candidate_runs_what_the_same_sweep_runs():
     assert (p.a, p.eps1, p.eps2, p.gains, p.body) == (q.a, q.eps1, q.eps2, q.gains, q.body) == \
         (PRESETS["fig4"].a, 0.2, 0.2, PRESETS["fig4"].gains, {"damping": 0.3})
     np.testing.assert_array_equal(p.u0, q.u0)
+
+
+def test_rule_b_runs_under_either_reading_are_one_batch_and_the_same_runs(monkeypatch):
+    """Rule B reads this step's sensor whatever the reading, so evaluate batches Fig. 5's runs of a
+    "same" and an "older" candidate together (run_setup: one simulate call) and they come out equal."""
+    import dataclasses
+    from cmsweep.experiments import evaluate as ev
+    from cmsweep.experiments.evaluate import evaluate, run_setup
+    calls = []
+    real = ev.simulate
+    monkeypatch.setattr(ev, "simulate", lambda body, setup, plist, *a, **k: calls.append(len(plist)) or
+                        real(body, setup, plist, *a, **k))
+    fig5, fig4 = (next(c for c in CLAIMS if c.key == k) for k in ("fig5", "fig4"))
+    same, older = configure(fig5, {"reading": "same"}).setup, configure(fig5, {"reading": "older"}).setup
+    assert same != older and run_setup(same) == run_setup(older) == same
+    assert run_setup(configure(fig4, {"reading": "older"}).setup).reading == "older"   # rule A takes it
+    short = dataclasses.replace(fig5, steps=200)
+    a, b = evaluate([short], [{"reading": "same"}, {"reading": "older"}], range(2), "mujoco", keep_runs=True)
+    assert calls == [4]
+    for ra, rb in zip(a["fig5"].runs, b["fig5"].runs):
+        np.testing.assert_array_equal(ra.xy, rb.xy)
+    assert a["fig5"].share == b["fig5"].share

@@ -13,8 +13,8 @@ The empty candidate is the committed model as the presets and claims give it. A 
 candidate is stated as options of the one resolver (claim_settings -> config.spec.resolve), so its
 runs are built as a sweep's are, with the same epsilon convention ("CLAIM.eps" is eps1 = eps2).
 
-All runs of a generation that share a static setup (body, rule, sensor, steps, reading) go to
-the engine as one batch, whichever claims and candidates they belong to; on mjx each batch is
+All runs of a generation that share a static setup (body, rule, sensor, steps, and the reading
+where the rule takes it: run_setup) go to the engine as one batch, whichever claims and candidates they belong to; on mjx each batch is
 padded to its own power of two, so that a search compiles few shapes per setup (a float32 run can
 depend on its batch's shape: on mjx a candidate's shares are not independent of the others').
 The predicates then judge each candidate apart, in worker processes for a large generation.
@@ -27,6 +27,7 @@ import numpy as np
 from cmsweep import processes
 from cmsweep.config.spec import resolve
 from cmsweep.engine import JAX_BACKENDS, compiled_batches, resolve_backend, simulate
+from cmsweep.engine.loop import OLDER_RULES
 from cmsweep.errors import InputError
 from cmsweep.model import body_fields
 from cmsweep.model.body import load_body
@@ -73,6 +74,14 @@ def configure(claim, candidate, model=None):
     return resolve({}, claim_settings(claim, candidate, model), default_preset=claim.preset)
 
 
+def run_setup(setup):
+    """The setup a claim's runs are batched under: rule B reads this step's sensor whatever the
+    reading (the reading applies to rules A and C, engine.loop.OLDER_RULES), so its runs under
+    either reading are one batch and one compiled program (without the tangent, which evaluate
+    does not ask for, the runs are the same)."""
+    return setup if setup.rule in OLDER_RULES else dataclasses.replace(setup, reading="same")
+
+
 def padded_size(n, compiled=()):
     """The batch a setup group of n runs is padded to on a JAX backend: the smallest batch already
     compiled for its setup (`compiled`, engine.compiled_batches) that holds it and is at most twice
@@ -112,7 +121,7 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
             for k, cand in enumerate(candidates):
                 sweep = configure(claim, cand, model)
                 n = load_body(sweep.setup.model, sweep.setup.tc).n_elements
-                groups.setdefault(sweep.setup, []).append((ci, role, k, sweep.instances(n, seeds)[1]))
+                groups.setdefault(run_setup(sweep.setup), []).append((ci, role, k, sweep.instances(n, seeds)[1]))
                 if role == "main":
                     setups[ci, k] = sweep.setup
     workers = judging_workers(len(candidates)) if workers is None else workers
