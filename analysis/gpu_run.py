@@ -344,6 +344,8 @@ def main():
 
 # --- Helpers of the items, each run in this process or a child process ---
 
+# searchgen: one search generation, stage by stage
+
 def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     """searchgen: where one search generation's time goes (module docstring). steps, if given,
     shortens every claim's runs (a CPU check of the script)."""
@@ -406,6 +408,8 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     return res
 
 
+# gridwarp, multigpu, tuning: two runs of one sweep compared, and one tuning setting in its own process
+
 def compare_grids(dir_a, dir_b):
     """How far two runs of one sweep agree: tables equal, and where not, in how many instances and
     by how much (chaos makes any float32 rounding difference the size of the motion)."""
@@ -452,6 +456,8 @@ def tune_child(sparse, batch, n_steps, ref_path, label, preset="fig7"):
     print("ROW", json.dumps(row, default=float), flush=True)
 
 
+# breakdown: where one chaos step's time goes
+
 def step_breakdown(batch, n=20):
     """ms per batched physics step of the Fig. 7 body by part, in a scan of n steps."""
     import jax.numpy as jnp
@@ -483,6 +489,8 @@ def step_breakdown(batch, n=20):
         print("BREAKDOWN", name, out[name], flush=True)
     return {"batch": batch, **out}
 
+
+# profile: a device profile of one chunk of the full grid, with XLA's cost analysis
 
 def _grid_chunk(small, n_steps):
     """(body, setup at n_steps chaos steps, the stacked Params) of the full Fig. 7 grid's one chunk
