@@ -82,11 +82,11 @@ def resolve_backend(backend, model=None):
 def compiled_batches(body, setup, backend, tangent=False):
     """The batch sizes (padding included) this process has compiled `backend`'s rollout for on
     this body and setup: empty for a backend that does not compile per shape."""
-    if not BACKEND_TABLE[resolve_backend(backend)].jax:
+    backend = resolve_backend(backend)
+    if not BACKEND_TABLE[backend].jax:
         return frozenset()
     from cmsweep.engine.mjx import COMPILED_BATCHES
-    impl = "warp" if resolve_backend(backend) == "warp" else "jax"
-    return frozenset(COMPILED_BATCHES.get((body, setup, tangent, impl), ()))
+    return frozenset(COMPILED_BATCHES.get((body, setup, tangent, "warp" if backend == "warp" else "jax"), ()))
 
 
 def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, timings=None,
