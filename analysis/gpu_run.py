@@ -355,6 +355,7 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     from cmsweep.experiments.claims import CLAIMS
     from cmsweep.experiments.space import load_space
     from cmsweep.experiments.stability import claim_rest_rows
+    from cmsweep.model.params import variants
     space = load_space("sweeps/search/muscle_joint.toml")
     claims = [c for c in CLAIMS if c.key in space.claims]
     if steps:
@@ -370,7 +371,7 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     def timed(body, setup, params, backend, **kw):
         t = time.time()
         trace = real(body, setup, params, backend, **kw)      # NumPy arrays: the device work is done
-        calls.append({"model": setup.model, "rule": setup.rule, "reading": setup.reading, "steps": setup.n_steps,
+        calls.append({"model": setup.model, "loops": [list(v) for v in variants(setup)], "steps": setup.n_steps,
                       "batch": len(params), "pad_to": kw.get("pad_to"), "s": time.time() - t})
         print("SEARCHGEN call", json.dumps(calls[-1]), flush=True)     # as it goes: a cut call keeps these
         return trace

@@ -113,9 +113,11 @@ def test_mass_scale_recomputes_the_derived_constants(body, tmp_path):
 def test_mjx_batches_only_the_leaves_that_differ(body):
     from cmsweep.engine.mjx_models import variation
     keys = [(), body_fields.check(body, {"damping": 0.3}), body_fields.check(body, {"sensor.tension.scale": -0.3})]
-    changed, (leaves, norm) = variation(body, "tension", keys)
+    changed, (leaves, norms) = variation(body, ("tension", "length"), keys)
     assert len(changed) == 1 and leaves[0].shape == (3, 2)          # dof_damping of the joint's 2 dofs
     np.testing.assert_allclose(leaves[0][:, 0], [0.24, 0.3, 0.24], rtol=1e-7)
+    assert set(norms) == {"tension"}                                # the length sensor's norm is the body's
+    norm = norms["tension"]
     force = body.mj_model.actuator_gainprm[body.actuator_ids, 2]
     np.testing.assert_allclose(norm[1][2], -0.3 * force, rtol=1e-6)
     np.testing.assert_array_equal(norm[1][0], body.sensors["tension"].scale.astype(np.float32))
@@ -285,5 +287,5 @@ def test_instance_models_built_in_workers_are_the_models_built_here():
         want, want_tree = mjx_models._leaves_of(body, here, k, "jax", body.mj_model.signature)
         assert tree == want_tree and all(np.array_equal(a, b) for a, b in zip(leaves, want))
     assert instance_models.instance_model(body, keys[0]).dof_damping[0] == pytest.approx(0.2)
-    changed, (leaves, _) = mjx_models.variation(body, "tension", keys)   # they batch as models built here
+    changed, (leaves, _) = mjx_models.variation(body, ("tension",), keys)   # they batch as models built here
     assert changed and len(leaves[0]) == 3

@@ -206,7 +206,7 @@ def test_mjx_batches_every_insect_field_as_leaves():
         body = load_body(name)
         base, _ = model_leaves(body, ())
         keys = [()] + [body_fields.check(body, {f: v}) for f, (v, _) in cases.items()]
-        changed, (leaves, _) = variation(body, "angle", keys)
+        changed, (leaves, _) = variation(body, ("angle",), keys)
         assert changed
         for j, leaf in zip(changed, leaves):
             assert leaf.shape == (len(keys),) + base[j].shape

@@ -15,6 +15,9 @@ import dataclasses
 import os
 from collections.abc import Callable
 
+import jax
+import numpy as np
+
 from cmsweep.errors import InputError
 from cmsweep.model.params import Params, stack
 from cmsweep.model.trace import Trace, unstack_trace
@@ -34,7 +37,6 @@ class Backend:
 
 def _jax(impl):
     def run(body, setup, plist, tangent, keys, options):
-        import jax
         from cmsweep.engine.mjx import make_rollout
         pad = max(0, (options.get("pad_to") or 0) - len(plist))
         rollout = make_rollout(body, setup, tangent, impl=impl)
@@ -102,15 +104,25 @@ def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, 
     timings, if a dict, gets compile_s added (the seconds this call spent compiling)."""
     from cmsweep.model import body_fields
     from cmsweep.model.body import load_body
-    from cmsweep.model.params import READINGS
+    from cmsweep.model.params import READINGS, variants
     body = body or load_body(setup.model, setup.tc)
     single = isinstance(params, Params)
     plist = [params] if single else list(params)
     if not plist:
         raise InputError("simulate needs at least one instance")
-    if setup.reading not in READINGS:
-        raise InputError(f"unknown reading {setup.reading!r}; expected one of {', '.join(READINGS)}")
+    for _, _, reading in variants(setup):
+        if reading not in READINGS:
+            raise InputError(f"unknown reading {reading!r}; expected one of {', '.join(READINGS)}")
     backend = resolve_backend(backend, body.name)
+    if setup.variants:
+        if not 0 <= min(p.loop for p in plist) <= max(p.loop for p in plist) < len(setup.variants):
+            raise InputError(f"an instance's loop is outside the merged setup's {len(setup.variants)} loops")
+        if tangent:
+            raise InputError("the whole system's exponent runs one loop at a time: simulate each of a merged "
+                             "setup's loops apart")
+        if not BACKEND_TABLE[backend].jax:       # one batch per loop: these backends gain nothing by merging
+            return _per_loop(body, setup, plist, backend, single, timings=timings, pad_to=pad_to,
+                             on_substep=on_substep, nthread=nthread)
     keys = body_fields.keys(body, plist)
     keys = keys if any(keys) else None           # None: every instance is the body as compiled
     chosen = BACKEND_TABLE[backend]
@@ -118,6 +130,25 @@ def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, 
     trace, compile_s = chosen.run(body, setup, plist, tangent, keys, {k: given[k] for k in chosen.options})
     if timings is not None:
         timings["compile_s"] = timings.get("compile_s", 0.0) + compile_s
+    return unstack_trace(trace, 0) if single else trace
+
+
+def _per_loop(body, setup, plist, backend, single, **options):
+    """A merged setup's instances on a backend that runs one loop at a time: each loop's
+    instances as their own Setup, the traces put back in the instances' order."""
+    from cmsweep.model.params import Setup
+    from cmsweep.model.trace import concat_traces
+    order, parts = [], []
+    for k, (rule, sensor, reading) in enumerate(setup.variants):
+        idx = [i for i, p in enumerate(plist) if p.loop == k]
+        if idx:
+            one = Setup(setup.model, rule, sensor, setup.n_steps, setup.tc, reading)
+            parts.append(simulate(body, one, [dataclasses.replace(plist[i], loop=0) for i in idx], backend,
+                                  **options))
+            order += idx
+    trace = concat_traces(parts)
+    back = np.argsort(order)
+    trace = jax.tree_util.tree_map(lambda x: x[back] if np.ndim(x) else x, trace)
     return unstack_trace(trace, 0) if single else trace
 
 

@@ -11,7 +11,9 @@ One chaos step of the paper's system (section 2, eqs (3)-(10)), whatever runs th
   5. every element reads its own sensor, normalised by the body description (per instance, where
      a sweep changes the body: `model.body_fields`) and eqs (9)-(10);
   6. every element updates by the rule, eqs (4)-(6) (`model.chaos`), from this reading, or, with
-     Setup.reading = "older", rules A and C from the previous step's (the loop carries it).
+     Setup.reading = "older", rules A and C from the previous step's (the loop carries it). A
+     merged Setup (model.params.merged) computes 5-6 for each of its loops and every instance
+     keeps its own loop's (Params.loop).
 The trace of step n holds the global variable and the global body's yaw after 4, the u_out of 2
 and the physics substeps spent in contact.
 
@@ -36,6 +38,7 @@ import numpy as np
 
 from cmsweep.model import goal
 from cmsweep.model.interface import GAIN_NAMES, Gains, element_output, motor_command, sensor_value
+from cmsweep.model.params import variants
 from cmsweep.model.trace import Trace
 
 # Chaos steps left out of the mean of an exponent (the settling transient), for the whole-system
@@ -82,16 +85,29 @@ def chaos_step(phys, body, setup, params, state, u, s_prev=None):
         state = phys.set_goal_controls(state, target, lock)
         command = command * (1.0 - lock)
     state, contact = phys.hold(state, phys.xp.clip(command, body.ctrl_low, body.ctrl_high))
-    spec = body.sensors[setup.sensor]
-    offset, scale = phys.sensor_norm(setup.sensor)
-    s_raw = (phys.actuator_quantity(state, spec.quantity) - offset) / scale
-    s = sensor_value(s_raw, g, spec.clamp_s_in)
-    s_rule = s
-    if setup.reading == "older" and setup.rule in OLDER_RULES and s_prev is not None:
-        s_rule = phys.xp.where(phys.xp.isnan(s_prev), s, s_prev)
-    u_next = phys.update(setup.rule, u, s_rule, params.a, params.eps1, params.eps2)
+    loops = variants(setup)
+    readings = {kind: read_sensor(phys, body, kind, state, g) for kind in dict.fromkeys(k for _, k, _ in loops)}
+    outcomes = []                           # (u_next, s) of each loop; an instance keeps its own
+    for rule, kind, reading in loops:
+        s = readings[kind]
+        s_rule = s
+        if reading == "older" and rule in OLDER_RULES and s_prev is not None:
+            s_rule = phys.xp.where(phys.xp.isnan(s_prev), s, s_prev)
+        outcomes.append((phys.update(rule, u, s_rule, params.a, params.eps1, params.eps2), s))
+    u_next, s = outcomes[-1]
+    for k in range(len(outcomes) - 2, -1, -1):      # a merged Setup: each instance's Params.loop
+        u_next = phys.xp.where(params.loop == k, outcomes[k][0], u_next)
+        s = phys.xp.where(params.loop == k, outcomes[k][1], s)
     return state, u_next, StepRecord(phys.global_xy(state), u_out, contact, phys.unstable(state), s,
                                      phys.global_yaw(state))
+
+
+def read_sensor(phys, body, kind, state, g):
+    """Every element's reading s of a sensor kind, normalised (eqs (9)-(10))."""
+    spec = body.sensors[kind]
+    offset, scale = phys.sensor_norm(kind)
+    s_raw = (phys.actuator_quantity(state, spec.quantity) - offset) / scale
+    return sensor_value(s_raw, g, spec.clamp_s_in)
 
 
 @dataclasses.dataclass(frozen=True)

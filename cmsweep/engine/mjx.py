@@ -27,6 +27,7 @@ from cmsweep.engine.tangent import benettin, twin
 from cmsweep.errors import InputError
 from cmsweep.engine.mjx_models import variation, with_leaves
 from cmsweep.model import body_fields, chaos, goal
+from cmsweep.model.params import sensor_kinds, variants
 from cmsweep.model.trace import Trace
 
 
@@ -107,8 +108,9 @@ def initial_data(mx, impl=Impl(), mj_model=None):
 
 class MjxPhysics:
     """The loop's physics adapter (engine.loop) on one instance's mjx.Data, functional: every
-    stage returns a new Data. vmap makes it a batch. norm: this instance's (offset, scale) of the
-    setup's sensor, or None for the body description's."""
+    stage returns a new Data. vmap makes it a batch. norm: this instance's {kind: (offset, scale)}
+    for the sensor kinds whose norm it changes (mjx_models.variation), or None: every kind's is the
+    body description's."""
 
     xp = jnp
     update = staticmethod(chaos.update)
@@ -117,8 +119,8 @@ class MjxPhysics:
         self.mx, self.body, self.norm, self.impl = mx, body, norm, impl
 
     def sensor_norm(self, kind):
-        if self.norm is not None:
-            return self.norm
+        if self.norm is not None and kind in self.norm:
+            return self.norm[kind]
         spec = self.body.sensors[kind]
         return spec.offset, spec.scale
 
@@ -166,7 +168,7 @@ def rollout_one(body, setup, tangent, mx, params, varied=None, changed=(), impl=
     u0 = jnp.asarray(params.u0, jnp.float32)
     s0 = no_reading(jnp, u0.shape).astype(jnp.float32)
     no_flag = jnp.array(False)
-    older = setup.reading == "older"
+    older = any(reading == "older" for _, _, reading in variants(setup))
 
     def step(carry):
         d, u, s_prev, bad = carry
@@ -227,6 +229,8 @@ def make_rollout(body, setup, tangent=False, devices=None, impl="jax"):
     model fields: measured the same bits as one instance at a time)."""
     if impl not in IMPLS:
         raise InputError(f"unknown MJX implementation {impl!r}; expected one of {', '.join(IMPLS)}")
+    if tangent and setup.variants:        # the state would carry the other loops' readings too
+        raise InputError("the whole system's exponent runs one loop at a time, not a merged setup")
     devices = list(devices or jax.local_devices())
     if impl == "warp":
         _require_warp()
@@ -249,7 +253,7 @@ class Rollout:
     memory_bytes: float = float("nan")
 
     def __call__(self, batch, keys=None):
-        changed, varied = variation(self.body, self.setup.sensor, keys, self.impl) if keys and any(keys) \
+        changed, varied = variation(self.body, sensor_kinds(self.setup), keys, self.impl) if keys and any(keys) \
             else ((), ((), None))
         args = jax.tree_util.tree_map(np.asarray, (batch, varied))
         if len(self.devices) == 1:
@@ -312,7 +316,7 @@ def step_map_jacobian(body, setup, params_list, z, k=1):
     if z.shape != (len(params_list), layout.dim):
         raise InputError(f"states of shape {z.shape}; expected ({len(params_list)}, {layout.dim})")
     keys = body_fields.keys(body, params_list)
-    changed, varied = variation(body, setup.sensor, keys) if any(keys) else ((), ((), None))
+    changed, varied = variation(body, sensor_kinds(setup), keys) if any(keys) else ((), ((), None))
     fn = _step_map_jacobian(body, setup, k, layout, changed)
     J, fz = fn(mjx.put_model(m), jax.tree_util.tree_map(np.asarray, stack(params_list)),
                jax.tree_util.tree_map(np.asarray, varied), z)

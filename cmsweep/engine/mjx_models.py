@@ -114,11 +114,12 @@ def _same(a, b):
     return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
 
 
-def variation(body, kind, keys, impl="jax"):
+def variation(body, kinds, keys, impl="jax"):
     """What differs between the instances of `keys` (model.body_fields.keys): (changed: numbers of
     the mjx.Model leaves that differ from the body's, varied: (those leaves per instance, the
-    sensor norm per instance or None when every instance has the body's)). A field that changes
-    the model's structure (a static field of mjx.Model, which selects code) is refused."""
+    sensor norms per instance, {kind: (offset, scale)} for each sensor kind of `kinds` whose norm
+    some instance changes, or None when every instance has the body's)). A field that changes the
+    model's structure (a static field of mjx.Model, which selects code) is refused."""
     base, tree = model_leaves(body, (), impl)
     number = {k: i for i, k in enumerate(dict.fromkeys(keys))}
     distinct = list(number)
@@ -136,12 +137,13 @@ def variation(body, kind, keys, impl="jax"):
         per.append(leaves)
     changed = tuple(j for j in range(len(base)) if any(not _same(p[j], base[j]) for p in per))
     leaves = tuple(np.stack([p[j] for p in per])[index] for j in changed)
-    norms = [instance_models.sensor_norm(body, kind, k) for k in distinct]
-    spec = body.sensors[kind]
-    norm = None
-    if any(not (np.array_equal(o, spec.offset) and np.array_equal(c, spec.scale)) for o, c in norms):
-        norm = tuple(np.stack([n[i] for n in norms])[index].astype(np.float32) for i in (0, 1))
-    return changed, (leaves, norm)
+    norm = {}
+    for kind in dict.fromkeys(kinds):
+        norms = [instance_models.sensor_norm(body, kind, k) for k in distinct]
+        spec = body.sensors[kind]
+        if any(not (np.array_equal(o, spec.offset) and np.array_equal(c, spec.scale)) for o, c in norms):
+            norm[kind] = tuple(np.stack([n[i] for n in norms])[index].astype(np.float32) for i in (0, 1))
+    return changed, (leaves, norm or None)
 
 
 def with_leaves(mx, changed, leaves):

@@ -31,6 +31,7 @@ from cmsweep.engine.loop import OLDER_RULES
 from cmsweep.errors import InputError
 from cmsweep.model import body_fields
 from cmsweep.model.body import load_body
+from cmsweep.model.params import merged
 from cmsweep.model.trace import unstack_trace
 
 CLAIM_SETTINGS = ("rule", "eps", "a")
@@ -80,6 +81,24 @@ def run_setup(setup):
     either reading are one batch and one compiled program (without the tangent, which evaluate
     does not ask for, the runs are the same)."""
     return setup if setup.rule in OLDER_RULES else dataclasses.replace(setup, reading="same")
+
+
+def engine_calls(groups, merge):
+    """A generation's calls of the engine: [(setup, [(loop, items), ...])], each setup group on its
+    own (loop 0), or with `merge` (the JAX backends, where a small batch's time is the physics
+    steps run one after another, not its size) every group of one body, Tc and length in one call
+    of their merged Setup (model.params.merged), each group's runs taking its loop: a muscle-joint
+    generation is then 4 calls, one per body, where it is 9 setups."""
+    if not merge:
+        return [(setup, [(0, items)]) for setup, items in groups.items()]
+    by_body = {}
+    for setup, items in groups.items():
+        by_body.setdefault((setup.model, setup.n_steps, setup.tc), []).append((setup, items))
+    calls = []
+    for members in by_body.values():
+        setup, loops = merged([s for s, _ in members])
+        calls.append((setup, [(loop, items) for loop, (_, items) in zip(loops, members)]))
+    return calls
 
 
 def padded_size(n, compiled=()):
@@ -133,9 +152,10 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
         mjx_models.build_missing(requests, lambda fn, tasks: processes.map_spread(fn, tasks, workers),
                                  tasks_per_call=4 * workers)
     runs = {}
-    for setup, items in groups.items():
+    for setup, members in engine_calls(groups, merge=backend in JAX_BACKENDS):
         body = load_body(setup.model, setup.tc)
-        plist = [p for *_, plist in items for p in plist]
+        items = [item for _, group in members for item in group]
+        plist = [dataclasses.replace(p, loop=loop) for loop, group in members for *_, plist in group for p in plist]
         pad = padded_size(len(plist), compiled_batches(body, setup, backend)) if backend in JAX_BACKENDS else None
         trace = simulate(body, setup, plist, backend, pad_to=pad)
         for j, (ci, role, k, _) in enumerate(items):

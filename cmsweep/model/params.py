@@ -4,6 +4,11 @@
 initial element states and the body's swept fields); `Setup` holds what is fixed for a compiled
 rollout (body, rule, sensor kind, number of chaos steps, which reading the rules take). A batch is
 a `Params` whose leaves have a leading axis.
+
+One compiled rollout can also run instances of several loops on one body (`merged`): its Setup
+lists the loops' (rule, sensor, reading) as `variants`, and each instance's `Params.loop` picks
+its own. A JAX backend's time on a small batch is set by the number of physics steps run one after
+another, not by the batch, so a search generation's claims on one body run as one batch.
 """
 
 import dataclasses
@@ -38,6 +43,7 @@ class Params:
     gains: Gains
     u0: np.ndarray        # (N,) initial element states
     body: dict = dataclasses.field(default_factory=dict)
+    loop: int = 0         # which of a merged Setup's variants this instance runs (0 otherwise)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,9 +57,38 @@ class Setup:
     # body moved under the previous command), or "older", the one before it (s_{n-1}, as eqs (4)
     # and (6) write it; the first step, having no earlier reading, takes s_n)
     reading: str = "same"
+    # a merged Setup (`merged`): the (rule, sensor, reading) of each loop it runs, its rule, sensor
+    # and reading fields empty; () for a Setup of one loop
+    variants: tuple = ()
 
 
 READINGS = ("same", "older")
+
+
+def variants(setup):
+    """The (rule, sensor, reading) of each loop a Setup runs: its own, or a merged Setup's."""
+    return setup.variants or ((setup.rule, setup.sensor, setup.reading),)
+
+
+def sensor_kinds(setup):
+    """The sensor kinds a Setup's loops read, each once."""
+    return tuple(dict.fromkeys(kind for _, kind, _ in variants(setup)))
+
+
+def merged(setups):
+    """One Setup for instances of several Setups of one body, Tc and length (a Setup of one loop
+    when they all share it), and the index of each given Setup's loop in it (Params.loop)."""
+    setups = list(setups)
+    base = {(s.model, s.n_steps, s.tc) for s in setups}
+    if len(base) != 1:
+        raise InputError(f"setups to merge differ in body, steps or Tc: {sorted(base, key=str)}")
+    loops = tuple(sorted({v for s in setups for v in variants(s)}))
+    if any(s.variants for s in setups):
+        raise InputError("a merged setup cannot be merged again")
+    if len(loops) == 1:
+        return setups[0], [0] * len(setups)
+    model, n_steps, tc = base.pop()
+    return Setup(model, "", "", n_steps, tc, "", variants=loops), [loops.index(variants(s)[0]) for s in setups]
 
 
 def initial_u(seed, n):
@@ -62,10 +97,11 @@ def initial_u(seed, n):
 
 
 def check(setup, a, eps1, eps2):
-    if setup.rule not in RULES:
-        raise InputError(f"unknown rule {setup.rule!r}; expected one of {', '.join(RULES)}")
-    if setup.reading not in READINGS:
-        raise InputError(f"unknown reading {setup.reading!r}; expected one of {', '.join(READINGS)}")
+    for rule, _, reading in variants(setup):
+        if rule not in RULES:
+            raise InputError(f"unknown rule {rule!r}; expected one of {', '.join(RULES)}")
+        if reading not in READINGS:
+            raise InputError(f"unknown reading {reading!r}; expected one of {', '.join(READINGS)}")
     if not 0.0 < a <= 2.0:
         raise InputError(f"a = {a} is outside (0, 2]")
     for name, e in (("eps1", eps1), ("eps2", eps2)):
