@@ -116,11 +116,11 @@ def test_a_candidate_is_judged_the_same_alone_or_in_a_generation():
     assert {k: j.measured for k, j in committed.items()} == {k: j.measured for k, j in same.items()}
 
 
-def test_a_setup_group_is_padded_to_its_own_power_of_two():
-    assert [padded_size(n) for n in (1, 2, 3, 480, 1024, 1025, 3216)] == [1, 2, 4, 512, 1024, 2048, 4096]
+def test_an_engine_call_is_padded_to_an_eighth_of_its_power_of_two():
+    assert [padded_size(n) for n in (1, 2, 3, 480, 1024, 1025, 3216, 10240)] == [1, 2, 3, 512, 1024, 1280, 3584, 10240]
     # a size its setup has compiled is reused when it is at most one doubling more than needed
-    assert padded_size(52, {128}) == 128 and padded_size(52, {64, 128}) == 64 and padded_size(76, {64}) == 128
-    assert padded_size(100, {8192}) == 128 and padded_size(3000, {1024, 8192}) == 8192
+    assert padded_size(52, {128}) == 128 and padded_size(52, {64, 128}) == 64 and padded_size(76, {64}) == 80
+    assert padded_size(100, {8192}) == 112 and padded_size(3000, {1024, 8192}) == 8192
 
 
 def test_a_tc_choice_keeps_whole_physics_steps_and_the_claims_duration():

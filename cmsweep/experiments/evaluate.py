@@ -102,16 +102,17 @@ def engine_calls(groups, merge):
 
 
 def padded_size(n, compiled=()):
-    """The batch a setup group of n runs is padded to on a JAX backend: the smallest batch already
+    """The batch an engine call of n runs is padded to on a JAX backend: the smallest batch already
     compiled for its setup (`compiled`, engine.compiled_batches) that holds it and is at most twice
-    its next power of two, else that power of two. So a group pays a compile (10-30 s on a GPU)
-    only for a size its setup has not run, and padding costs at most three times the group's own
-    work: groups split differently from one generation to the next (the readings' shares move a
-    group across a power of two), and one size for all groups, the largest group's, would run
-    98,304 instances for the 22,528 runs of a muscle-joint generation of 256 candidates."""
+    its next power of two, else n rounded up to an eighth of that power of two. So a call pays a
+    compile (10-30 s on a GPU) only for a size its setup has not run, padding costs at most three
+    times the call's own work where a compiled size is reused and 12.5 % where one is compiled.
+    A merged call (engine_calls) holds every candidate's runs of its body, so its size is the
+    same in every generation of a search; an unmerged group's moves with the readings' shares."""
     power = 1 << max(n - 1, 0).bit_length()
     fits = [s for s in compiled if n <= s <= 2 * power]
-    return min(fits) if fits else power
+    quantum = max(1, power // 8)
+    return min(fits) if fits else -(-n // quantum) * quantum
 
 
 @dataclasses.dataclass(frozen=True)
