@@ -14,10 +14,13 @@ candidate is stated as options of the one resolver (claim_settings -> config.spe
 runs are built as a sweep's are, with the same epsilon convention ("CLAIM.eps" is eps1 = eps2).
 
 All runs of a generation that share a static setup (body, rule, sensor, steps, and the reading
-where the rule takes it: run_setup) go to the engine as one batch, whichever claims and candidates they belong to; on mjx each batch is
-padded to its own power of two, so that a search compiles few shapes per setup (a float32 run can
-depend on its batch's shape: on mjx a candidate's shares are not independent of the others').
-The predicates then judge each candidate apart, in worker processes for a large generation.
+where the rule takes it: run_setup) form one group, whichever claims and candidates they belong
+to. On MuJoCo C each group is one call of the engine; on mjx and warp every group of one body, Tc
+and length goes in one call of their merged Setup (engine_calls), so that a muscle-joint
+generation is one call per body, padded (padded_size) to a size the search compiles once (a
+float32 run can depend on its batch's shape: there a candidate's shares are not independent of
+the others'). The predicates then judge each candidate apart, in worker processes for a large
+generation.
 """
 
 import dataclasses
