@@ -7,6 +7,8 @@ together on one body.
         [--out analysis/results/rest_modes/muscle_joint]
     python -m analysis.rest_modes --space sweeps/search/muscle_joint.toml \
         --candidates analysis/results/searches/muscle_joint_stop/candidates.parquet --out DIR
+    ... --judge 5 [--seeds 1000:1008] [--backend mujoco]   (the claims judged on the 5 bodies
+                                                            meeting the most conditions)
 
 The sample is scrambled Sobol over the space's unit cube (continuous choices decoded as the
 search decodes them, log ranges included; each categorical choice from one more coordinate),
@@ -156,6 +158,27 @@ def summary(rows, cands, shares, claims, title):
     return lines, type_b
 
 
+def judge(rows, cands, claims, type_b, n, seeds, backend):
+    """The claims' verdicts (experiments.evaluate, the search's judging) on the n bodies whose
+    rest states meet the most of the conditions that some body misses: whether meeting them
+    gives the motion the claims describe. Markdown lines."""
+    from cmsweep.experiments.evaluate import evaluate
+    met = meets(rows)[type_b].sum(axis=1).sort_values(ascending=False, kind="stable")
+    ids = [int(i) for i in met.index[:n]]
+    verdicts = evaluate(claims, [cands[i] for i in ids], seeds, backend)
+    keys = [c.key for c in claims]
+    lines = ["", f"## The {len(ids)} bodies meeting the most conditions, judged", "",
+             f"Each claim's share of ICs (seeds {seeds[0]}..{seeds[-1]}, `{backend}`; `experiments.evaluate`, as a "
+             "search judges), beside the number of conditions its rest states meet.", "",
+             "| body | conditions met | " + " | ".join(keys) + " |", "|---" * (len(keys) + 2) + "|"]
+    for i, v in zip(ids, verdicts):
+        lines.append(f"| {i} | {int(met[i])} of {len(type_b)} | " + " | ".join(f"{v[k].share:.2f}" for k in keys) + " |")
+    lines += ["", "What the runs show (each body's measured line per claim):", ""]
+    for i, v in zip(ids, verdicts):
+        lines.append(f"- body {i}: " + "; ".join(f"{k}: {v[k].measured}" for k in keys if k in type_b))
+    return lines
+
+
 def figure(rows, cands, claims, path):
     import matplotlib
     matplotlib.use("Agg")
@@ -192,6 +215,10 @@ def main(argv=None):
     p.add_argument("--seed", type=int, default=0, help="the Sobol scramble's seed")
     p.add_argument("--candidates", help="a search's candidates.parquet instead of a Sobol sample")
     p.add_argument("--out", help="the folder written (default analysis/results/rest_modes/SPACE)")
+    p.add_argument("--judge", type=int, default=0, metavar="N",
+                   help="also judge the claims on the N bodies meeting the most conditions")
+    p.add_argument("--seeds", default="1000:1008", help="--judge's initial conditions, lo:hi (default %(default)s)")
+    p.add_argument("--backend", default="mujoco", help="--judge's backend (default %(default)s)")
     args = p.parse_args(argv)
     from cmsweep.errors import InputError
     from cmsweep.experiments.claims import CLAIMS
@@ -212,6 +239,9 @@ def main(argv=None):
     rows = run(claims, cands, out / "rows.parquet")
     lines, type_b = summary(rows, cands, shares, claims, title)
     figure(rows, cands, [c for c in claims if c.key in type_b], out / "modes.png")
+    if args.judge:
+        lo, hi = (int(x) for x in args.seeds.split(":"))
+        lines += judge(rows, cands, claims, type_b, args.judge, list(range(lo, hi)), args.backend)
     (out / "summary.md").write_text("\n".join(lines + ["", "![modes](modes.png)"]) + "\n")
     print("\n".join(lines))
 
