@@ -49,10 +49,11 @@ a call stopped at its limit still returns what finished. Items:
              on mjx, each in its own process: whole-job split, and how far the two tables agree
   searchgen  two muscle-joint search generations (sweeps/search/muscle_joint.toml's claims,
              SEARCH_POPULATION x 8 ICs) on mjx, stage by stage: the first (with its compiles),
-             then the next one's new candidates (compiled shapes reused): the instance models'
-             build over the host's cores, each setup group's simulate (batch, padded size, steps,
-             seconds), the claims' predicates; the rest-state Newton per claim on the host's
-             MuJoCo C (the search's multiplier tie-break)
+             then the next one's new candidates (compiled shapes reused): each engine call's
+             simulate (one per body: its loops, batch, padded size, steps, seconds), and the
+             host's work left outside the calls (the instance models and the predicates run
+             beside them: before the first call, between calls, after the last); then the
+             rest-state Newton per claim, by jvp on the device (the search's multiplier tie-break)
   multigpu   `cmsweep bench` (rollouts at 4096, 26,010 and 26,010 per GPU; the insect) and
              the full Fig. 7 grid on all local GPUs, then the same on the first of them
              (CUDA_VISIBLE_DEVICES), each in its own process: speed-ups, and how far the tables
@@ -364,40 +365,38 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     generations = {"first": se.ask_generation(opt, space, population, 0, 0)[1],      # compiles
                    "next": se.ask_generation(opt, space, population, 0, 1)[1]}       # new candidates, same shapes
     cands = generations["first"]
-    from cmsweep.engine import mjx_models
-    calls, real, real_build = [], ev.simulate, mjx_models.build_missing
-    built = []
+    calls, real = [], ev.simulate
 
     def timed(body, setup, params, backend, **kw):
         t = time.time()
         trace = real(body, setup, params, backend, **kw)      # NumPy arrays: the device work is done
         calls.append({"model": setup.model, "loops": [list(v) for v in variants(setup)], "steps": setup.n_steps,
-                      "batch": len(params), "pad_to": kw.get("pad_to"), "s": time.time() - t})
+                      "batch": len(params), "pad_to": kw.get("pad_to"), "s": time.time() - t,
+                      "since_start_s": time.time() - started[0]})
         print("SEARCHGEN call", json.dumps(calls[-1]), flush=True)     # as it goes: a cut call keeps these
         return trace
 
-    def timed_build(*args, **kw):
-        t = time.time()
-        real_build(*args, **kw)
-        built.append(time.time() - t)
-        print("SEARCHGEN models built", f"{built[-1]:.1f} s", flush=True)
-
-    ev.simulate, mjx_models.build_missing = timed, timed_build
+    ev.simulate = timed
+    started = [time.time()]
     res = {"population": population, "seeds": n_seeds, "claims": len(claims), "host_cores": os.cpu_count()}
     try:
         for tag, generation in generations.items():
             calls.clear()
-            built.clear()
-            t = time.time()
+            started[0] = t = time.time()
             ev.evaluate(claims, generation, range(1000, 1000 + n_seeds), backend)
             total = time.time() - t
             sim = sum(c["s"] for c in calls)
-            res[tag] = {"total_s": total, "simulate_s": sim, "build_models_s": sum(built),
-                        "predicates_and_host_s": total - sim - sum(built), "calls": list(calls)}
+            # the host's work (instance models, predicates) runs beside the calls: what is left of it is
+            # the time before the first call (its body's models) and after the last (the last claims' judging)
+            first = calls[0]["since_start_s"] - calls[0]["s"] if calls else 0.0
+            res[tag] = {"total_s": total, "simulate_s": sim, "before_first_call_s": first,
+                        "after_last_call_s": total - (calls[-1]["since_start_s"] if calls else 0.0),
+                        "between_calls_s": total - sim - first - (total - (calls[-1]["since_start_s"] if calls else 0.0)),
+                        "calls": list(calls)}
             print("SEARCHGEN", tag, json.dumps({k: v for k, v in res[tag].items() if k != "calls"}, default=str),
                   flush=True)
     finally:
-        ev.simulate, mjx_models.build_missing = real, real_build
+        ev.simulate = real
     newton = {}
     for c in claims:
         t = time.time()

@@ -91,10 +91,10 @@ def test_a_generation_calls_the_engine_once_per_body_on_jax():
 
 
 def test_a_generation_judged_in_merged_calls_gets_the_verdicts_of_one_call_per_setup(monkeypatch):
-    """evaluate on a JAX backend merges each body's setup groups; with the engine's calls handed to
+    """evaluate on a JAX backend merges each body's setup groups, builds the instance models and
+    judges the claims in worker processes beside the calls; with the engine's calls handed to
     MuJoCo C (which runs a merged setup's loops apart) every run must come back to its own claim
     and candidate: the verdicts equal those of evaluate on MuJoCo C, one call per setup."""
-    from cmsweep.engine import mjx_models
     from cmsweep.experiments import evaluate as ev
     from cmsweep.experiments.claims import CLAIMS
     calls = []
@@ -107,8 +107,7 @@ def test_a_generation_judged_in_merged_calls_gets_the_verdicts_of_one_call_per_s
     cands = [{"reading": "older", "fig6.rule": "A"}, {"reading": "same", "body.damping": 0.3, "fig6.rule": "A"}]
     want = ev.evaluate(claims, cands, [3, 4], "mujoco", workers=1)
     monkeypatch.setattr(ev, "simulate", on_mujoco)
-    monkeypatch.setattr(mjx_models, "build_missing", lambda *a, **k: None)
-    got = ev.evaluate(claims, cands, [3, 4], "mjx", workers=1)
+    got = ev.evaluate(claims, cands, [3, 4], "mjx", workers=2)     # models built and runs judged in 2 workers
     assert len(calls) == 1 and len(calls[0].variants) == 5      # A on either sensor under either reading, and B
     assert [{k: (j.share, j.measured) for k, j in r.items()} for r in got] == \
         [{k: (j.share, j.measured) for k, j in r.items()} for r in want]

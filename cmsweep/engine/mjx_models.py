@@ -58,27 +58,40 @@ def build_missing(requests, map_fn=None, tasks_per_call=1):
     gives them) need on MJX's jax implementation and the caches lack: the MjModel
     (instance_models) and its mjx.Model leaves, both in the task of map_fn(fn, tasks) that builds
     it (processes.map_spread over worker processes; default here), about tasks_per_call tasks."""
+    tasks = build_tasks(requests, tasks_per_call)
+    if tasks:
+        keep_built(tasks, (map_fn or (lambda fn, items: [fn(t) for t in items]))(build_task, tasks))
+
+
+def build_tasks(requests, tasks_per_call=1):
+    """build_missing's tasks, about tasks_per_call of them: each is run by build_task (in any
+    process) and its result handed back to keep_built, so a caller can run them beside other work."""
     todo = []
     for body, keys in requests:
         own = body_fields.physical(body.chosen)
         todo += [(body, k) for k in dict.fromkeys(map(body_fields.physical, keys))
                  if k and k != own and (body, k, "jax") not in _LEAVES]
+    todo = list(dict.fromkeys(todo))
     if not todo:
-        return
+        return []
     size = -(-len(todo) // max(1, tasks_per_call))
     tasks = []
     for i in range(0, len(todo), size):
         part = todo[i:i + size]
         for body in dict.fromkeys(b for b, _ in part):          # one task per body in each part
             tasks.append((body, [k for b, k in part if b is body], body.mj_model.signature))
-    results = (map_fn or (lambda fn, items: [fn(t) for t in items]))(_build_with_leaves, tasks)
+    return tasks
+
+
+def keep_built(tasks, results):
+    """Cache what build_task returned for each of build_tasks' tasks."""
     for (body, keys, _), built in zip(tasks, results):
         for k, (m, leaves) in zip(keys, built):
             instance_models.keep(body, k, m)
             _keep(body, k, "jax", leaves)
 
 
-def _build_with_leaves(task):
+def build_task(task):
     body, keys, signature = task
     out = []
     for k in keys:

@@ -23,6 +23,8 @@ the others'). The predicates then judge each candidate apart, in worker processe
 generation.
 """
 
+import concurrent.futures
+import contextlib
 import dataclasses
 
 import numpy as np
@@ -130,7 +132,9 @@ class Judged:
 def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, workers=None):
     """Every claim under every candidate on ICs `seeds`: a list (one per candidate) of dicts
     claim key -> Judged. The predicates run in `workers` processes (default judging_workers), and
-    on a JAX backend the candidates' instance models are built in as many first."""
+    on a JAX backend the candidates' instance models are built in the same processes. The host's
+    work runs beside the device's: each call's models are built while the calls before it run,
+    and a claim is judged as soon as its runs are in, while the next calls run."""
     seeds = list(seeds)
     if not seeds:
         raise InputError("evaluate needs at least one seed")
@@ -148,27 +152,77 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
                 if role == "main":
                     setups[ci, k] = sweep.setup
     workers = judging_workers(len(candidates)) if workers is None else workers
-    if backend in JAX_BACKENDS:         # a generation's new models and their MJX leaves built once, over the host's cores
-        bodies = {setup: load_body(setup.model, setup.tc) for setup in groups}
-        requests = [(bodies[setup], body_fields.keys(bodies[setup], [p for *_, plist in items for p in plist]))
-                    for setup, items in groups.items()]
-        from cmsweep.engine import mjx_models
-        mjx_models.build_missing(requests, lambda fn, tasks: processes.map_spread(fn, tasks, workers),
-                                 tasks_per_call=4 * workers)
-    runs = {}
-    for setup, members in engine_calls(groups, merge=backend in JAX_BACKENDS):
-        body = load_body(setup.model, setup.tc)
-        items = [item for _, group in members for item in group]
-        plist = [dataclasses.replace(p, loop=loop) for loop, group in members for *_, plist in group for p in plist]
-        pad = padded_size(len(plist), compiled_batches(body, setup, backend)) if backend in JAX_BACKENDS else None
-        trace = simulate(body, setup, plist, backend, pad_to=pad)
-        for j, (ci, role, k, _) in enumerate(items):
-            runs[ci, role, k] = [unstack_trace(trace, j * len(seeds) + i) for i in range(len(seeds))]
-    tasks = [[(claim, setups[ci, k], runs[ci, "main", k], runs.get((ci, "baseline", k)))
-              for ci, claim in enumerate(claims)] for k in range(len(candidates))]
-    verdicts = processes.map_spread(judge_candidate, tasks, workers)
-    return [{claim.key: Judged(*v[:2], main if keep_runs else [], *v[2:])
-             for (claim, _, main, _), v in zip(task, got)} for task, got in zip(tasks, verdicts)]
+    calls = engine_calls(groups, merge=backend in JAX_BACKENDS)
+    with processes.pool(workers) if workers > 1 else contextlib.nullcontext() as executor:
+        run = executor.submit if executor else _now
+        # a JAX backend's new instance models and their MJX leaves, built over the host's cores while
+        # the device runs the calls before theirs (a call waits only for its own body's)
+        builds = [_submit_builds(run, setup, members, workers) for setup, members in calls] \
+            if backend in JAX_BACKENDS else [[] for _ in calls]
+        runs, judging, judged = {}, [], set()
+        for (setup, members), built in zip(calls, builds):
+            for tasks, future in built:
+                _keep_built(tasks, future.result())
+            body = load_body(setup.model, setup.tc)
+            items = [item for _, group in members for item in group]
+            plist = [dataclasses.replace(p, loop=loop) for loop, group in members for *_, plist in group for p in plist]
+            pad = padded_size(len(plist), compiled_batches(body, setup, backend)) if backend in JAX_BACKENDS else None
+            trace = simulate(body, setup, plist, backend, pad_to=pad)
+            for j, (ci, role, k, _) in enumerate(items):
+                runs[ci, role, k] = [unstack_trace(trace, j * len(seeds) + i) for i in range(len(seeds))]
+            # the claims whose runs are all in are judged while the device runs the next call
+            ready = [ci for ci, claim in enumerate(claims) if ci not in judged and all(
+                (ci, role, k) in runs for k in range(len(candidates))
+                for role in ("main",) + (("baseline",) if claim.baseline_model else ()))]
+            judged.update(ready)
+            if ready:
+                tasks = [[(ci, (claims[ci], setups[ci, k], runs[ci, "main", k], runs.get((ci, "baseline", k))))
+                          for ci in ready] for k in range(len(candidates))]
+                judging += [(chunk, run(judge_candidates, [[t for _, t in task] for _, task in chunk]))
+                            for chunk in _chunks(list(enumerate(tasks)), workers)]
+        verdicts = {}
+        for chunk, future in judging:
+            for (k, task), got in zip(chunk, future.result()):
+                verdicts.update({(k, ci): v for (ci, _), v in zip(task, got)})
+    return [{claim.key: Judged(*verdicts[k, ci][:2], runs[ci, "main", k] if keep_runs else [], *verdicts[k, ci][2:])
+             for ci, claim in enumerate(claims)} for k in range(len(candidates))]
+
+
+def _submit_builds(run, setup, members, workers):
+    """An engine call's instance-model builds as (tasks, future) pairs (mjx_models.build_tasks)."""
+    from cmsweep.engine import mjx_models
+    body = load_body(setup.model, setup.tc)
+    keys = body_fields.keys(body, [p for _, group in members for *_, plist in group for p in plist])
+    tasks = mjx_models.build_tasks([(body, keys)], tasks_per_call=workers)
+    return [([t], run(_build_all, [t])) for t in tasks]
+
+
+def _build_all(tasks):
+    from cmsweep.engine import mjx_models
+    return [mjx_models.build_task(t) for t in tasks]
+
+
+def _keep_built(tasks, results):
+    from cmsweep.engine import mjx_models
+    mjx_models.keep_built(tasks, results)
+
+
+def _now(fn, *args):
+    """fn(*args) as a finished future: the pool's submit when there is no pool."""
+    future = concurrent.futures.Future()
+    future.set_result(fn(*args))
+    return future
+
+
+def _chunks(items, workers):
+    """items in about 4 chunks per worker, in order."""
+    size = max(1, -(-len(items) // (4 * max(workers, 1))))
+    return [items[i:i + size] for i in range(0, len(items), size)]
+
+
+def judge_candidates(tasks):
+    """judge_candidate for each task, in order (one worker's share)."""
+    return [judge_candidate(t) for t in tasks]
 
 
 # a generation is judged in worker processes when it has at least this many candidates per worker
