@@ -44,7 +44,8 @@ CONDITIONS = {
 }
 NEEDS = {
     "fig3": "moves", "fig4": "moves", "fig10": "moves",      # Type-A: the logistic map's own slope
-    "fig5": "swing",          # "rhythmic from the start"
+    "fig5": "moves",          # "rhythmic from the start": from a swing or a lean (the searched
+                              # candidates reproduce it from either: docs/reproduction.md)
     "fig6": "moves",          # a rhythm whose direction changes
     "fig9_1.3": "lean",       # "remained leaning with a small oscillation"
     "fig9_1.5": "oscillates",  # "alternated the direction of oscillation"
@@ -120,7 +121,8 @@ def summary(rows, cands, shares, claims, title):
     keys = [c.key for c in claims]
     table = meets(rows)[keys]
     n = len(table)
-    lines = [f"# {title}", "", f"{n} bodies (row 0 the committed model), each claim's rest state by "
+    first = " (row 0 the committed model)" if shares is None else ""
+    lines = [f"# {title}", "", f"{n} bodies{first}, each claim's rest state by "
              "`stability`'s Newton and central-difference Jacobian (float64, MuJoCo C).", "",
              "| claim | needs | rest states meeting it | swing | rotation | lean | stable (none) | largest abs(mu) |",
              "|---|---|---|---|---|---|---|---|"]
@@ -160,11 +162,14 @@ def summary(rows, cands, shares, claims, title):
 
 def judge(rows, cands, claims, type_b, n, seeds, backend):
     """The claims' verdicts (experiments.evaluate, the search's judging) on the n bodies whose
-    rest states meet the most of the conditions that some body misses: whether meeting them
-    gives the motion the claims describe. Markdown lines."""
+    rest states meet the most of the conditions that some body misses (among equals, those
+    meeting the rarest conditions: each met condition counts the share of bodies that miss it):
+    whether meeting them gives the motion the claims describe. Markdown lines."""
     from cmsweep.experiments.evaluate import evaluate
-    met = meets(rows)[type_b].sum(axis=1).sort_values(ascending=False, kind="stable")
-    ids = [int(i) for i in met.index[:n]]
+    table = meets(rows)[type_b]
+    met = table.sum(axis=1)
+    rarity = (table * (1.0 - table.mean())).sum(axis=1) / (len(type_b) + 1)      # < 1: orders equals only
+    ids = [int(i) for i in (met + rarity).sort_values(ascending=False, kind="stable").index[:n]]
     verdicts = evaluate(claims, [cands[i] for i in ids], seeds, backend)
     keys = [c.key for c in claims]
     lines = ["", f"## The {len(ids)} bodies meeting the most conditions, judged", "",
