@@ -388,10 +388,10 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
             sim = sum(c["s"] for c in calls)
             # the host's work (instance models, predicates) runs beside the calls: what is left of it is
             # the time before the first call (its body's models) and after the last (the last claims' judging)
-            first = calls[0]["since_start_s"] - calls[0]["s"] if calls else 0.0
-            res[tag] = {"total_s": total, "simulate_s": sim, "before_first_call_s": first,
-                        "after_last_call_s": total - (calls[-1]["since_start_s"] if calls else 0.0),
-                        "between_calls_s": total - sim - first - (total - (calls[-1]["since_start_s"] if calls else 0.0)),
+            before = calls[0]["since_start_s"] - calls[0]["s"] if calls else 0.0
+            after = total - calls[-1]["since_start_s"] if calls else 0.0
+            res[tag] = {"total_s": total, "simulate_s": sim, "before_first_call_s": before,
+                        "after_last_call_s": after, "between_calls_s": total - sim - before - after,
                         "calls": list(calls)}
             print("SEARCHGEN", tag, json.dumps({k: v for k, v in res[tag].items() if k != "calls"}, default=str),
                   flush=True)
