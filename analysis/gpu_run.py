@@ -52,8 +52,8 @@ a call stopped at its limit still returns what finished. Items:
              then the next one's new candidates (compiled shapes reused): each engine call's
              simulate (one per body: its loops, batch, padded size, steps, seconds), and the
              host's work left outside the calls (the instance models and the predicates run
-             beside them: before the first call, between calls, after the last); then the
-             rest-state Newton per claim, by jvp on the device (the search's multiplier tie-break)
+             beside them: before the first call, between calls, after the last), with the
+             search's multiplier tie-break (the rest states' Newton in host processes beside the calls)
   multigpu   `cmsweep bench` (rollouts at 4096, 26,010 and 26,010 per GPU; the insect) and
              the full Fig. 7 grid on all local GPUs, then the same on the first of them
              (CUDA_VISIBLE_DEVICES), each in its own process: speed-ups, and how far the tables
@@ -355,7 +355,6 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     from cmsweep.experiments import search as se
     from cmsweep.experiments.claims import CLAIMS
     from cmsweep.experiments.space import load_space
-    from cmsweep.experiments.stability import claim_rest_rows
     from cmsweep.model.params import variants
     space = load_space("sweeps/search/muscle_joint.toml")
     claims = [c for c in CLAIMS if c.key in space.claims]
@@ -376,6 +375,10 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
         print("SEARCHGEN call", json.dumps(calls[-1]), flush=True)     # as it goes: a cut call keeps these
         return trace
 
+    seeds = range(1000, 1000 + n_seeds)
+    judge = lambda cands: ev.evaluate(claims, cands, seeds, backend)            # noqa: E731
+    if space.tie_break == "multiplier":           # as the search judges: the rest states beside the calls
+        judge = se._with_rest_multipliers(judge, claims, beside=True)
     ev.simulate = timed
     started = [time.time()]
     res = {"population": population, "seeds": n_seeds, "claims": len(claims), "host_cores": os.cpu_count()}
@@ -383,7 +386,7 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
         for tag, generation in generations.items():
             calls.clear()
             started[0] = t = time.time()
-            ev.evaluate(claims, generation, range(1000, 1000 + n_seeds), backend)
+            judge(generation)
             total = time.time() - t
             sim = sum(c["s"] for c in calls)
             # the host's work (instance models, predicates) runs beside the calls: what is left of it is
@@ -397,14 +400,6 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
                   flush=True)
     finally:
         ev.simulate = real
-    newton = {}
-    for c in claims:
-        t = time.time()
-        rows = claim_rest_rows(c, cands, "jvp" if backend in ("mjx", "warp") else "fd")   # as the search takes it
-        newton[c.key] = {"s": time.time() - t, "rows": sum(r is not None for r in rows)}
-        print("SEARCHGEN newton", c.key, newton[c.key], flush=True)
-    res["rest_newton"] = newton
-    res["rest_newton_s"] = sum(v["s"] for v in newton.values())
     return res
 
 

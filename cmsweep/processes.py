@@ -24,18 +24,21 @@ def workers_for(n_items, per_worker):
     return max(1, min(cores(), n_items // per_worker))
 
 
-def _start_on_host():
+def _start_on_host(nice=0):
     import jax
     jax.config.update("jax_platforms", "cpu")
+    if nice:
+        os.nice(nice)
 
 
 @contextlib.contextmanager
-def pool(workers):
-    """A ProcessPoolExecutor of `workers` fresh host processes (module docstring)."""
+def pool(workers, nice=0):
+    """A ProcessPoolExecutor of `workers` fresh host processes (module docstring), each `nice`
+    (added to its niceness: work that should yield the cores to other host work)."""
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
         with concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("forkserver"),
-                                                    initializer=_start_on_host) as executor:
+                                                    initializer=_start_on_host, initargs=(nice,)) as executor:
             yield executor
 
 

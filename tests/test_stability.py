@@ -232,15 +232,20 @@ def test_the_insect_standing_on_the_floor():
 def test_the_search_breaks_ties_by_the_rest_states_multipliers():
     """tie_break = "multiplier": each candidate gets its claims' rest |mu| (rest_mu.CLAIM) and, as
     its tie-break, their mean of min(|mu|, 1): Fig. 5's rest state swings (1), Fig. 9's at a = 1.3
-    is stable (0.21); a length sensor of a smaller span raises Fig. 9's."""
+    is stable (0.21); a length sensor of a smaller span raises Fig. 9's. Computed beside the
+    judge, in one-core host processes (a search on a JAX backend), they are the same numbers."""
     from cmsweep.experiments.claims import CLAIMS
     from cmsweep.experiments.search import NEAR, REST_MU, _with_rest_multipliers
     claims = [c for c in CLAIMS if c.key in ("fig5", "fig9_1.3")]
-    judge = _with_rest_multipliers(lambda cands: [{"fig5": 0.0, "fig9_1.3": 0.0} for _ in cands], claims)
-    plain, narrow = judge([{}, {"body.sensor.length.scale": 0.6}])
+    cands = [{}, {"body.sensor.length.scale": 0.6}, {"body.damping": 0.5}]
+    results = {beside: _with_rest_multipliers(lambda cs: [{"fig5": 0.0, "fig9_1.3": 0.0} for _ in cs], claims,
+                                              beside=beside)(cands) for beside in (False, True)}
+    plain, narrow, damped = results[False]
     assert plain[REST_MU + "fig5"] > 1 and plain[REST_MU + "fig9_1.3"] < 1
     assert plain[NEAR] == pytest.approx((1 + plain[REST_MU + "fig9_1.3"]) / 2)
     assert narrow[REST_MU + "fig9_1.3"] > plain[REST_MU + "fig9_1.3"] and narrow[NEAR] > plain[NEAR]
+    assert damped[REST_MU + "fig9_1.3"] != plain[REST_MU + "fig9_1.3"]
+    assert results[True] == results[False]       # in order: three candidates over two workers' parts
 
 
 def test_the_older_reading_is_part_of_the_state(chosen_body):

@@ -21,7 +21,10 @@ of equal score and never outweighs a difference in score. With `tie_break = "mul
 tie-break is instead how near each claim's rest state is to letting motion grow, min(|mu|, 1) of
 its leading multiplier under the claim's setup (experiments.stability), averaged over the claims:
 a candidate whose rest states are stable where the claims need motion ranks below one whose rest
-states already swing, rotate or lean; the table records each claim's |mu| (rest_mu.CLAIM).
+states already swing, rotate or lean; the table records each claim's |mu| (rest_mu.CLAIM). The
+multipliers come from Newton with central-difference Jacobians on MuJoCo C (float64) on every
+backend; on a JAX backend they are computed in host processes while the generation's calls run
+on the device (Newton on the device would compile for each claim's setup and run after them).
 
 A generation is `population` candidates, all run in one batched evaluation (experiments.evaluate)
 on the seeds given (never the report's: `reproduce` uses seeds 0..31 unless told otherwise).
@@ -41,6 +44,7 @@ import time
 import numpy as np
 import pandas as pd
 
+from cmsweep import processes
 from cmsweep.engine import JAX_BACKENDS, resolve_backend
 from cmsweep.errors import InputError
 from cmsweep.experiments.claims import REPRODUCED
@@ -152,7 +156,7 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
                                       if any(c.nearness for c in claims) else 0.0}
                                      for r in evaluate(claims, cands, seeds, backend)])
     if space.tie_break == "multiplier":
-        judge = _with_rest_multipliers(judge, claims, "jvp" if resolve_backend(backend) in JAX_BACKENDS else "fd")
+        judge = _with_rest_multipliers(judge, claims, beside=resolve_backend(backend) in JAX_BACKENDS)
     # all the nearness there is (1) is worth half of one IC's share of one claim
     near_weight = 0.5 / (len(seeds) * REPRODUCED) if space.tie_break else 0.0
     while state.generation * population < budget:
@@ -191,16 +195,29 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
 REST_MU = "rest_mu."       # a judged candidate's |mu| of a claim's rest state: REST_MU + claim key
 
 
-def _with_rest_multipliers(judge, claims, jacobian="fd"):
+def _with_rest_multipliers(judge, claims, beside=False):
     """judge, with each candidate's rest-state multipliers per claim (REST_MU keys) and, as its
-    tie-break (NEAR), their mean of min(|mu|, 1) over the claims whose body has a rest state;
-    the Jacobians by `jacobian` (experiments.stability.claim_rest_rows: jvp on the device for a
-    search that runs there)."""
+    tie-break (NEAR), their mean of min(|mu|, 1) over the claims whose body has a rest state
+    (experiments.stability.claim_rest_rows, central differences on MuJoCo C). beside: compute
+    them in host processes, one core each, while judge runs (a judge whose runs are on the
+    device); otherwise after judge, on all cores (a judge whose runs take the cores itself)."""
     from cmsweep.experiments.stability import claim_rest_rows
 
     def judged(cands):
-        out = judge(cands)
-        per_claim = {c.key: claim_rest_rows(c, cands, jacobian) for c in claims}
+        if beside:
+            workers = processes.cores()
+            size = max(1, -(-len(cands) // workers))
+            parts = [(c, i) for c in claims for i in range(0, len(cands), size)]
+            # niced: the generation's own host work (instance models, predicates) is what the device waits on
+            with processes.pool(workers, nice=REST_NICE) as executor:
+                futures = [executor.submit(claim_rest_rows, c, cands[i:i + size], "fd", 1) for c, i in parts]
+                out = judge(cands)
+                per_claim = {}
+                for (c, _), future in zip(parts, futures):
+                    per_claim.setdefault(c.key, []).extend(future.result())
+        else:
+            out = judge(cands)
+            per_claim = {c.key: claim_rest_rows(c, cands, "fd") for c in claims}
         for k, row in enumerate(out):
             mus = {key: rows[k]["multiplier_abs"] for key, rows in per_claim.items() if rows[k] is not None}
             row.update({REST_MU + key: mu for key, mu in mus.items()})
@@ -208,6 +225,9 @@ def _with_rest_multipliers(judge, claims, jacobian="fd"):
         return out
 
     return judged
+
+
+REST_NICE = 10      # the niceness of the processes that find the rest states beside a device's generation
 
 
 # The keys of a judged candidate's share of diverged runs (over all its claims' runs) and of its

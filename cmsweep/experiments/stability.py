@@ -157,14 +157,14 @@ def jacobian_for(body, jacobian):
     return jacobian if body.mj_model.nq == body.mj_model.nv else "fd"
 
 
-def claim_rest_rows(claim, candidates, jacobian="fd"):
+def claim_rest_rows(claim, candidates, jacobian="fd", nthread=None):
     """The rest state's row under a claim's setup for each candidate (experiments.evaluate.configure:
     its rule, sensor, gains, a, eps and body, with a search candidate's choices; {} for the
     committed model), all candidates of one setup one batch, the Jacobians by `jacobian` where the
     body can take it (jacobian_for). Where the claim needs motion, a stable rest state (`stable`, mode "none") means runs
     that start near rest cannot leave it: the claim can appear only from initial conditions far
     from it, on an orbit or attractor beside the rest state. None for each candidate where the
-    body steers toward a goal (has_rest_frame)."""
+    body steers toward a goal (has_rest_frame). nthread: MuJoCo C threads (default all cores)."""
     from cmsweep.experiments.evaluate import configure
     groups = {}
     for k, cand in enumerate(candidates):
@@ -176,7 +176,7 @@ def claim_rest_rows(claim, candidates, jacobian="fd"):
         body = load_body(setup.model, setup.tc)
         if not has_rest_frame(body):
             continue
-        F, rest = rest_fixed_point(body, setup, [p for _, p in items], jacobian=jacobian_for(body, jacobian))
+        F, rest = rest_fixed_point(body, setup, [p for _, p in items], nthread, jacobian_for(body, jacobian))
         for i, (k, p) in enumerate(items):
             rows[k] = _row({"a": p.a, "eps1": p.eps1, "eps2": p.eps2}, "rest", F, rest, i)
     return rows
