@@ -196,14 +196,17 @@ def bifurcation_figure(rows, samples, axis, path, title=""):
 
 
 def _orbit_diagram(ax, values, samples, axis):
-    """Late x and y samples (runs, n, 2) of each run against its value of the swept axis."""
-    for v, run in zip(values, samples):
-        if np.isfinite(run).any():
-            ax.plot(np.full(len(run), v), run[:, 0], ".", ms=1.5, color="C0", alpha=0.6)
-            ax.plot(np.full(len(run), v), run[:, 1], ".", ms=1.5, color="C1", alpha=0.6)
-    ax.plot([], [], ".", color="C0", label="x")
-    ax.plot([], [], ".", color="C1", label="y")
-    ax.legend(fontsize=7, loc="best", markerscale=2)
+    """Late x and y samples (runs, n, 2) of each run against its value of the swept axis: one
+    artist per coordinate for all runs and a legend in a fixed corner (a full grid's 26,010 runs
+    are 2.6 million points, which one artist per run and a legend placed by searching the
+    points made minutes to draw)."""
+    samples = np.asarray(samples, float)
+    at = np.repeat(values, samples.shape[1])
+    for c, (name, color) in enumerate((("x", "C0"), ("y", "C1"))):
+        coord = samples[:, :, c].ravel()
+        keep = np.isfinite(coord)
+        ax.plot(at[keep], coord[keep], ".", ms=1.5, color=color, alpha=0.6, label=name, rasterized=True)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), markerscale=2)
     label = {"a": "a", "eps1": "ε₁", "eps2": "ε₂"}.get(axis, axis)
     ax.set(xlabel=label, ylabel="late x, y of the runs [m]", title="orbit diagram")
     if len(np.unique(values)) > 1:          # the swept range, with room for the first and last runs
