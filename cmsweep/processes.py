@@ -13,6 +13,14 @@ import os
 import warnings
 
 
+# Niceness of host workers that run beside a process driving a device. XLA's GPU loops send
+# every iteration's predicate through the host, so the driving process must get a core when it
+# asks: work the device's next call waits for (its instance models, the claims' predicates)
+# yields to it, and work nothing waits for until a generation ends (the rest states) yields to both.
+BESIDE_NICE = 5
+BEHIND_NICE = 10
+
+
 def cores():
     """The cores this process may run on."""
     return len(os.sched_getaffinity(0))

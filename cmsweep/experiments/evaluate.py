@@ -153,7 +153,7 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
                     setups[ci, k] = sweep.setup
     workers = judging_workers(len(candidates)) if workers is None else workers
     calls = engine_calls(groups, merge=backend in JAX_BACKENDS)
-    with processes.pool(workers) if workers > 1 else contextlib.nullcontext() as executor:
+    with processes.pool(workers, nice=processes.BESIDE_NICE) if workers > 1 else contextlib.nullcontext() as executor:
         run = executor.submit if executor else _now
         # a JAX backend's new instance models and their MJX leaves, built over the host's cores while
         # the device runs the calls before theirs (a call waits only for its own body's)

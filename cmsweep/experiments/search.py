@@ -208,8 +208,7 @@ def _with_rest_multipliers(judge, claims, beside=False):
             workers = processes.cores()
             size = max(1, -(-len(cands) // workers))
             parts = [(c, i) for c in claims for i in range(0, len(cands), size)]
-            # niced: the generation's own host work (instance models, predicates) is what the device waits on
-            with processes.pool(workers, nice=REST_NICE) as executor:
+            with processes.pool(workers, nice=processes.BEHIND_NICE) as executor:
                 futures = [executor.submit(claim_rest_rows, c, cands[i:i + size], "fd", 1) for c, i in parts]
                 out = judge(cands)
                 per_claim = {}
@@ -225,9 +224,6 @@ def _with_rest_multipliers(judge, claims, beside=False):
         return out
 
     return judged
-
-
-REST_NICE = 10      # the niceness of the processes that find the rest states beside a device's generation
 
 
 # The keys of a judged candidate's share of diverged runs (over all its claims' runs) and of its
