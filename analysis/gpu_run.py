@@ -54,6 +54,7 @@ a call stopped at its limit still returns what finished. Items:
              host's work left outside the calls (the instance models and the predicates run
              beside them: before the first call, between calls, after the last), with the
              search's multiplier tie-break (the rest states' Newton in host processes beside the calls)
+  searchwarp the same two generations on warp (MuJoCo Warp's kernels)
   multigpu   `cmsweep bench` (rollouts at 4096, 26,010 and 26,010 per GPU; the insect) and
              the full Fig. 7 grid on all local GPUs, then the same on the first of them
              (CUDA_VISIBLE_DEVICES), each in its own process: speed-ups, and how far the tables
@@ -89,7 +90,8 @@ from cmsweep.reports import bench  # noqa: E402
 from cmsweep.reports.bench import bench_lyap, bench_numpy, bench_rollout, format_table  # noqa: E402
 
 ITEMS = ("grid", "lyap", "mujoco", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost",
-         "tuning", "multiproc", "multigpu", "profile", "mjwarp", "gridwarp", "searchgen")
+         "tuning", "multiproc", "multigpu", "profile", "mjwarp", "gridwarp", "searchgen",
+         "searchwarp")
 PROFILE_STEPS = 12     # chaos steps of the profiled chunk (cost is linear in them; > TANGENT_SKIP)
 SEARCH_BATCH = 2816    # a muscle-joint search generation: 32 candidates x 8 ICs x 11 runs
 SEARCH_POPULATION = 256   # searchgen's generation: the GPU search's population
@@ -317,11 +319,12 @@ def main():
         res["compare"] = compare_grids(f"{base}/warp", f"{base}/mjx")
         print("GRIDWARP", json.dumps(res, default=float), flush=True)
 
-    def searchgen():
-        notes["searchgen"] = search_generation_stages(4 if small else SEARCH_POPULATION, 2 if small else 8,
-                                                      steps=200 if small else None)
+    def searchgen(backend="mjx"):
+        notes["searchgen" if backend == "mjx" else f"searchgen_{backend}"] = search_generation_stages(
+            4 if small else SEARCH_POPULATION, 2 if small else 8, steps=200 if small else None, backend=backend)
 
     item("searchgen", 60, searchgen)
+    item("searchwarp", 60, lambda: searchgen("warp"))
     item("grid", 120, grid)
     item("lyap", 30, lambda: bench_lyap([64] if small else [8192, 32768, 65536]))
     item("mujoco", 40, lambda: bench_numpy("mujoco", 16 if small else 4096, steps))
