@@ -77,11 +77,12 @@ def test_mjx_places_the_obstacle_like_the_exact_path():
 
 def test_reproduce_quick_writes_a_full_report(tmp_path, coarse_insect):
     """The report's making: every claim a row, a verdict, a figure; resumable. (The insect's
-    claims at a 0.01 s step, conftest.coarse_insect: their fig16 runs are 300 s.)"""
+    claims at a 0.01 s step, conftest.coarse_insect: their fig16 runs are 300 s; 3 ICs, the
+    verdicts' wording is checked, not their statistics.)"""
     from cmsweep.cli import main
     from cmsweep.reports.reproduce import CLAIMS
 
-    assert main(["reproduce", "--quick", "--out", str(tmp_path)]) == 0
+    assert main(["reproduce", "--quick", "--seeds", "0:3", "--out", str(tmp_path)]) == 0
     report = (tmp_path / "report.md").read_text()
     rows = [line for line in report.splitlines() if line.startswith("| ") and "---" not in line][1:]
     assert len(rows) == len(CLAIMS)
@@ -89,8 +90,8 @@ def test_reproduce_quick_writes_a_full_report(tmp_path, coarse_insect):
         assert claim.figure in row and any(v in row for v in ("| reproduced |", "| partly |", "| not reproduced |"))
         assert (tmp_path / "figures" / f"{claim.key}.png").exists()
     # the no-feedback claim holds on this body in every IC, and Type-B length is rhythmic at once
-    assert "class C and no clusters in 8/8 ICs | reproduced" in report
-    assert "class A with onset <= 3 s in 8/8 ICs | reproduced" in report
+    assert "class C and no clusters in 3/3 ICs | reproduced" in report
+    assert "class A with onset <= 3 s in 3/3 ICs | reproduced" in report
     # the claims that fail link the document that explains them
     import re
     link = re.search(r"\]\(([^)#]*reproduction\.md)#why-some-claims-fail\)", report)
@@ -104,9 +105,9 @@ def test_reproduce_quick_writes_a_full_report(tmp_path, coarse_insect):
     # a clip found in DIR/clips is linked beside the paper's description of what it shows
     (tmp_path / "clips").mkdir()
     (tmp_path / "clips" / "fig14_insect.gif").write_bytes(b"GIF89a")
-    assert main(["reproduce", "--quick", "--claims", "fig3", "--out", str(tmp_path)]) == 0
+    assert main(["reproduce", "--quick", "--seeds", "0:3", "--claims", "fig3", "--out", str(tmp_path)]) == 0
     report = (tmp_path / "report.md").read_text()
-    assert "kept from the first run" in report and "class C and no clusters in 8/8 ICs" in report
+    assert "kept from the first run" in report and "class C and no clusters in 3/3 ICs" in report
     assert (tmp_path / "claims" / "fig3.json").exists() and "Not run yet" not in report
     clip_rows = [line for line in report.split("## Clips")[1].splitlines() if line.startswith("| [")]
     assert len(clip_rows) == 1 and "(clips/fig14_insect.gif)" in clip_rows[0]
