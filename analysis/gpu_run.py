@@ -149,6 +149,8 @@ def main():
         with open(f"{out}/rows.json", "w") as f:
             json.dump({"rows": rows, "notes": notes}, f, indent=1, default=float)
 
+    # --- The items (module docstring), in the order of the item() calls at the end ---
+
     def grid():
         from cmsweep.config.spec import load_spec, resolve
         from cmsweep.pipeline.sweep import run_sweep
@@ -366,7 +368,6 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     opt = se.make_optimiser(space, population, 0)
     generations = {"first": se.ask_generation(opt, space, population, 0, 0)[1],      # compiles
                    "next": se.ask_generation(opt, space, population, 0, 1)[1]}       # new candidates, same shapes
-    cands = generations["first"]
     calls, real = [], ev.simulate
 
     def timed(body, setup, params, backend, **kw):
@@ -378,10 +379,7 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
         print("SEARCHGEN call", json.dumps(calls[-1]), flush=True)     # as it goes: a cut call keeps these
         return trace
 
-    seeds = range(1000, 1000 + n_seeds)
-    judge = lambda cands: ev.evaluate(claims, cands, seeds, backend)            # noqa: E731
-    if space.tie_break == "multiplier":           # as the search judges: the rest states beside the calls
-        judge = se._with_rest_multipliers(judge, claims, beside=True)
+    judge = se.generation_judge(space, claims, list(range(1000, 1000 + n_seeds)), backend)   # as the search judges
     ev.simulate = timed
     started = [time.time()]
     res = {"population": population, "seeds": n_seeds, "claims": len(claims), "host_cores": os.cpu_count()}

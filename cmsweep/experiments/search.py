@@ -150,13 +150,7 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
     else:
         state, table = SearchState(make_optimiser(space, population, seed)), pd.DataFrame()
     keys = [c.key for c in claims]
-    judge = judge or (lambda cands: [{**{k: j.share for k, j in r.items()},
-                                      DIVERGED: float(np.mean([j.diverged for j in r.values()])),
-                                      NEAR: float(np.nanmean([j.nearness for j in r.values()]))
-                                      if any(c.nearness for c in claims) else 0.0}
-                                     for r in evaluate(claims, cands, seeds, backend)])
-    if space.tie_break == "multiplier":
-        judge = _with_rest_multipliers(judge, claims, beside=resolve_backend(backend) in JAX_BACKENDS)
+    judge = generation_judge(space, claims, seeds, backend, judge)
     # all the nearness there is (1) is worth half of one IC's share of one claim
     near_weight = 0.5 / (len(seeds) * REPRODUCED) if space.tie_break else 0.0
     while state.generation * population < budget:
@@ -193,6 +187,20 @@ def run_search(space, claims, seeds, budget, out, backend="mujoco", population=N
 
 
 REST_MU = "rest_mu."       # a judged candidate's |mu| of a claim's rest state: REST_MU + claim key
+
+
+def generation_judge(space, claims, seeds, backend, judge=None):
+    """judge(candidates) -> a list (one per candidate) of {claim key: share, DIVERGED, NEAR}: a
+    generation's evaluation on ICs `seeds` (or the `judge` given, in tests), with the space's
+    multiplier tie-break where it has one."""
+    judge = judge or (lambda cands: [{**{k: j.share for k, j in r.items()},
+                                      DIVERGED: float(np.mean([j.diverged for j in r.values()])),
+                                      NEAR: float(np.nanmean([j.nearness for j in r.values()]))
+                                      if any(c.nearness for c in claims) else 0.0}
+                                     for r in evaluate(claims, cands, seeds, backend)])
+    if space.tie_break == "multiplier":
+        judge = _with_rest_multipliers(judge, claims, beside=resolve_backend(backend) in JAX_BACKENDS)
+    return judge
 
 
 def _with_rest_multipliers(judge, claims, beside=False):
