@@ -30,12 +30,16 @@ def body():
     return load_body("muscle_joint", as_written=True)
 
 
-def baked(body, tmp_path, old, new, count=1):
-    """The body with its MJCF text edited (old -> new, `count` times) and compiled on its own, the
-    sensor normalisation resolved from that model: what a hand-written variant would be."""
-    assert XML.count(old) == count
+def baked(body, tmp_path, old, new, count=1, more=()):
+    """The body with its MJCF text edited (old -> new, `count` times, then each (old, new, count)
+    of `more`) and compiled on its own, the sensor normalisation resolved from that model: what a
+    hand-written variant would be."""
+    text = XML
+    for o, n, c in ((old, new, count), *more):
+        assert text.count(o) == c
+        text = text.replace(o, n)
     path = tmp_path / "baked.xml"
-    path.write_text(XML.replace(old, new))
+    path.write_text(text)
     m = mujoco.MjModel.from_xml_path(str(path))
     sensors = {k: dataclasses.replace(s, offset=resolve_constant(m, body.actuator_ids, s.offset_expr),
                                       scale=resolve_constant(m, body.actuator_ids, s.scale_expr))
@@ -90,6 +94,22 @@ def test_geometry_recomputes_length_ranges_and_the_length_sensor(body, tmp_path)
     offset, scale = instance_models.sensor_norm(body, "length", key)
     np.testing.assert_array_equal(offset, other.sensors["length"].offset)     # lmax of the new geometry
     np.testing.assert_array_equal(scale, other.sensors["length"].scale)
+
+
+def test_a_geometry_field_with_a_model_field_is_the_baked_model(body, tmp_path):
+    """A key with both stages starts from its geometry's compile (shared with every key of that
+    geometry: the length ranges' simulation is most of a build): the same bits on MuJoCo C as the
+    MJCF with both values written in, and the shared compile left as it was."""
+    other = baked(body, tmp_path, *CASES["fibre.height"][2], more=[CASES["damping"][2]])
+    setup, plist = fig4(body, 1)
+    both = dataclasses.replace(plist[0], body={"fibre.height": 0.27, "damping": 0.31})
+    got = simulate(body, setup, both, "mujoco")
+    np.testing.assert_array_equal(got.xy, simulate(other, setup, plist[0], "mujoco").xy)
+    m = instance_models.instance_model(body, body_fields.check(body, {"fibre.height": 0.27, "damping": 0.31}))
+    np.testing.assert_array_equal(m.actuator_lengthrange, other.mj_model.actuator_lengthrange)
+    geometry = instance_models.instance_model(body, body_fields.check(body, {"fibre.height": 0.27}))
+    np.testing.assert_array_equal(geometry.dof_damping, body.mj_model.dof_damping)
+    assert geometry.dof_damping[0] == 0.24 and m.dof_damping[0] == 0.31
 
 
 def test_mass_scale_recomputes_the_derived_constants(body, tmp_path):

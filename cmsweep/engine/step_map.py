@@ -160,8 +160,13 @@ class StepMap:
         variable the step begins from)."""
         L, m0 = self.layout, phys.model
         qvel, act = flat[:, L.part("qvel")], flat[:, L.part("act")]
+        datas = {}              # one MjData per instance model, reset for each lane (a new one costs 20x the forward)
         for i, model in enumerate(phys.models):
-            d = mujoco.MjData(model)
+            d = datas.get(id(model))
+            if d is None:
+                d = datas[id(model)] = mujoco.MjData(model)
+            else:
+                mujoco.mj_resetData(model, d)
             mujoco.mj_integratePos(model, d.qpos, flat[i, L.part("dq")], 1.0)   # from qpos0, as MjData starts
             d.qvel[:], d.act[:] = qvel[i], act[i]
             d.mocap_pos[:] = state.control[i, 0, m0.nu:].reshape(-1, 3)

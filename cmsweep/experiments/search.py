@@ -209,22 +209,26 @@ def _with_rest_multipliers(judge, claims, beside=False):
     (experiments.stability.claim_rest_rows, central differences on MuJoCo C). beside: compute
     them in host processes, one core each, while judge runs (a judge whose runs are on the
     device); otherwise after judge, on all cores (a judge whose runs take the cores itself)."""
-    from cmsweep.experiments.stability import claim_rest_rows
+    from cmsweep.experiments.stability import claims_rest_rows
 
     def judged(cands):
         if beside:
+            # a task is a few candidates under every claim: a candidate's instance models (most of
+            # a task's time) are then built in one process, once per body; two tasks per core
+            # even out their lengths
             workers = processes.cores()
-            size = max(1, -(-len(cands) // workers))
-            parts = [(c, i) for c in claims for i in range(0, len(cands), size)]
+            size = max(1, -(-len(cands) // (2 * workers)))
             with processes.pool(workers, nice=processes.BEHIND_NICE) as executor:
-                futures = [executor.submit(claim_rest_rows, c, cands[i:i + size], "fd", 1) for c, i in parts]
+                futures = [executor.submit(claims_rest_rows, claims, cands[i:i + size], "fd", 1)
+                           for i in range(0, len(cands), size)]
                 out = judge(cands)
-                per_claim = {}
-                for (c, _), future in zip(parts, futures):
-                    per_claim.setdefault(c.key, []).extend(future.result())
+                per_claim = {c.key: [] for c in claims}
+                for future in futures:
+                    for key, rows in future.result().items():
+                        per_claim[key].extend(rows)
         else:
             out = judge(cands)
-            per_claim = {c.key: claim_rest_rows(c, cands, "fd") for c in claims}
+            per_claim = claims_rest_rows(claims, cands, "fd")
         for k, row in enumerate(out):
             mus = {key: rows[k]["multiplier_abs"] for key, rows in per_claim.items() if rows[k] is not None}
             row.update({REST_MU + key: mu for key, mu in mus.items()})

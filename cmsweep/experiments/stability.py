@@ -182,6 +182,12 @@ def claim_rest_rows(claim, candidates, jacobian="fd", nthread=None):
     return rows
 
 
+def claims_rest_rows(claims, candidates, jacobian="fd", nthread=None):
+    """{claim key: claim_rest_rows} for several claims on the same candidates, in one process:
+    each candidate's instance models are built once per body, whichever claims run on it."""
+    return {c.key: claim_rest_rows(c, candidates, jacobian, nthread) for c in claims}
+
+
 def claim_rest_row(claim, candidate=None):
     """claim_rest_rows for one candidate (default: the committed model)."""
     return claim_rest_rows(claim, [candidate or {}])[0]

@@ -189,7 +189,11 @@ def build(body, key, edit_spec=None):
     stages = {"spec": [], "model": []}
     for n, v in physical(key):
         stages[template(n).stage].append((n, v))
-    if stages["spec"] or edit_spec:
+    if stages["spec"] and stages["model"] and not edit_spec:
+        # the spec stage's compile (its muscle length ranges found by simulation: most of the
+        # time) is shared by every key with those spec values, whatever their model stage
+        m = copy.deepcopy(instance_model(body, tuple(stages["spec"])))
+    elif stages["spec"] or edit_spec:
         spec = mujoco.MjSpec.from_file(body.mjcf_path)
         values = dict(stages["spec"])
         for n, v in stages["spec"]:
