@@ -55,11 +55,20 @@ def _exported(cache):
     return {p.name: p.read_bytes() for p in (cache / "exported").iterdir()}
 
 
-def test_a_second_process_loads_the_compiled_sweep(tmp_path):
+@pytest.fixture(scope="module")
+def first(tmp_path_factory):
+    """A cache filled by one process's sweep: (its folder, the process's counts, its folder's
+    entries and exported programs then, the sweep's instances). The tests below run more processes
+    on the same cache; each leaves it as it found it."""
+    tmp_path = tmp_path_factory.mktemp("cache")
     cache = tmp_path / "cache"
+    counts = _grid(tmp_path, "first", _env(CMSWEEP_COMPILE_CACHE=str(cache)))
+    return cache, counts, _entries(cache), _exported(cache), tmp_path / "first" / "instances.parquet"
+
+
+def test_a_second_process_loads_the_compiled_sweep(first, tmp_path):
+    cache, first, written, exported, _ = first
     env = _env(CMSWEEP_COMPILE_CACHE=str(cache))
-    first = _grid(tmp_path, "first", env)
-    written, exported = _entries(cache), _exported(cache)
     assert first["hits"] == 0 and first["writes"] >= 1 and len(written) == first["writes"]
     assert first["exports"] == len(exported) == 1
     second = _grid(tmp_path, "second", env)
@@ -101,16 +110,14 @@ def test_an_unwritable_cache_is_one_warning_not_a_failure(tmp_path):
     assert out.stderr.count("\n") == 1 and "compilation cache off" in out.stderr
 
 
-def test_a_damaged_exported_program_is_exported_again(tmp_path):
+def test_a_damaged_exported_program_is_exported_again(first, tmp_path):
     """A truncated exported program (a full disk, a killed writer) is traced and exported again,
     and the sweep's rows are those of an undamaged run."""
     import pandas as pd
-    cache = tmp_path / "cache"
+    cache, _, _, exported, rows = first
     env = _env(CMSWEEP_COMPILE_CACHE=str(cache))
-    _grid(tmp_path, "first", env)
-    (name, blob), = _exported(cache).items()
+    (name, blob), = exported.items()
     (cache / "exported" / name).write_bytes(blob[: len(blob) // 2])
     again = _grid(tmp_path, "again", env)
     assert again["exports"] == 1 and _exported(cache) == {name: blob}
-    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "again" / "instances.parquet"),
-                                  pd.read_parquet(tmp_path / "first" / "instances.parquet"))
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "again" / "instances.parquet"), pd.read_parquet(rows))
