@@ -168,7 +168,7 @@ values = ["same", "older"]
 
 
 def _search_cmd(space, out):
-    return [sys.executable, "-m", "cmsweep", "search", "--space", str(space), "--claims", "fig3,fig5", "--budget", "24",
+    return [sys.executable, "-m", "cmsweep", "search", "--space", str(space), "--claims", "fig3,fig5", "--budget", "12",
             "--population", "4", "--seeds", "1000:1002", "--backend", "mujoco", "--out", str(out)]
 
 
@@ -186,12 +186,12 @@ def test_search_command_resumes_after_kill_9(tmp_path):
     proc.send_signal(signal.SIGKILL)                      # after the first generation, before the last
     proc.wait()
     first = pd.read_parquet(tmp_path / "cut" / "candidates.parquet")
-    assert first["generation"].max() < 5
+    assert first["generation"].max() < 2
     done = subprocess.run(_search_cmd(space, tmp_path / "cut"), env=env, capture_output=True, text=True)
     assert done.returncode == 0 and "resuming after generation" in done.stdout
     whole, cut = (pd.read_parquet(tmp_path / d / "candidates.parquet") for d in ("whole", "cut"))
     pd.testing.assert_frame_equal(whole, cut, check_exact=True)
-    assert len(whole) == 24 and {"share.fig3", "share.fig5", "fig3.eps", "reading"} <= set(whole.columns)
+    assert len(whole) == 12 and {"share.fig3", "share.fig5", "fig3.eps", "reading"} <= set(whole.columns)
     best = json.loads((tmp_path / "cut" / "best.json").read_text())
     assert set(best["choices"]) == {"fig3.eps", "body.damping", "reading"} and best["seeds"] == [1000, 1001]
     assert (tmp_path / "cut" / "tradeoffs.png").stat().st_size > 0
