@@ -1,5 +1,7 @@
 """The command line: one instance to parquet + PNG on both backends, verify, bad input."""
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -106,10 +108,26 @@ def test_bench_table_and_files(tmp_path, capsys):
     workloads out; the lyap rate is series per second."""
     out = tmp_path / "bench"
     assert main(["bench", "--quick", "--skip", "reference,mujoco,rollout,tangent,elements,analyse,insect,warp", "--out", str(out)]) == 0
-    table = capsys.readouterr().out
+    printed = capsys.readouterr()
+    table = printed.out
     assert "lyap m=2 k=30" in table and "series/s" in table and "XLA cost" in table
+    assert printed.err.count("bench: lyap m=2 k=30, ") == 1          # each workload's rows as they finish
     rows = pd.read_csv(f"{out}.csv")
     assert list(rows["workload"]) == ["lyap m=2 k=30"] and (rows["rate"] > 0).all()
+
+
+def test_a_bench_cut_short_keeps_the_rows_it_measured(tmp_path, monkeypatch):
+    from cmsweep.reports import bench
+
+    def cut(*args, **kwargs):
+        raise KeyboardInterrupt          # a time limit's signal, during the second workload
+    monkeypatch.setattr(bench, "bench_lyap", cut)
+    out = tmp_path / "bench"
+    with pytest.raises(KeyboardInterrupt):
+        bench.run_bench(True, str(out), steps=2, skip=("mujoco", "rollout", "tangent", "elements", "analyse", "insect", "warp"))
+    rows = pd.read_csv(f"{out}.csv")
+    assert list(rows["workload"]) == ["rollout"] and list(rows["backend"]) == ["reference (1 core)"]
+    assert len(json.loads((tmp_path / "bench.json").read_text())) == 1
 
 
 @pytest.mark.parametrize("args, message", [

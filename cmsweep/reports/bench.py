@@ -24,16 +24,20 @@ Workloads (each timed after a warm-up call that compiles; compile time reported 
                give closed loop / open loop per core
 Memory: `call MiB` is the device memory one compiled rollout call needs (XLA's memory analysis),
 `peak MiB` the device's peak so far in this process (so it carries over from earlier rows).
-The table goes to stdout and, with --out, to CSV and JSON; every body's fastest backend on this
-device is recorded for --backend auto (engine.fastest).
+The table goes to stdout and, with --out, to CSV and JSON; each workload's rows also go to stderr
+as they finish and into those files, so a run cut short keeps what it measured. Every body's
+fastest backend on this device is recorded for --backend auto (engine.fastest).
 """
 
 import json
 import os
+import pathlib
+import sys
 import time
 
 import numpy as np
 
+from cmsweep.atomic import write_atomic
 from cmsweep.engine import compile_cache, determinism, fastest
 from cmsweep.engine.fastest import RUNNABLE
 
@@ -321,38 +325,49 @@ def run_bench(quick, out=None, steps=None, sizes=None, skip=(), analyse_sizes=No
     cache = compile_cache.enable()          # the MJX rows' compile seconds depend on what it holds
     cached = len(os.listdir(cache)) if cache else 0
     rows = []
+
+    def add(new):
+        # each workload's rows as they finish, on stderr and with --out in its files: a run cut
+        # short (a time limit) keeps what it measured
+        rows.extend(new)
+        for r in new:
+            print(f"bench: {r['workload']}, {r['backend']}, B {r['batch']}: {r['rate']:.3g} {r['unit']}", file=sys.stderr,
+                  flush=True)
+        if out:
+            _write_rows(rows, out)
+
     if "reference" in want:
-        rows += bench_numpy("reference", 4, n_steps)
+        add(bench_numpy("reference", 4, n_steps))
     if "mujoco" in want:
-        rows += bench_numpy("mujoco", 64 if quick else 1024, n_steps)
+        add(bench_numpy("mujoco", 64 if quick else 1024, n_steps))
     if "mujoco-open" in want and "mujoco" in want:      # beside the mujoco row, for its ratio
-        rows += bench_open_loop(64 if quick else 1024, n_steps)
+        add(bench_open_loop(64 if quick else 1024, n_steps))
     if "rollout" in want:
-        rows += bench_rollout(sizes, n_steps)
+        add(bench_rollout(sizes, n_steps))
     if "tangent" in want:
-        rows += bench_rollout(sizes[-1:], n_steps, tangent=True)
+        add(bench_rollout(sizes[-1:], n_steps, tangent=True))
     if "elements" in want:                    # 24 and 48 fibres at the largest batch (12: above)
         for model in FIBRE_MODELS:
             if "mujoco" in want:
-                rows += bench_numpy("mujoco", 64 if quick else 1024, n_steps, model=model)
-            rows += bench_rollout(sizes[-1:], n_steps, model=model)
+                add(bench_numpy("mujoco", 64 if quick else 1024, n_steps, model=model))
+            add(bench_rollout(sizes[-1:], n_steps, model=model))
     if "lyap" in want:
-        rows += bench_lyap(lyap_sizes)
+        add(bench_lyap(lyap_sizes))
     if "analyse" in want:
         from cmsweep.reports.bench_analyse import bench_analyse
-        rows += [r | {"device": "host cpu" + (f" + {_device()}" if gpu else ""), "peak_mem_mib": _peak_mem()}
-                 for r in bench_analyse(analyse_sizes or ([1024, 8192, 26010] if gpu else [256, 1024]))]
+        add([r | {"device": "host cpu" + (f" + {_device()}" if gpu else ""), "peak_mem_mib": _peak_mem()}
+             for r in bench_analyse(analyse_sizes or ([1024, 8192, 26010] if gpu else [256, 1024]))])
     if "insect" in want:                      # the insect (contacts), Fig. 14
         insect = insect_sizes or (([1024] if quick else [256, 1024, 4096]) if gpu else [4])
-        rows += bench_numpy("reference", 2, insect_steps, "fig14")
-        rows += bench_numpy("mujoco", 64 if quick or not gpu else 1024, insect_steps, "fig14")
+        add(bench_numpy("reference", 2, insect_steps, "fig14"))
+        add(bench_numpy("mujoco", 64 if quick or not gpu else 1024, insect_steps, "fig14"))
         if "mujoco-open" in want:
-            rows += bench_open_loop(64 if quick or not gpu else 1024, insect_steps, "fig14")
-        rows += bench_rollout(insect, insect_steps, preset="fig14")
+            add(bench_open_loop(64 if quick or not gpu else 1024, insect_steps, "fig14"))
+        add(bench_rollout(insect, insect_steps, preset="fig14"))
         if RUNNABLE["warp"]():
-            rows += bench_rollout(insect, insect_steps, preset="fig14", impl="warp")
+            add(bench_rollout(insect, insect_steps, preset="fig14", impl="warp"))
     if "warp" in want and RUNNABLE["warp"]():   # the muscle joint on MuJoCo Warp, beside the rollout rows
-        rows += bench_rollout(sizes[-1:], n_steps, impl="warp")
+        add(bench_rollout(sizes[-1:], n_steps, impl="warp"))
     table = format_table(rows)
     chosen = fastest.record(rows)
     table += "\n--backend auto on this device now picks: " + ", ".join(f"{m} {b}" for m, b in sorted(chosen.items()))
@@ -365,8 +380,12 @@ def run_bench(quick, out=None, steps=None, sizes=None, skip=(), analyse_sizes=No
     table += (f"\nJAX persistent compilation cache: {cache} ({cached} entries before this run)" if cache
               else "\nJAX persistent compilation cache: off")
     if out:
-        import pandas as pd
-        pd.DataFrame(rows).to_csv(f"{out}.csv", index=False)
-        with open(f"{out}.json", "w") as f:
-            json.dump(rows, f, indent=1, default=float)
+        _write_rows(rows, out)
     return table
+
+
+def _write_rows(rows, out):
+    """OUT.csv and OUT.json of the rows, each written whole or not at all."""
+    import pandas as pd
+    write_atomic(f"{out}.csv", lambda tmp: pd.DataFrame(rows).to_csv(tmp, index=False))
+    write_atomic(f"{out}.json", lambda tmp: pathlib.Path(tmp).write_text(json.dumps(rows, indent=1, default=float)))
