@@ -161,3 +161,16 @@ def test_a_claim_is_its_preset_with_overrides():
     assert fig10.experiment(fig10.baseline_model) == PRESETS["fig10"]
     eps = dataclasses.replace(claims["fig4"], eps=0.1).experiment()
     assert (eps.eps1, eps.eps2) == (0.1, 0.1)
+
+
+def test_a_verdicts_median_over_diverged_runs_is_nan_without_a_warning():
+    """The medians in a verdict's detail skip the runs that diverged (NaN), and are NaN, silently,
+    where every run did (a search's generation prints no NumPy warning per such candidate)."""
+    import warnings
+
+    from cmsweep.experiments.claims import _median
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert np.isnan(_median([np.nan, np.nan]))
+        assert _median([1.0, np.nan, 3.0]) == 2.0

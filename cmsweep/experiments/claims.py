@@ -125,6 +125,13 @@ def motion_is(want, body, runs, baseline):
     return types.count(want) / len(runs), f"{want} in {types.count(want)}/{len(runs)} ICs (all: {counts})"
 
 
+def _median(values):
+    """The median of the finite values for a verdict's detail; NaN, without NumPy's warning, when
+    there are none (every run diverged)."""
+    values = np.asarray(values, np.float64)
+    return float(np.median(values[np.isfinite(values)])) if np.isfinite(values).any() else float("nan")
+
+
 def along_diagonal_straighter(body, runs, baseline):
     """Fig. 10: rhythmic along (-1, 1)-(1, -1), and straighter than the baseline body's (the IC's
     straightness above the baseline's median)."""
@@ -135,7 +142,7 @@ def along_diagonal_straighter(body, runs, baseline):
     ok = np.array(along) & (st > st_base)
     return np.mean(ok), (f"rhythmic along 135 +- 20 deg in {sum(along)}/{len(runs)} ICs, and straighter than the "
                          f"body without the added fibres (median {st_base:.2f}) in {int(ok.sum())}/{len(runs)}; "
-                         f"median straightness {np.nanmedian(st):.2f}")
+                         f"median straightness {_median(st):.2f}")
 
 
 def recovery_time(trace, tc, t_event=OBSTACLE_S):
@@ -265,7 +272,7 @@ def reaches_goal(body, runs, baseline):
     duration = len(runs[0].xy) * body.tc
     return np.mean(ok), (f"within {body.goal.radius} m of the goal in {int(ok.sum())}/{len(runs)} ICs within "
                          f"{duration:.0f} s{med}; median final distance {np.median(g['goal_distance_end']):.2f} m "
-                         f"(start 7.07 m), median path efficiency {np.nanmedian(g['path_efficiency']):.2f}")
+                         f"(start 7.07 m), median path efficiency {_median(g['path_efficiency']):.2f}")
 
 
 def reaches_goal_adjusting(body, runs, baseline):
@@ -291,8 +298,8 @@ def reaches_goal_adjusting(body, runs, baseline):
     med = f", median time {np.median(g['goal_reached_s'][reached]):.0f} s" if reached.any() else ""
     return np.mean(ok), (f"reaches the goal, losing and recovering its heading, gallop-like, its free legs chaotic in "
                          f"{int(ok.sum())}/{n} ICs (reaches {int(reached.sum())}{med}; heading lost and recovered "
-                         f"{int(adjusting.sum())}, median losses {np.nanmedian(h['n_heading_losses']):.0f}, median "
-                         f"largest heading error {np.nanmedian(h['max_heading_error_deg']):.0f} deg; gallop-like "
+                         f"{int(adjusting.sum())}, median losses {_median(h['n_heading_losses']):.0f}, median "
+                         f"largest heading error {_median(h['max_heading_error_deg']):.0f} deg; gallop-like "
                          f"{int(gallop.sum())}; free legs chaotic {int(chaotic.sum())})")
 
 
