@@ -55,6 +55,10 @@ a call stopped at its limit still returns what finished. Items:
              beside them: before the first call, between calls, after the last), with the
              search's multiplier tie-break (the rest states' Newton in host processes beside the calls)
   searchwarp the same two generations on warp (MuJoCo Warp's kernels)
+  search     the GPU search (analysis/results/searches/muscle_joint_gpu_h100: sweeps/search/muscle_joint.toml
+             at a population of 256 on 8 ICs, on mjx or GPU_RUN_SEARCH_BACKEND), resumed for as many
+             generations as the time left allows (kept in /tmp between calls on a warm machine);
+             the search folder to DIR/searches/, to be committed
   multigpu   `cmsweep bench` (rollouts at 4096, 26,010 and 26,010 per GPU; the insect) and
              the full Fig. 7 grid on all local GPUs, then the same on the first of them
              (CUDA_VISIBLE_DEVICES), each in its own process: speed-ups, and how far the tables
@@ -91,10 +95,11 @@ from cmsweep.reports.bench import bench_lyap, bench_numpy, bench_rollout, format
 
 ITEMS = ("grid", "lyap", "mujoco", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost",
          "tuning", "multiproc", "multigpu", "profile", "mjwarp", "gridwarp", "searchgen",
-         "searchwarp")
+         "searchwarp", "search")
 PROFILE_STEPS = 12     # chaos steps of the profiled chunk (cost is linear in them; > TANGENT_SKIP)
 SEARCH_BATCH = 2816    # a muscle-joint search generation: 32 candidates x 8 ICs x 11 runs
 SEARCH_POPULATION = 256   # searchgen's generation: the GPU search's population
+GPU_SEARCH = "analysis/results/searches/muscle_joint_gpu_h100"   # the item search's committed search
 
 # (label, XLA_FLAGS, sparse Jacobian, preset). MJX's 'auto' Jacobian is dense below nv = 60 (the
 # muscle joint has nv = 1), so "default" is the dense one. Command buffers (CUDA graphs) replay a
@@ -325,6 +330,10 @@ def main():
         notes["searchgen" if backend == "mjx" else f"searchgen_{backend}"] = search_generation_stages(
             4 if small else SEARCH_POPULATION, 2 if small else 8, steps=200 if small else None, backend=backend)
 
+    def gpu_search():
+        notes["search"] = resume_gpu_search(out, left, small, os.environ.get("GPU_RUN_SEARCH_BACKEND", "mjx"))
+
+    item("search", 200, gpu_search)
     item("searchgen", 60, searchgen)
     item("searchwarp", 60, lambda: searchgen("warp"))
     item("grid", 120, grid)
@@ -349,6 +358,45 @@ def main():
 
 
 # --- Helpers of the items, each run in this process or a child process ---
+
+# search: the GPU search, resumed for the time left
+
+def resume_gpu_search(out, left, small, backend):
+    """search: go on with the committed GPU search (GPU_SEARCH, copied to /tmp, which a warm machine
+    keeps between calls, or taken from there where it holds more generations) for the generations
+    the time left allows, in a child process stopped at the limit (the search resumes after its
+    last whole generation), then copied to OUT/searches/. --small: a new search of 4 candidates on
+    Fig. 3 alone (a CPU check)."""
+    import shutil
+
+    import pandas as pd
+    work = pathlib.Path("/tmp/gpu_run_search" + ("_small" if small else ""))
+    src = ROOT / GPU_SEARCH
+
+    def done(d):
+        return len(pd.read_parquet(d / "candidates.parquet")) if (d / "candidates.parquet").exists() else 0
+    if not small and src.exists() and done(src) > done(work):
+        shutil.rmtree(work, ignore_errors=True)
+        shutil.copytree(src, work)
+    before = done(work)
+    population, per_generation = (4, 60.0) if small else (SEARCH_POPULATION, 150.0)   # s a generation, measured
+    budget = before + population * max(1, int((left() - 30) // per_generation))
+    cmd = [sys.executable, "-m", "cmsweep", "search", "--space", "sweeps/search/muscle_joint.toml",
+           "--population", str(population), "--budget", str(budget), "--backend", backend, "--out", str(work)]
+    cmd += ["--claims", "fig3", "--seeds", "1000:1002"] if small else ["--seeds", "1000:1008"]
+    t = time.time()
+    try:
+        p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=max(left() - 20, 1))
+        rc, log = p.returncode, p.stdout + p.stderr
+    except subprocess.TimeoutExpired as e:
+        rc, log = "cut at the limit", (e.stdout or b"").decode() + (e.stderr or b"").decode()
+    lines = [line for line in log.splitlines() if line.startswith(("search:", "wrote", "search "))]
+    print("SEARCH", *lines, sep="\n", flush=True)
+    shutil.copytree(work, f"{out}/searches/{pathlib.Path(GPU_SEARCH).name}{'_small' if small else ''}", dirs_exist_ok=True,
+                    ignore=shutil.ignore_patterns("*.png"))
+    return {"cmd": " ".join(cmd[1:]), "rc": rc, "s": time.time() - t, "candidates_before": before,
+            "candidates_after": done(work), "log": lines}
+
 
 # searchgen: one search generation, stage by stage
 
