@@ -389,7 +389,8 @@ def resume_gpu_search(out, left, small, backend):
         p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=max(left() - 20, 1))
         rc, log = p.returncode, p.stdout + p.stderr
     except subprocess.TimeoutExpired as e:
-        rc, log = "cut at the limit", (e.stdout or b"").decode() + (e.stderr or b"").decode()
+        text = [x.decode() if isinstance(x, bytes) else (x or "") for x in (e.stdout, e.stderr)]
+        rc, log = "cut at the limit", "".join(text)
     lines = [line for line in log.splitlines() if line.startswith(("search:", "wrote", "search "))]
     print("SEARCH", *lines, sep="\n", flush=True)
     shutil.copytree(work, f"{out}/searches/{pathlib.Path(GPU_SEARCH).name}{'_small' if small else ''}", dirs_exist_ok=True,
