@@ -149,8 +149,14 @@ def available_models():
 
 
 def body_sensors(name):
-    """The sensor kinds a body description declares, read without compiling its model."""
-    return tuple(tomllib.loads((_folder_of(name) / f"{name}.toml").read_text()).get("sensors", {}))
+    """The sensor kinds a body description declares, read without compiling its model (cached as
+    load_body is: every claim of every candidate of a search generation asks)."""
+    return _sensors_of(name, _folder_of(name))
+
+
+@functools.lru_cache(maxsize=None)
+def _sensors_of(name, folder):
+    return tuple(tomllib.loads((folder / f"{name}.toml").read_text()).get("sensors", {}))
 
 
 def load_body(name, tc=None, as_written=False):
