@@ -6,6 +6,7 @@ runtime: the server is started by fork + exec, which JAX's warning about os.fork
 Workers compute on the host (JAX on its CPU), leaving the device to the parent process.
 """
 
+import atexit
 import concurrent.futures
 import contextlib
 import multiprocessing
@@ -39,15 +40,44 @@ def _start_on_host(nice=0):
         os.nice(nice)
 
 
+# Pools kept for this process's life, (workers, nice) -> ProcessPoolExecutor (pool(keep=True)),
+# shut down at its exit while the interpreter is whole (not collected during its teardown).
+_KEPT = {}
+
+
+@atexit.register
+def _shut_kept():
+    while _KEPT:
+        _KEPT.popitem()[1].shutdown(wait=True, cancel_futures=True)
+
+
 @contextlib.contextmanager
-def pool(workers, nice=0):
+def pool(workers, nice=0, keep=False):
     """A ProcessPoolExecutor of `workers` fresh host processes (module docstring), each `nice`
-    (added to its niceness: work that should yield the cores to other host work)."""
-    with warnings.catch_warnings():
+    (added to its niceness: work that should yield the cores to other host work). keep: the same
+    processes serve the next pool(keep=True) of this size and niceness, which a search's every
+    generation asks for (16 processes starting and importing MJX cost seconds each time); a kept
+    pool one of whose processes died is dropped, and the next starts afresh."""
+    with warnings.catch_warnings():      # processes start at a submit: inside every use of a kept pool
         warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
-        with concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("forkserver"),
-                                                    initializer=_start_on_host, initargs=(nice,)) as executor:
+        if not keep:
+            with _executor(workers, nice) as executor:
+                yield executor
+            return
+        executor = _KEPT.get((workers, nice))
+        if executor is None:
+            executor = _KEPT[workers, nice] = _executor(workers, nice)
+        try:
             yield executor
+        except concurrent.futures.process.BrokenProcessPool:
+            _KEPT.pop((workers, nice), None)
+            executor.shutdown(wait=False, cancel_futures=True)
+            raise
+
+
+def _executor(workers, nice):
+    return concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("forkserver"),
+                                                  initializer=_start_on_host, initargs=(nice,))
 
 
 def map_spread(fn, items, workers):

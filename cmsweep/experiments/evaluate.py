@@ -129,10 +129,11 @@ class Judged:
     nearness: float = float("nan")   # Claim.nearness (NaN where the claim has none)
 
 
-def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, workers=None):
+def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, workers=None, keep_workers=False):
     """Every claim under every candidate on ICs `seeds`: a list (one per candidate) of dicts
     claim key -> Judged. The predicates run in `workers` processes (default judging_workers), and
-    on a JAX backend the candidates' instance models are built in the same processes. The host's
+    on a JAX backend the candidates' instance models are built in the same processes; with
+    keep_workers the same processes serve the next call (processes.pool's keep: a search). The host's
     work runs beside the device's: each call's models are built while the calls before it run,
     and a claim is judged as soon as its runs are in, while the next calls run."""
     seeds = list(seeds)
@@ -153,7 +154,8 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
                     setups[ci, k] = sweep.setup
     workers = judging_workers(len(candidates)) if workers is None else workers
     calls = engine_calls(groups, merge=backend in JAX_BACKENDS)
-    with processes.pool(workers, nice=processes.BESIDE_NICE) if workers > 1 else contextlib.nullcontext() as executor:
+    with processes.pool(workers, nice=processes.BESIDE_NICE, keep=keep_workers) if workers > 1 \
+            else contextlib.nullcontext() as executor:
         run = executor.submit if executor else _now
         # a JAX backend's new instance models and their MJX leaves, built over the host's cores while
         # the device runs the calls before theirs (a call waits only for its own body's)

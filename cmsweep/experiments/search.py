@@ -197,7 +197,7 @@ def generation_judge(space, claims, seeds, backend, judge=None):
                                       DIVERGED: float(np.mean([j.diverged for j in r.values()])),
                                       NEAR: float(np.nanmean([j.nearness for j in r.values()]))
                                       if any(c.nearness for c in claims) else 0.0}
-                                     for r in evaluate(claims, cands, seeds, backend)])
+                                     for r in evaluate(claims, cands, seeds, backend, keep_workers=True)])
     if space.tie_break == "multiplier":
         judge = _with_rest_multipliers(judge, claims, beside=resolve_backend(backend) in JAX_BACKENDS)
     return judge
@@ -218,7 +218,7 @@ def _with_rest_multipliers(judge, claims, beside=False):
             # even out their lengths
             workers = processes.cores()
             size = max(1, -(-len(cands) // (2 * workers)))
-            with processes.pool(workers, nice=processes.BEHIND_NICE) as executor:
+            with processes.pool(workers, nice=processes.BEHIND_NICE, keep=True) as executor:
                 futures = [executor.submit(claims_rest_rows, claims, cands[i:i + size], "fd", 1)
                            for i in range(0, len(cands), size)]
                 out = judge(cands)
