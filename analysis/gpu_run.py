@@ -99,6 +99,8 @@ ITEMS = ("grid", "lyap", "mujoco", "tangent", "insect", "rollout", "bigbatch", "
 PROFILE_STEPS = 12     # chaos steps of the profiled chunk (cost is linear in them; > TANGENT_SKIP)
 SEARCH_BATCH = 2816    # a muscle-joint search generation: 32 candidates x 8 ICs x 11 runs
 SEARCH_POPULATION = 256   # searchgen's generation: the GPU search's population
+SEARCH_SPACE = "sweeps/search/muscle_joint.toml"                 # searchgen's and search's space
+SEARCH_SEED0 = 1000                                              # their ICs: seeds from here
 GPU_SEARCH = "analysis/results/searches/muscle_joint_gpu_h100"   # the item search's committed search
 
 # (label, XLA_FLAGS, sparse Jacobian, preset). MJX's 'auto' Jacobian is dense below nv = 60 (the
@@ -379,11 +381,13 @@ def resume_gpu_search(out, left, small, backend):
         shutil.rmtree(work, ignore_errors=True)
         shutil.copytree(src, work)
     before = done(work)
-    population, per_generation = (4, 60.0) if small else (SEARCH_POPULATION, 150.0)   # s a generation, measured
+    # seconds a generation: about what one took on one H100 (104-254 s, docs/performance.md) and
+    # --small's on the 2-core CPU; a guess too low only cuts the last generation, which resumes
+    population, per_generation, n_seeds = (4, 60.0, 2) if small else (SEARCH_POPULATION, 150.0, 8)
     budget = before + population * max(1, int((left() - 30) // per_generation))
-    cmd = [sys.executable, "-m", "cmsweep", "search", "--space", "sweeps/search/muscle_joint.toml",
-           "--population", str(population), "--budget", str(budget), "--backend", backend, "--out", str(work)]
-    cmd += ["--claims", "fig3", "--seeds", "1000:1002"] if small else ["--seeds", "1000:1008"]
+    cmd = [sys.executable, "-m", "cmsweep", "search", "--space", SEARCH_SPACE, "--population", str(population),
+           "--budget", str(budget), "--seeds", f"{SEARCH_SEED0}:{SEARCH_SEED0 + n_seeds}", "--backend", backend,
+           "--out", str(work)] + (["--claims", "fig3"] if small else [])
     t = time.time()
     try:
         p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=max(left() - 20, 1))
@@ -410,7 +414,7 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     from cmsweep.experiments.claims import CLAIMS
     from cmsweep.experiments.space import load_space
     from cmsweep.model.params import variants
-    space = load_space("sweeps/search/muscle_joint.toml")
+    space = load_space(SEARCH_SPACE)
     claims = [c for c in CLAIMS if c.key in space.claims]
     if steps:
         claims = [dataclasses.replace(c, steps=steps) for c in claims]
@@ -428,7 +432,7 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
         print("SEARCHGEN call", json.dumps(calls[-1]), flush=True)     # as it goes: a cut call keeps these
         return trace
 
-    judge = se.generation_judge(space, claims, list(range(1000, 1000 + n_seeds)), backend)   # as the search judges
+    judge = se.generation_judge(space, claims, list(range(SEARCH_SEED0, SEARCH_SEED0 + n_seeds)), backend)   # as the search judges
     ev.simulate = timed
     started = [time.time()]
     res = {"population": population, "seeds": n_seeds, "claims": len(claims), "host_cores": os.cpu_count()}

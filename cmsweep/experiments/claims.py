@@ -56,6 +56,13 @@ def verdict(share):
     return "reproduced" if share >= REPRODUCED else "partly" if share >= PARTLY else "not reproduced"
 
 
+def _median(values):
+    """The median of the finite values for a verdict's detail; NaN, without NumPy's warning, when
+    there are none (every run diverged)."""
+    values = np.asarray(values, np.float64)
+    return float(np.median(values[np.isfinite(values)])) if np.isfinite(values).any() else float("nan")
+
+
 @dataclasses.dataclass(frozen=True)
 class Claim:
     key: str
@@ -125,13 +132,6 @@ def motion_is(want, body, runs, baseline):
     return types.count(want) / len(runs), f"{want} in {types.count(want)}/{len(runs)} ICs (all: {counts})"
 
 
-def _median(values):
-    """The median of the finite values for a verdict's detail; NaN, without NumPy's warning, when
-    there are none (every run diverged)."""
-    values = np.asarray(values, np.float64)
-    return float(np.median(values[np.isfinite(values)])) if np.isfinite(values).any() else float("nan")
-
-
 def along_diagonal_straighter(body, runs, baseline):
     """Fig. 10: rhythmic along (-1, 1)-(1, -1), and straighter than the baseline body's (the IC's
     straightness above the baseline's median)."""
@@ -166,7 +166,7 @@ def recovers_from_obstacle(body, runs, baseline):
     rec = np.array([recovery_time(t, body.tc) for t in runs])
     touched = sum(np.asarray(t.contact[int(np.ceil(OBSTACLE_S / body.tc)):]).sum() > 0 for t in runs)
     ok = np.isfinite(rec) & (rec <= RECOVERY_S)
-    med = f", median recovery {np.nanmedian(rec[ok]):.1f} s" if ok.any() else ""
+    med = f", median recovery {_median(rec[ok]):.1f} s" if ok.any() else ""
     return np.mean(ok), (f"obstacle hit in {touched}/{len(runs)} ICs; new collision-free lasting rhythm within "
                          f"{RECOVERY_S:.0f} s in {int(ok.sum())}/{len(runs)}{med}")
 
