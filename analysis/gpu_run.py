@@ -55,10 +55,13 @@ a call stopped at its limit still returns what finished. Items:
              beside them: before the first call, between calls, after the last), with the
              search's multiplier tie-break (the rest states' Newton in host processes beside the calls)
   searchwarp the same two generations on warp (MuJoCo Warp's kernels)
-  search     the GPU search (analysis/results/searches/muscle_joint_gpu_h100: sweeps/search/muscle_joint.toml
-             at a population of 256 on 8 ICs, on mjx or GPU_RUN_SEARCH_BACKEND), resumed for as many
-             generations as the time left allows (kept in /tmp between calls on a warm machine);
-             the search folder to DIR/searches/, to be committed
+  search     the muscle joint's GPU search (GPU_SEARCHES: analysis/results/searches/muscle_joint_gpu_h100,
+             sweeps/search/muscle_joint.toml at a population of 256 on 8 ICs, on mjx), resumed for
+             as many generations as the time left allows (kept in /tmp between calls on a warm
+             machine); the search folder to DIR/searches/, to be committed
+  insectsearch  the same for the insect's (analysis/results/searches/insect_bounded_gpu:
+             sweeps/search/insect_bounded.toml at a population of 256 on 8 ICs, on warp; started
+             where nothing is committed yet)
   multigpu   `cmsweep bench` (rollouts at 4096, 26,010 and 26,010 per GPU; the insect) and
              the full Fig. 7 grid on all local GPUs, then the same on the first of them
              (CUDA_VISIBLE_DEVICES), each in its own process: speed-ups, and how far the tables
@@ -74,6 +77,7 @@ analysis/results/bench/h100_fibres_24_48_tuning.* from `--only elements,cost,tun
 """
 
 import argparse
+import dataclasses
 import json
 import os
 import pathlib
@@ -95,13 +99,38 @@ from cmsweep.reports.bench import bench_lyap, bench_numpy, bench_rollout, format
 
 ITEMS = ("grid", "lyap", "mujoco", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost",
          "tuning", "multiproc", "multigpu", "profile", "mjwarp", "gridwarp", "searchgen",
-         "searchwarp", "search")
+         "searchwarp", "insectsearch", "search")
 PROFILE_STEPS = 12     # chaos steps of the profiled chunk (cost is linear in them; > TANGENT_SKIP)
 SEARCH_BATCH = 2816    # a muscle-joint search generation: 32 candidates x 8 ICs x 11 runs
 SEARCH_POPULATION = 256   # searchgen's generation: the GPU search's population
 SEARCH_SPACE = "sweeps/search/muscle_joint.toml"                 # searchgen's and search's space
-SEARCH_SEED0 = 1000                                              # their ICs: seeds from here
-GPU_SEARCH = "analysis/results/searches/muscle_joint_gpu_h100"   # the item search's committed search
+SEARCH_SEED0 = 1000                                              # the searches' ICs: seeds from here
+
+
+@dataclasses.dataclass(frozen=True)
+class GpuSearch:
+    """A committed search the items search and insectsearch resume on the device. first_s, next_s:
+    seconds of a process's first generation (its compiles) and of each next one, about what they
+    took on one H100 (docs/performance.md): a guess too low only cuts the last generation, which
+    resumes. small_claims, small_backend: --small's search (4 candidates, 2 ICs; a CPU check)."""
+    space: str
+    folder: str
+    backend: str
+    first_s: float
+    next_s: float
+    small_claims: str
+    small_backend: str
+    population: int = SEARCH_POPULATION
+
+
+GPU_SEARCHES = {
+    "search": GpuSearch(SEARCH_SPACE, "analysis/results/searches/muscle_joint_gpu_h100", "mjx", 150.0, 72.0,
+                        "fig3", "mjx"),
+    # an insect generation: 256 x 8 x 3 runs of 60 s at 0.0025 s, about 1.5e8 instance-steps at
+    # warp's 2-3.5e6 a second (B 2048-8192), plus its kernels' load in a first generation
+    "insectsearch": GpuSearch("sweeps/search/insect_bounded.toml", "analysis/results/searches/insect_bounded_gpu",
+                              "warp", 240.0, 90.0, "insect_nofb", "mujoco"),
+}
 
 # (label, XLA_FLAGS, sparse Jacobian, preset). MJX's 'auto' Jacobian is dense below nv = 60 (the
 # muscle joint has nv = 1), so "default" is the dense one. Command buffers (CUDA graphs) replay a
@@ -332,12 +361,13 @@ def main():
         notes["searchgen" if backend == "mjx" else f"searchgen_{backend}"] = search_generation_stages(
             4 if small else SEARCH_POPULATION, 2 if small else 8, steps=200 if small else None, backend=backend)
 
-    def gpu_search():
-        notes["search"] = resume_gpu_search(out, left, small, os.environ.get("GPU_RUN_SEARCH_BACKEND", "mjx"))
+    def gpu_search(name):
+        notes[name] = resume_gpu_search(GPU_SEARCHES[name], out, left, small)
 
-    item("search", 200, gpu_search)
+    item("search", 200, lambda: gpu_search("search"))
     item("searchgen", 60, searchgen)
     item("searchwarp", 60, lambda: searchgen("warp"))
+    item("insectsearch", 300, lambda: gpu_search("insectsearch"))
     item("grid", 120, grid)
     item("lyap", 30, lambda: bench_lyap([64] if small else [8192, 32768, 65536]))
     item("mujoco", 40, lambda: bench_numpy("mujoco", 16 if small else 4096, steps))
@@ -363,17 +393,18 @@ def main():
 
 # search: the GPU search, resumed for the time left
 
-def resume_gpu_search(out, left, small, backend):
-    """search: go on with the committed GPU search (GPU_SEARCH, copied to /tmp, which a warm machine
-    keeps between calls, or taken from there where it holds more generations) for the generations
-    the time left allows, in a child process stopped at the limit (the search resumes after its
-    last whole generation), then copied to OUT/searches/. --small: a new search of 4 candidates on
-    Fig. 3 alone (a CPU check)."""
+def resume_gpu_search(search, out, left, small):
+    """search, insectsearch: go on with the committed GpuSearch `search` (copied to /tmp, which a
+    warm machine keeps between calls, or taken from there where it holds more generations; a new
+    one where nothing is committed) for the generations the time left allows, in a child process
+    stopped at the limit (the search resumes after its last whole generation), then copied to
+    OUT/searches/. --small: a new search of 4 candidates on 2 ICs and one claim (a CPU check)."""
     import shutil
 
     import pandas as pd
-    work = pathlib.Path("/tmp/gpu_run_search" + ("_small" if small else ""))
-    src = ROOT / GPU_SEARCH
+    name = pathlib.Path(search.folder).name + ("_small" if small else "")
+    work = pathlib.Path("/tmp/gpu_run_" + name)
+    src = ROOT / search.folder
 
     def done(d):
         return len(pd.read_parquet(d / "candidates.parquet")) if (d / "candidates.parquet").exists() else 0
@@ -381,13 +412,12 @@ def resume_gpu_search(out, left, small, backend):
         shutil.rmtree(work, ignore_errors=True)
         shutil.copytree(src, work)
     before = done(work)
-    # seconds a generation: about what one took on one H100 (104-254 s, docs/performance.md) and
-    # --small's on the 2-core CPU; a guess too low only cuts the last generation, which resumes
-    population, per_generation, n_seeds = (4, 60.0, 2) if small else (SEARCH_POPULATION, 150.0, 8)
-    budget = before + population * max(1, int((left() - 30) // per_generation))
-    cmd = [sys.executable, "-m", "cmsweep", "search", "--space", SEARCH_SPACE, "--population", str(population),
+    population, first, per_generation, n_seeds, backend = (4, 60.0, 60.0, 2, search.small_backend) if small else \
+        (search.population, search.first_s, search.next_s, 8, search.backend)
+    budget = before + population * (1 + max(0, int((left() - 30 - first) // per_generation)))
+    cmd = [sys.executable, "-m", "cmsweep", "search", "--space", search.space, "--population", str(population),
            "--budget", str(budget), "--seeds", f"{SEARCH_SEED0}:{SEARCH_SEED0 + n_seeds}", "--backend", backend,
-           "--out", str(work)] + (["--claims", "fig3"] if small else [])
+           "--out", str(work)] + (["--claims", search.small_claims] if small else [])
     t = time.time()
     try:
         p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=max(left() - 20, 1))
@@ -397,8 +427,7 @@ def resume_gpu_search(out, left, small, backend):
         rc, log = "cut at the limit", "".join(text)
     lines = [line for line in log.splitlines() if line.startswith(("search:", "wrote", "search "))]
     print("SEARCH", *lines, sep="\n", flush=True)
-    shutil.copytree(work, f"{out}/searches/{pathlib.Path(GPU_SEARCH).name}{'_small' if small else ''}", dirs_exist_ok=True,
-                    ignore=shutil.ignore_patterns("*.png"))
+    shutil.copytree(work, f"{out}/searches/{name}", dirs_exist_ok=True, ignore=shutil.ignore_patterns("*.png"))
     return {"cmd": " ".join(cmd[1:]), "rc": rc, "s": time.time() - t, "candidates_before": before,
             "candidates_after": done(work), "log": lines}
 
