@@ -13,6 +13,8 @@ a call stopped at its limit still returns what finished. Items:
   grid       the full-resolution Fig. 7 grid (sweeps/fig7_full.toml, one chunk of 26,010) with the
              compile / simulate / analyse split; cells CSV, fig7 PNG and instances parquet to DIR
   lyap       the batched Lyapunov estimator, series/s at 8192, 32768, 65536 series
+  analyse    bench's analyse rows at 2,816 and 26,010 runs: the whole analysis, the device's
+             measures alone and the host's columns alone (reports.bench_analyse)
   mujoco     the CPU baseline (batched MuJoCo C on all cores), muscle joint
   tangent    MJX rollout with the tangent exponent at 26,010
   insect     insect (contacts): batched MuJoCo C at 1024 and MJX at 4096
@@ -95,9 +97,9 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cmsweep.reports import bench  # noqa: E402
-from cmsweep.reports.bench import bench_lyap, bench_numpy, bench_rollout, format_table  # noqa: E402
+from cmsweep.reports.bench import bench_analyse_rows, bench_lyap, bench_numpy, bench_rollout, format_table  # noqa: E402
 
-ITEMS = ("grid", "lyap", "mujoco", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost",
+ITEMS = ("grid", "lyap", "analyse", "mujoco", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost",
          "tuning", "multiproc", "multigpu", "profile", "mjwarp", "gridwarp", "searchgen",
          "searchwarp", "insectsearch", "search")
 PROFILE_STEPS = 12     # chaos steps of the profiled chunk (cost is linear in them; > TANGENT_SKIP)
@@ -370,6 +372,7 @@ def main():
     item("insectsearch", 300, lambda: gpu_search("insectsearch"))
     item("grid", 120, grid)
     item("lyap", 30, lambda: bench_lyap([64] if small else [8192, 32768, 65536]))
+    item("analyse", 40, lambda: bench_analyse_rows([32] if small else [SEARCH_BATCH, 26010]))
     item("mujoco", 40, lambda: bench_numpy("mujoco", 16 if small else 4096, steps))
     item("tangent", 60, lambda: bench_rollout([big], steps, tangent=True))
     item("insect", 100, lambda: bench_numpy("mujoco", 4 if small else 1024, steps, "fig14")

@@ -42,3 +42,20 @@ def test_one_run_is_a_batch_of_one():
         assert repr(order.patterns(order._instance(order.window_features(trace.xy), b))) == repr(pats[b])   # NaN axes
         assert order.order_of(pats[b], TC)[0] == cols["order_class"][b]
         assert clusters.count_clusters(trace.u_out[b]) == clusters.count_clusters(trace.u_out)[b]
+
+
+def test_the_bench_rows_split_analyse_into_its_device_and_host_parts():
+    """bench's analyse rows time the whole analysis, the device's measures alone and the host's
+    columns given the device's rhythm; that host part is the work analyse does on the host: its
+    columns are analyse's."""
+    from cmsweep.reports.bench_analyse import bench_analyse
+    trace = synthetic_batch(24, seed=5)
+    bad = np.zeros(24, bool)
+    windows, late, _ = table.device_start(trace.xy)
+    host = table.host_columns(trace.xy, trace.u_out, bad, TC, windows, late)
+    whole = table.analyse(trace, TC)
+    _equal({k: whole[k] for k in host if k in whole}, {k: host[k] for k in host if k in whole})
+    assert {"order_class", "rhythmicity", "n_clusters"} <= set(host) & set(whole)
+    rows = bench_analyse([24], repeats=1)
+    assert [r["workload"] for r in rows] == ["analyse", "analyse device", "analyse host"]
+    assert all(r["batch"] == 24 and r["wall_s"] > 0 for r in rows)

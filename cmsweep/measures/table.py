@@ -98,20 +98,31 @@ def _host_columns(xy, u_out, bad, tc, window_rhythm=None, late_rhythm=None):
     return out
 
 
+def device_start(clean):
+    """The measures analyse runs on the JAX device, dispatched asynchronously: the rhythm first
+    (the host's columns wait for it), then the Lyapunov estimates, which a GPU computes while the
+    host works. clean: (B, steps, 2) without NaNs. Returns (windows, late, lyap), each a function
+    that waits for its result (windows None for runs too short for a window)."""
+    windows = rhythm_windows_start(clean) if clean.shape[1] >= WINDOW + FIRST else None
+    return windows, rhythm_peak_start(clean, _late(clean.shape[1])), paper_measure_start(clean)
+
+
+def host_columns(xy, u_out, bad, tc, windows, late):
+    """The host's columns of every run (_host_columns over chunks on the thread pool), given the
+    rhythm functions of device_start."""
+    arrays = [xy, u_out, bad, *late()] + (list(windows()[1:]) if windows else [])
+    return map_runs(lambda x, u, b, lr, lp, *w: _host_columns(x, u, b, tc, tuple(w) or None, (lr, lp)), arrays)
+
+
 def analyse(trace, tc, body=None):
     """trace: a batched Trace (NumPy). Returns a dict of (B,) arrays, one per entry of
     columns(body) (COLUMNS when no body is given)."""
     xy = np.asarray(trace.xy, np.float64)
     bad = np.asarray(trace.diverged, bool) | ~np.isfinite(xy).all(axis=(1, 2))
     clean = np.where(bad[:, None, None], 0.0, xy)           # keep NaNs out of the batched estimators
-    # JAX, asynchronous: the rhythm first (the host's columns wait for it), then the Lyapunov
-    # estimates, which a GPU computes while the host works
-    windows = rhythm_windows_start(clean) if xy.shape[1] >= WINDOW + FIRST else None
-    late = rhythm_peak_start(clean, _late(xy.shape[1]))
-    lyap = paper_measure_start(clean)
+    windows, late, lyap = device_start(clean)
     u_out = np.asarray(trace.u_out)
-    arrays = [xy, u_out, bad, *late()] + (list(windows()[1:]) if windows else [])
-    out = map_runs(lambda x, u, b, lr, lp, *w: _host_columns(x, u, b, tc, tuple(w) or None, (lr, lp)), arrays)
+    out = host_columns(xy, u_out, bad, tc, windows, late)
     out |= lyap()
     for key in ("lyap_x", "lyap_y", "lyap_max"):
         out[key] = np.where(bad, np.nan, out[key])

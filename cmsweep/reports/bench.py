@@ -11,7 +11,8 @@ Workloads (each timed after a warm-up call that compiles; compile time reported 
   warp         the muscle joint on MuJoCo Warp at the largest batch size (warp-lang installed)
   lyap         the batched TISEAN-style estimator on 300-point series (series/s)
   analyse      measures.table.analyse, every column of a grid row, on a synthetic Fig. 7-like
-               batch (instances/s; reports/bench_analyse.py), and its host NumPy columns alone
+               batch (instances/s; reports/bench_analyse.py), the device's measures alone and the
+               host's columns alone (given the device's rhythm)
   reference    the reference backend (MuJoCo C mj_step + NumPy float64), one instance at a time, one core
   mujoco       the CPU baseline: the same closed loop with mujoco.rollout on all cores and the
                chaos update vectorised in NumPy (cmsweep.engine.mujoco_batch); the ratio column divides by it
@@ -50,6 +51,16 @@ def _device(all_local=False):
     d = devices[0]
     name = f"{d.platform}:{getattr(d, 'device_kind', '')}"
     return f"{len(devices)}x {name}" if all_local and len(devices) > 1 else name
+
+
+def bench_analyse_rows(sizes):
+    """The analyse workload's rows (reports.bench_analyse) with their device and peak memory."""
+    import jax
+
+    from cmsweep.reports.bench_analyse import bench_analyse
+    gpu = jax.default_backend() != "cpu"
+    return [r | {"device": "host cpu" + (f" + {_device()}" if gpu else ""), "peak_mem_mib": _peak_mem()}
+            for r in bench_analyse(sizes)]
 
 
 def _peak_mem():
@@ -354,9 +365,7 @@ def run_bench(quick, out=None, steps=None, sizes=None, skip=(), analyse_sizes=No
     if "lyap" in want:
         add(bench_lyap(lyap_sizes))
     if "analyse" in want:
-        from cmsweep.reports.bench_analyse import bench_analyse
-        add([r | {"device": "host cpu" + (f" + {_device()}" if gpu else ""), "peak_mem_mib": _peak_mem()}
-             for r in bench_analyse(analyse_sizes or ([1024, 8192, 26010] if gpu else [256, 1024]))])
+        add(bench_analyse_rows(analyse_sizes or ([1024, 8192, 26010] if gpu else [256, 1024])))
     if "insect" in want:                      # the insect (contacts), Fig. 14
         insect = insect_sizes or (([1024] if quick else [256, 1024, 4096]) if gpu else [4])
         add(bench_numpy("reference", 2, insect_steps, "fig14"))

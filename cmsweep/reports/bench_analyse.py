@@ -2,9 +2,10 @@
 of a grid row, on a synthetic batch like a Fig. 7 grid's (310 chaos steps, 12 elements): swings
 of periods 2-60 along any axis, rotations both ways, a swing that turns or breaks into noise
 half way, chaos (the logistic map), noise and a body at rest, each with its own amplitude and a
-little noise; the elements' outputs are in 1-12 synchronised clusters. Two rows per batch size:
-the whole analysis (the Lyapunov estimates on the JAX device, the rest on the host's cores) and
-the host's NumPy columns alone (classes, rhythm, clusters)."""
+little noise; the elements' outputs are in 1-12 synchronised clusters. Three rows per batch size:
+the whole analysis (the rhythm and the Lyapunov estimates on the JAX device, the rest on the
+host's cores beside them), the device's measures alone (measures.table.device_start, waited
+for) and the host's columns alone given the device's rhythm (measures.table.host_columns)."""
 
 import time
 import types
@@ -52,7 +53,7 @@ def synthetic_batch(B, n_steps=310, n_elements=12, seed=0):
 def bench_analyse(batch_sizes, repeats=2, tc=0.21):
     """Rows (without device and memory, which bench adds) of the analyse workload."""
     from cmsweep.measures import table
-    from cmsweep.measures.batch import map_runs, threads
+    from cmsweep.measures.batch import threads
 
     rows = []
     for B in batch_sizes:
@@ -62,12 +63,20 @@ def bench_analyse(batch_sizes, repeats=2, tc=0.21):
         table.analyse(trace, tc)             # compiles the Lyapunov estimator for this shape
         first = time.perf_counter() - t
         whole = min(_timed(lambda: table.analyse(trace, tc)) for _ in range(repeats))
-        host = min(_timed(lambda: map_runs(lambda *c: table._host_columns(*c, tc), [trace.xy, trace.u_out, bad]))
+        device = min(_timed(lambda: [f() for f in table.device_start(trace.xy) if f is not None])
+                     for _ in range(repeats))
+        # the host's share: its columns given the device's rhythm, as analyse runs them
+        windows, late, _ = table.device_start(trace.xy)
+        window_rhythm, late_rhythm = (windows() if windows else None), late()
+        host = min(_timed(lambda: table.host_columns(trace.xy, trace.u_out, bad, tc,
+                                                     window_rhythm and (lambda: window_rhythm), lambda: late_rhythm))
                    for _ in range(repeats))
-        for label, wall, compile_s in (("analyse", whole, max(first - whole, 0.0)), ("analyse host", host, 0.0)):
-            rows.append({"workload": label, "backend": f"numpy, {threads()} threads" + ("" if "host" in label else " + jax"),
-                         "batch": B, "wall_s": wall, "compile_s": compile_s, "rate": B / wall, "unit": "instances/s",
-                         "threads": threads()})
+        for label, wall, compile_s, backend in (
+                ("analyse", whole, max(first - whole, 0.0), f"numpy, {threads()} threads + jax"),
+                ("analyse device", device, 0.0, "jax"),
+                ("analyse host", host, 0.0, f"numpy, {threads()} threads")):
+            rows.append({"workload": label, "backend": backend, "batch": B, "wall_s": wall, "compile_s": compile_s,
+                         "rate": B / wall, "unit": "instances/s", "threads": threads()})
     return rows
 
 
