@@ -100,6 +100,23 @@ def test_the_variable_moves_or_disables_the_cache(tmp_path, value, expect):
     assert out.stdout.strip() == expect.format(xdg=xdg, tmp=tmp_path)
 
 
+THRESHOLD = "from cmsweep.engine import compile_cache as c; import jax; c.enable(); print(jax.config.jax_persistent_cache_min_compile_time_secs)"
+
+
+@pytest.mark.parametrize("env_value, expect", [(None, 0.2), ("3", 3.0)])
+def test_programs_from_a_fifth_of_a_second_of_compile_are_written_unless_the_environment_says(tmp_path, env_value,
+                                                                                              expect):
+    """The analysis's rhythm programs (0.5-0.9 s to compile on the 2-core CPU) fall under JAX's
+    default 1 s: enable() lowers it to compile_cache.MIN_COMPILE_S, and keeps a value the user set."""
+    env = _env(CMSWEEP_COMPILE_CACHE=str(tmp_path / "cache"))
+    env.pop("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS")
+    if env_value is not None:
+        env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = env_value
+    out = subprocess.run([sys.executable, "-c", THRESHOLD], capture_output=True, text=True, timeout=120, env=env)
+    assert out.returncode == 0, out.stderr
+    assert float(out.stdout.strip()) == expect
+
+
 def test_an_unwritable_cache_is_one_warning_not_a_failure(tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("")

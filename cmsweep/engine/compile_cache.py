@@ -8,11 +8,14 @@ Where, from the environment variable CMSWEEP_COMPILE_CACHE:
   off          no persistent cache in this process (also 0, no, false, none or empty)
 
 `enable()` sets JAX's `jax_compilation_cache_dir` once per process, before the MJX engine's
-first compile (engine.mjx). That is all JAX 0.10 needs, on the CPU as on GPUs: its thresholds are
-kept (`jax_persistent_cache_min_compile_time_secs` 1 s: the rollouts take several seconds to
-compile and are written, the many tiny eager-op programs are not; `..._min_entry_size_bytes` 0:
-no size floor). Entries are keyed by JAX on the lowered program, the XLA flags, the backend and
-the devices, so a changed program or --deterministic never loads a stale one.
+first compile (engine.mjx). That is all JAX 0.10 needs, on the CPU as on GPUs, with one threshold
+lowered: a program is written once its compile takes MIN_COMPILE_S (JAX's default 1 s left out the
+analysis's rhythm programs, 0.5-0.9 s each on the 2-core CPU, compiled again by every new
+process: 2 of the 3 s of a new process's first `analyse` of 64 runs there); the many tiny
+eager-op programs stay out. A threshold set in the environment
+(JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS) is kept. `..._min_entry_size_bytes` stays 0 (no size
+floor). Entries are keyed by JAX on the lowered program, the XLA flags, the backend and the
+devices, so a changed program or --deterministic never loads a stale one.
 
 JAX's cache holds XLA executables only, and tracing and lowering the MJX rollout (Python) cost
 about 10 s of a process's compile (2-core CPU: 10.5 s of 11.3 s with the XLA cache warm). So
@@ -30,6 +33,7 @@ import pickle
 import sys
 
 ENV = "CMSWEEP_COMPILE_CACHE"
+MIN_COMPILE_S = 0.2     # seconds of compile from which a program is written (module docstring)
 OFF = ("off", "0", "no", "false", "none", "")
 
 _state = {"set_up": False, "dir": None}
@@ -73,6 +77,8 @@ def enable():
         print(f"cmsweep: warning: compilation cache off ({e}); set {ENV}=DIR or {ENV}=off", file=sys.stderr)
         return None
     jax.config.update("jax_compilation_cache_dir", path)
+    if "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS" not in os.environ:
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_S)
     _state["dir"] = path
     return path
 

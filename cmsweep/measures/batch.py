@@ -13,6 +13,8 @@ import threading
 
 import numpy as np
 
+from cmsweep.engine import compile_cache
+
 CHUNK = 64            # runs per chunk: the lag products of 64 runs (310 x 60 each) fit in L2
 _POOL = None
 _INSIDE = threading.local()     # set in the pool's threads: a nested map_runs runs in its caller
@@ -73,7 +75,9 @@ def start_in_chunks(run, batch, size):
     """Dispatch a jitted run(chunk) -> tuple of arrays over batch (B, ...) in chunks of `size`
     rows, the last padded with copies of the batch's last row so that one compiled shape serves
     all; returns at once (JAX computes asynchronously, on a GPU while the host works) a function
-    that waits and returns the outputs joined, as NumPy arrays of B rows."""
+    that waits and returns the outputs joined, as NumPy arrays of B rows. The compile goes
+    through the persistent cache (engine.compile_cache), so a new process loads it from disk."""
+    compile_cache.enable()
     B = len(batch)
     if B == 0:
         parts = [run(batch)]
