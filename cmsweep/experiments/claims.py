@@ -367,6 +367,7 @@ CLAIMS = (
 # The muscle joint's ten claims (section 3.1) and the insect's three (section 3.2, at the paper's
 # a and with its four frozen legs): what the searches are judged on.
 MUSCLE_CLAIMS = ("fig3", "fig4", "fig5", "fig6", "fig9_1.3", "fig9_1.5", "fig9_1.6", "fig9_1.75", "fig10", "fig12")
+INSECT_CLAIMS = ("insect_nofb", "fig14", "fig16")
 
 
 # Fig. 7 and section 4's claims about the (a, eps) maps, judged on a grid's cells (pipeline.cells),
@@ -422,4 +423,3 @@ MAP_CLAIMS = (
     MapClaim("fig7_persistent", "Sec. 4", "each behaviour pattern persists over a range of the parameter space",
              class_persists),
 )
-INSECT_CLAIMS = ("insect_nofb", "fig14", "fig16")
