@@ -126,3 +126,39 @@ def test_one_chaos_step_from_a_shared_state_is_mujoco_cs(insect_runs):
     from cmsweep.reports.verify import ONE_STEP_TOL, one_step_error
     body, setup, plist, *_ = insect_runs
     assert one_step_error(body, setup, plist[0], backend="warp") <= ONE_STEP_TOL
+
+
+
+def test_warp_models_keep_the_pool_warnings_and_drop_the_iteration_caps():
+    """Every warp mjx.Model (the rollout's and the instances' leaves) comes from put_model: MuJoCo
+    Warp's printed warnings for the solver's and line search's iteration caps are off, those of a
+    full contact pool or constraint-row store are on."""
+    import jax
+    from mujoco.mjx.third_party.mujoco_warp._src.types import OverflowType
+    from cmsweep.engine.mjx import make_rollout
+    from cmsweep.engine.mjx_models import WARP_SILENT, model_leaves
+    body = load_body("muscle_joint")
+    rollout = make_rollout(body, Setup("muscle_joint", "A", "length", 2), impl="warp")
+    assert jax.tree_util.tree_structure(rollout.mx) == model_leaves(body, (), "warp")[1]
+    flags = rollout.mx.opt._impl.warn_overflow
+    assert all(not flags & OverflowType[name] for name in WARP_SILENT)
+    assert all(flags & OverflowType[name] for name in ("NEFC", "NJMAX_NNZ", "NARROWPHASE", "BROADPHASE"))
+
+
+def test_a_warp_rollout_runs_with_a_short_thread_switch_interval(monkeypatch):
+    """MuJoCo Warp's per-step Python callback waits for the GIL at most the switch interval: a warp
+    rollout's calls run with engine.mjx.WARP_SWITCH_S, a jax one's with the interval as it was,
+    which is restored after."""
+    import sys
+    from cmsweep.engine import mjx as engine_mjx
+    from cmsweep.model.params import stack
+    seen = []
+    monkeypatch.setattr(engine_mjx.Rollout, "_run", lambda self, *args: seen.append(sys.getswitchinterval()) or {})
+    before = sys.getswitchinterval()
+    e = PRESETS["fig3"]
+    body = load_body(e.model)
+    batch = stack([e.params(0, body.n_elements)])
+    for impl in ("warp", "jax"):
+        engine_mjx.make_rollout(body, Setup(e.model, e.rule, e.sensor, 2), impl=impl)(batch)
+    assert seen == pytest.approx([engine_mjx.WARP_SWITCH_S, before])      # Python keeps it in microseconds
+    assert sys.getswitchinterval() == before

@@ -11,8 +11,10 @@ the executables are compiled ahead of time and kept per process (engine.executab
 holds the physics adapter (MjxPhysics), the rollout and, by jvp, the chaos-step map's Jacobian.
 """
 
+import contextlib
 import dataclasses
 import functools
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -25,7 +27,7 @@ from cmsweep.engine.executables import executable, shard_over_devices
 from cmsweep.engine.loop import TANGENT_SKIP, chaos_step, no_reading
 from cmsweep.engine.tangent import benettin, twin
 from cmsweep.errors import InputError
-from cmsweep.engine.mjx_models import variation, with_leaves
+from cmsweep.engine.mjx_models import put_model, variation, with_leaves
 from cmsweep.model import body_fields, chaos, goal
 from cmsweep.model.params import sensor_kinds, variants
 from cmsweep.model.trace import Trace
@@ -235,7 +237,7 @@ def make_rollout(body, setup, tangent=False, devices=None, impl="jax"):
     if impl == "warp":
         _require_warp()
         devices = devices[:1]
-    return Rollout(body, setup, tangent, tuple(devices), impl, mjx.put_model(body.mj_model, impl=impl))
+    return Rollout(body, setup, tangent, tuple(devices), impl, put_model(body.mj_model, impl))
 
 
 @dataclasses.dataclass(eq=False)
@@ -257,8 +259,10 @@ class Rollout:
             else ((), ((), None))
         args = jax.tree_util.tree_map(np.asarray, (batch, varied))
         if len(self.devices) == 1:
-            out = self._run(changed, jax.device_put(self.mx, self.devices[0]), jax.device_put(args, self.devices[0]))
-            return jax.tree_util.tree_map(np.asarray, out)
+            with gil_handover(WARP_SWITCH_S) if self.impl == "warp" else contextlib.nullcontext():
+                out = self._run(changed, jax.device_put(self.mx, self.devices[0]),
+                                jax.device_put(args, self.devices[0]))
+                return jax.tree_util.tree_map(np.asarray, out)
         sharded, pad, replicated = shard_over_devices(args, self.devices)
         out = self._run(changed, jax.device_put(self.mx, replicated), sharded)
         size = len(jax.tree_util.tree_leaves(batch)[0])
@@ -274,6 +278,26 @@ class Rollout:
             len(jax.tree_util.tree_leaves(args[0])[0]))
         self.compile_s += seconds
         return exe(mx, *args)
+
+
+# MuJoCo Warp's kernels are launched (on a GPU: a captured CUDA graph replayed) from a Python
+# callback that XLA calls for every physics step, so every step takes the GIL. Where another of the
+# process's threads holds it (a search's pool threads pickling tasks and results beside the calls),
+# the callback waits up to Python's switch interval, 5 ms, a step. While a warp rollout runs the
+# interval is this short: on the 2-core CPU, beside a thread that counts in pure Python, 0.1 ms took
+# a physics step from 99 ms to 28 ms (13-15 ms alone).
+WARP_SWITCH_S = 1e-4
+
+
+@contextlib.contextmanager
+def gil_handover(seconds):
+    """Python's thread switch interval set to `seconds` inside the block (then restored)."""
+    before = sys.getswitchinterval()
+    sys.setswitchinterval(seconds)
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(before)
 
 
 def warp_missing():
@@ -318,7 +342,7 @@ def step_map_jacobian(body, setup, params_list, z, k=1):
     keys = body_fields.keys(body, params_list)
     changed, varied = variation(body, sensor_kinds(setup), keys) if any(keys) else ((), ((), None))
     fn = _step_map_jacobian(body, setup, k, layout, changed)
-    J, fz = fn(mjx.put_model(m), jax.tree_util.tree_map(np.asarray, stack(params_list)),
+    J, fz = fn(put_model(m), jax.tree_util.tree_map(np.asarray, stack(params_list)),
                jax.tree_util.tree_map(np.asarray, varied), z)
     return np.asarray(J, np.float64), np.asarray(fz, np.float64)
 

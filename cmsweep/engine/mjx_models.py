@@ -40,8 +40,29 @@ def _keep(body, key, impl, leaves):
     return leaves
 
 
-def _leaves_of(body, m, key, impl, signature):
+# MuJoCo Warp's solver prints a line from inside its kernels (wp.printf) for every instance and
+# physics step that ends at a solver or line-search iteration cap. The bodies' MJCFs set those caps
+# on purpose (muscle_joint.xml: 4 and 8, insect.xml: line search 20; measured to converge or to
+# leave the answers as they are), so those two lines are switched off: on a GPU a batch of
+# thousands prints them every step. The warnings of a full pool (contacts, constraint rows), which
+# do change answers, stay on.
+WARP_SILENT = ("ITERATIONS", "LS_ITERATIONS")
+
+
+def put_model(m, impl="jax"):
+    """mjx.put_model of MjModel m for MJX implementation `impl`, on warp without WARP_SILENT's
+    warnings. Every mjx.Model of the package comes from here, so the static fields agree."""
     mx = mjx.put_model(m, impl=impl)
+    if impl != "warp":
+        return mx
+    from mujoco.mjx.third_party.mujoco_warp._src.types import OverflowType
+    opt = mx.opt._impl
+    silent = sum(int(OverflowType[name]) for name in WARP_SILENT)
+    return mx.replace(opt=mx.opt.replace(_impl=opt.replace(warn_overflow=int(opt.warn_overflow) & ~silent)))
+
+
+def _leaves_of(body, m, key, impl, signature):
+    mx = put_model(m, impl)
     # the body's signature (the hash of its structure): an MjModel that crossed a process boundary
     # has signature 0 (pickling does not keep it), and whether an instance keeps the structure is
     # checked by the other static fields (variation)
@@ -103,7 +124,7 @@ def build_task(task):
 @functools.lru_cache(maxsize=None)
 def _own_static(body, impl):
     """The body's own copy of UNREAD_STATIC's field (put once per body, not once per instance)."""
-    return getattr(mjx.put_model(body.mj_model, impl=impl)._impl, UNREAD_STATIC[impl][0])
+    return getattr(put_model(body.mj_model, impl)._impl, UNREAD_STATIC[impl][0])
 
 
 def _has_hfield(m):

@@ -252,13 +252,13 @@ def step_cost(batch=4096):
     import jax.numpy as jnp
 
     from cmsweep.engine import mjx_physics as physics
-    from cmsweep.engine._mjx import mjx
     from cmsweep.model.body import load_body
     from cmsweep.config.presets import PRESETS
     from cmsweep.engine.mjx import initial_data
+    from cmsweep.engine.mjx_models import put_model
 
     body = load_body(PRESETS["fig7"].model)
-    mx = mjx.put_model(body.mj_model)
+    mx = put_model(body.mj_model)
     d = initial_data(mx)
     rng = np.random.default_rng(0)
     db = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (batch,) + x.shape), d)

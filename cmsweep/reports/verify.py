@@ -30,6 +30,7 @@ from cmsweep.config.presets import PRESETS
 from cmsweep.measures.rhythm import rhythm_peak
 from cmsweep.engine import simulate
 from cmsweep.engine.mjx import Impl, physics_chaos_step, warp_sizes
+from cmsweep.engine.mjx_models import put_model
 
 # Thresholds: float32 physics over one chaos step stays within ~1e-5 of float64 (measured);
 # 1e-4 leaves room for other cards. xy_tol = 1 mm is ~1 % of the link's swing.
@@ -119,7 +120,7 @@ def one_step_error(body, setup, params, warmup=5, backend="mjx"):
         u = 1.0 - params.a * u**2
     ctrl = motor_command(u, g)
     impl = Impl("warp", 1) if backend == "warp" else Impl()
-    mx = mjx.put_model(body.mj_model, impl=impl.name)
+    mx = put_model(body.mj_model, impl.name)
     sizes = warp_sizes(1) if backend == "warp" else {}
     dx = mjx.put_data(body.mj_model, data, impl=impl.name, **sizes)
     dx = _mjx_chaos_step(body, impl)(mx, dx, np.asarray(ctrl, np.float32))
