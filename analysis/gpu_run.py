@@ -64,8 +64,9 @@ finished. Items:
              as many generations as the time left allows (kept in /tmp between calls on a warm
              machine); the search folder to DIR/searches/, to be committed
   insectsearch  the same for the insect's (analysis/results/searches/insect_bounded_gpu:
-             sweeps/search/insect_bounded.toml at a population of 256 on 8 ICs, on warp; started
-             where nothing is committed yet)
+             sweeps/search/insect_bounded_gpu.toml, the armature-bounded space with the chaos period
+             on 7 values, at a population of 256 on 8 ICs, on warp; started where nothing is
+             committed yet)
   multigpu   `cmsweep bench` (rollouts at 4096, 26,010 and 26,010 per GPU; the insect) and
              the full Fig. 7 grid on all local GPUs, then the same on the first of them
              (CUDA_VISIBLE_DEVICES), each in its own process: speed-ups, and how far the tables
@@ -130,10 +131,12 @@ class GpuSearch:
 GPU_SEARCHES = {
     "search": GpuSearch(SEARCH_SPACE, "analysis/results/searches/muscle_joint_gpu_h100", "mjx", 150.0, 72.0,
                         "fig3", "mjx"),
-    # an insect generation: 256 x 8 x 3 runs of 60 s at 0.0025 s, about 1.5e8 instance-steps at
-    # warp's 2-3.5e6 a second (B 2048-8192), plus its kernels' load in a first generation
-    "insectsearch": GpuSearch("sweeps/search/insect_bounded.toml", "analysis/results/searches/insect_bounded_gpu",
-                              "warp", 240.0, 90.0, "insect_nofb", "mujoco"),
+    # an insect generation: 256 x 8 x 3 runs of 60 s at 0.0025 s (1.5e8 instance-steps), one
+    # engine call per chaos period of the space's 7 (about 900 runs each, 17 s at warp's 1.2e6 a
+    # second at B 1024), plus a compile per period in a first generation. On the base space's
+    # continuous periods one H200 did not finish a first generation in 548 s (dozens of calls).
+    "insectsearch": GpuSearch("sweeps/search/insect_bounded_gpu.toml", "analysis/results/searches/insect_bounded_gpu",
+                              "warp", 360.0, 150.0, "insect_nofb", "mujoco"),
 }
 
 # (label, XLA_FLAGS, sparse Jacobian, preset). MJX's 'auto' Jacobian is dense below nv = 60 (the

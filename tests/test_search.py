@@ -108,10 +108,64 @@ def test_a_search_of_another_configuration_is_refused(tmp_path):
     ({**TOY, "fixed": {"body.damping": 0.3}}, "both fixed and searched"),
     ({**TOY, "fixed": {"readng": "older"}}, "unknown choice"),
     ({**TOY, "fixed": ["tc"]}, "must be a table"),
+    ({"choice": {**TOY["choice"], "tc": {"range": [0.1, 0.3], "step": -0.02}}}, "step must be positive"),
+    ({"choice": {**TOY["choice"], "tc": {"range": [0.1, 0.3], "step": 0.5}}}, "at most the range"),
+    ({"choice": {**TOY["choice"], "tc": {"range": [0.1, 0.3], "step": 0.02, "log": True}}}, "not with log"),
 ])
 def test_bad_spaces_are_refused(doc, message):
     with pytest.raises(InputError, match=message):
         parse_space(doc)
+
+
+def test_a_stepped_choice_takes_only_its_grid_values(tmp_path):
+    """tc with step 0.02 on [0.1, 0.3]: every candidate's tc is one of the 11 values 0.10 .. 0.30
+    (written exactly: 0.16, not 0.16000000000000003), the grid's ends included; a choice without a
+    step takes values off any grid, and the configuration names the step only where there is one."""
+    doc = {"choice": {**TOY["choice"], "tc": {"range": [0.1, 0.3], "step": 0.02}}}
+    space = parse_space(doc)
+    seen = []
+    run_search(space, CLAIMS2, [0], 16 * 3, tmp_path, population=16,
+               judge=lambda c: seen.extend(c) or toy_judge(c), log=lambda *_: None)
+    grid = {round(0.1 + 0.02 * k, 12) for k in range(11)}
+    assert {c["tc"] for c in seen} <= grid and len({c["tc"] for c in seen}) > 3
+    tc = next(c for c in space.choices if c.key == "tc")
+    assert (tc.decode(0.0), tc.decode(1.0), tc.decode(0.3)) == (0.1, 0.3, 0.16)
+    assert len({round(c["body.damping"], 6) for c in seen}) == len(seen)
+    saved = {c["key"]: c for c in json.loads((tmp_path / "search.json").read_text())["choices"]}
+    assert saved["tc"]["step"] == 0.02 and "step" not in saved["body.damping"]
+
+
+def test_a_space_on_a_base_takes_its_choices_field_by_field(tmp_path):
+    """`base`: the base file's keys with this file's over them; a choice this file names takes the
+    base's fields it does not give. A base that leads back to the file is refused."""
+    from cmsweep.experiments.space import load_space
+    (tmp_path / "under.toml").write_text('claims = ["fig3"]\npopulation = 8\n'
+                                        '[choice."body.damping"]\nrange = [0.0, 1.0]\nstart = 0.3\n'
+                                        '[choice.tc]\nrange = [0.1, 0.3]\nstart = 0.17\n')
+    (tmp_path / "over.toml").write_text('base = "under"\npopulation = 64\n[choice.tc]\nstep = 0.02\n')
+    space = load_space(tmp_path / "over.toml")
+    choices = {c.key: c for c in space.choices}
+    assert space.claims == ("fig3",) and space.population == 64
+    assert (choices["tc"].low, choices["tc"].high, choices["tc"].start, choices["tc"].step) == (0.1, 0.3, 0.17, 0.02)
+    assert choices["body.damping"].start == 0.3 and choices["body.damping"].step == 0.0
+    (tmp_path / "loop.toml").write_text('base = "loop"\n')
+    with pytest.raises(InputError, match="lead back"):
+        load_space(tmp_path / "loop.toml")
+
+
+def test_every_shipped_space_loads_and_keeps_its_configuration():
+    """The shipped space files load (a base resolved beside its file), and a space without steps
+    writes the configuration it wrote before steps existed (committed searches resume)."""
+    import dataclasses
+    from cmsweep.config.spec import SPECS_DIR
+    from cmsweep.experiments.search import _config
+    from cmsweep.experiments.space import load_space
+    for path in sorted((SPECS_DIR / "search").glob("*.toml")):
+        space = load_space(path)
+        config = _config(space, list(space.claims), [0], "mujoco", 8, 0)
+        for choice, saved in zip(space.choices, config["choices"]):
+            fields = {f.name for f in dataclasses.fields(choice)} - ({"step"} if not choice.step else set())
+            assert set(saved) == fields, path.name
 
 
 def test_fixed_choices_are_in_every_candidate_and_the_best(tmp_path):

@@ -101,7 +101,9 @@ def _plain(obj):
 
 
 def _config(space, claims, seeds, backend, population, seed):
-    config = {"choices": [dataclasses.asdict(c) for c in space.choices], "claims": list(claims),
+    # a choice's step only where it has one (searches of choices without are resumed as written)
+    choices = [{k: v for k, v in dataclasses.asdict(c).items() if k != "step" or v} for c in space.choices]
+    config = {"choices": choices, "claims": list(claims),
               "seeds": list(seeds), "backend": backend, "population": population, "seed": seed,
               "objective": "claims less divergence"}       # search.fitness
     if space.fixed:                                     # (absent otherwise: earlier searches resume)

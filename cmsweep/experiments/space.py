@@ -9,7 +9,11 @@
     values = ["same", "older"]
     [choice."fig6.rule"]               # a setting of one claim (experiments.evaluate's keys)
     values = ["A", "B"]
-Optional top-level keys: `claims` (the default claim list), `population`, `sigma` (the first
+    [choice.tc]                        # `step`: the values lie on low, low + step, ..., high
+    range = [0.1, 0.3]
+    step = 0.02
+Optional top-level keys: `base` (another space file, by path beside this one or by a shipped name:
+its keys, with this file's over them, choice by choice and field by field), `claims` (the default claim list), `population`, `sigma` (the first
 generation's spread on the unit range of every continuous choice, 0.3 unless given: smaller for
 a search near a known candidate), `tie_break = "nearness"` or `"multiplier"` (experiments.search), and a `[fixed]`
 table of choices held at one value in every candidate (a robot found by an earlier search, say,
@@ -43,6 +47,7 @@ class Choice:
     log: bool = False
     values: tuple = ()             # categorical: the values
     start: float | None = None     # continuous: the initial mean (None: the middle of the range)
+    step: float = 0.0              # continuous: the values snap to low + k step (0: any value)
 
     @property
     def categorical(self):
@@ -59,7 +64,10 @@ class Choice:
         z = float(np.clip(z, 0.0, 1.0))
         if self.log:
             return float(math.exp(math.log(self.low) + z * (math.log(self.high) - math.log(self.low))))
-        return float(self.low + z * (self.high - self.low))
+        value = float(self.low + z * (self.high - self.low))
+        if self.step:          # rounded to 12 decimals: 0.1 + 3 x 0.02 is 0.16, not 0.16000000000000003
+            value = round(min(self.low + round((value - self.low) / self.step) * self.step, self.high), 12)
+        return value
 
 
 @dataclasses.dataclass(frozen=True)
@@ -165,7 +173,10 @@ def parse_space(doc, known_field=None):
         start = spec.get("start")
         if start is not None and not lo <= _number(start, f"{key} start") <= hi:
             raise InputError(f"space: {key}: start {start} is outside its range")
-        choices.append(Choice(key, lo, hi, log, start=None if start is None else float(start)))
+        step = _number(spec.get("step", 0.0), f"{key} step")
+        if step < 0 or (step and log) or step > hi - lo:
+            raise InputError(f"space: {key}: step must be positive, at most the range's width, and not with log")
+        choices.append(Choice(key, lo, hi, log, start=None if start is None else float(start), step=step))
     if sum(not c.categorical for c in choices) < 2:      # CMA-ES adapts a covariance: two dimensions at least
         raise InputError("space: at least two continuous choices (ranges) are needed")
     claims = doc.get("claims", [])
@@ -201,6 +212,11 @@ def check_choices(choices, known_field=None, where="--choices"):
 def load_space(path, known_field=None):
     """A search space from its file, or from one cmsweep ships (config.spec.shipped:
     "search/muscle_joint" finds sweeps/search/muscle_joint.toml from any directory)."""
+    return parse_space(_read_space(path), known_field)
+
+
+def _read_space(path, seen=()):
+    """A space file's TOML document, over its `base`'s (space.py's docstring)."""
     from cmsweep.config.spec import shipped
     path = shipped(path, "space file")
     if not path.is_file():
@@ -209,4 +225,16 @@ def load_space(path, known_field=None):
         doc = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as e:
         raise InputError(f"space file {path}: {e}") from None
-    return parse_space(doc, known_field)
+    base = doc.pop("base", None)
+    if base is None:
+        return doc
+    if not isinstance(base, str):
+        raise InputError(f"space file {path}: base must be the name of another space file")
+    if path.resolve() in seen:
+        raise InputError(f"space file {path}: its bases lead back to it")
+    beside = path.parent / (base if base.endswith(".toml") else base + ".toml")
+    under = _read_space(beside if beside.is_file() else base, seen + (path.resolve(),))
+    choices = dict(under.get("choice", {}))
+    for key, spec in doc.pop("choice", {}).items():
+        choices[key] = choices.get(key, {}) | spec if isinstance(spec, dict) else spec
+    return under | doc | {"choice": choices}
