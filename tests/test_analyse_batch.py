@@ -11,8 +11,12 @@ TC = 0.21
 
 
 def _host(trace):
+    """The host's columns in chunks, given the rhythm of the whole batch as analyse computes it
+    once on the JAX device (whose float32 sums depend on the batch's compiled shape)."""
     bad = np.zeros(len(trace.xy), bool)
-    return batch.map_runs(lambda *c: table._host_columns(*c, TC), [trace.xy, trace.u_out, bad])
+    windows, late, _ = table.device_start(trace.xy)
+    window_rhythm, late_rhythm = windows(), late()
+    return table.host_columns(trace.xy, trace.u_out, bad, TC, lambda: window_rhythm, lambda: late_rhythm)
 
 
 def _equal(a, b):

@@ -15,7 +15,11 @@ import numpy as np
 
 from cmsweep.engine import compile_cache
 
-CHUNK = 64            # runs per chunk: the lag products of 64 runs (310 x 60 each) fit in L2
+# Runs per chunk. A chunk of the host's columns costs a few milliseconds of Python that holds the
+# GIL whatever its size (the patterns' loops, NumPy's per-call overhead), which threads run one
+# chunk at a time; its arrays must still fit the caches. measures.table.host_columns, one thread of
+# the 2-core CPU, 8,192 runs: 0.25 ms a run at 64, 0.14 at 128, 0.135 at 256, 0.14 at 512.
+CHUNK = 256
 _POOL = None
 _INSIDE = threading.local()     # set in the pool's threads: a nested map_runs runs in its caller
 

@@ -28,8 +28,8 @@ def count_clusters(u_out, last=50, tol=1e-3):
 
 
 def _count(u, last, tol):
-    traj = u[:, -last:]                                                      # (b, last, N)
-    dist = np.abs(traj[:, :, :, None] - traj[:, :, None, :]).max(axis=1)    # (b, N, N)
+    traj = np.ascontiguousarray(np.swapaxes(u[:, -last:], 1, 2))            # (b, N, last): the max runs
+    dist = np.abs(traj[:, :, None, :] - traj[:, None, :, :]).max(axis=-1)   # along memory; (b, N, N)
     return components(dist <= tol)[1]
 
 
