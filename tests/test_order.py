@@ -93,3 +93,21 @@ def test_one_singular_series_leaves_the_verdict_to_the_other():
     assert list(m["ordered"]) == [False, False, True]
     assert m["lyap_max"][0] == pytest.approx(m["lyap_y"][0]) and m["lyap_max"][0] > 0.4
     assert np.isnan(m["lyap_max"][2])
+
+
+def test_the_closed_form_principal_axes_are_eighs():
+    """order.principal_axes against np.linalg.eigh on random covariances, thin ones (a swing along
+    one line) among them: eigenvalues within 1e-14 of the major one, axes within 1e-10 degrees
+    (mod 180); a circle's axis is 0."""
+    from cmsweep.measures.order import principal_axes
+    rng = np.random.default_rng(7)
+    a = rng.normal(size=(5000, 2, 2))
+    cov = a @ a.transpose(0, 2, 1)
+    cov[:500] = cov[:500] * np.array([[1.0, 1e-6], [1e-6, 1e-12]])
+    values, vectors = np.linalg.eigh(cov)
+    minor, major, axis = principal_axes(cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1])
+    np.testing.assert_allclose(np.stack([minor, major], -1) / values[:, 1:], values / values[:, 1:], rtol=0, atol=1e-14)
+    want = np.degrees(np.arctan2(vectors[:, 1, 1], vectors[:, 0, 1])) % 180
+    gap = np.abs(axis - want) % 180
+    assert np.minimum(gap, 180 - gap).max() < 1e-10
+    assert principal_axes(np.array(0.3), np.array(0.0), np.array(0.3))[2] == 0.0
