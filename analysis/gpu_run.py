@@ -198,10 +198,14 @@ def main():
         from cmsweep.config.spec import load_spec, resolve
         from cmsweep.pipeline.sweep import run_sweep
         flags = {"a": "1.5,1.6", "eps": "0.1", "ics": 4, "steps": 60} if small else {}
+        import shutil
+        # a sweep resumes the chunks its folder holds: on a warm machine the last call's grid would
+        # be read back rather than timed
+        shutil.rmtree("/tmp/gpu_run_grid", ignore_errors=True)
         t = time.time()
         sweep = resolve(load_spec("sweeps/fig7_full.toml"), flags)
         instances, cells, summary = run_sweep(sweep, "/tmp/gpu_run_grid", backend="mjx", chunk=4 if small else 26010,
-                                              quiet=True, overwrite=True)
+                                              quiet=True)
         from cmsweep.reports.sweep_figures import draw_sweep
         draw_sweep("/tmp/gpu_run_grid", sweep, instances, cells, explore=False)
         notes["grid"] = summary | {"total_s": time.time() - t}
