@@ -5,8 +5,8 @@
 Run from the repository root: the sweep spec, the reproduce target and the child processes are
 found relative to it.
 
-Runs the items in the order of main's item() calls (search, searchgen, searchwarp, insectsearch,
-then the rest as listed below; with --only, the named ones in that order), each only if the
+Runs the items in the order of main's item() calls (warpcause, search, searchgen, searchwarp,
+insectsearch, then the rest as listed below; with --only, the named ones in that order), each only if the
 seconds left under --limit cover what it usually needs, each in a try block (a failure is
 recorded and the next item runs), and rewrites DIR/rows.json after each (bench rows + notes:
 timings, failures, the grid summary), so a call stopped at its limit still returns what
@@ -59,6 +59,11 @@ finished. Items:
              beside them: before the first call, between calls, after the last), with the
              search's multiplier tie-break (the rest states' Newton in host processes beside the calls)
   searchwarp the same two generations on warp (MuJoCo Warp's kernels)
+  warpcause  why warp's physics steps cost more in a search's calls than in bench's: the muscle
+             joint on warp at a search's call size (2,048 runs, 40 chaos steps), ms a physics step
+             for the body as compiled, with per-instance body fields drawn from the search's
+             space, and beside a thread running pure Python at a 5 ms and at WARP_SWITCH_S's
+             thread switch interval (engine.mjx), each after its compile
   search     the muscle joint's GPU search (GPU_SEARCHES: analysis/results/searches/muscle_joint_gpu_h100,
              sweeps/search/muscle_joint.toml at a population of 256 on 8 ICs, on mjx), resumed for
              as many generations as the time left allows (kept in /tmp between calls on a warm
@@ -104,7 +109,7 @@ from cmsweep.reports.bench import bench_analyse_rows, bench_lyap, bench_numpy, b
 
 ITEMS = ("grid", "lyap", "analyse", "mujoco", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost",
          "tuning", "multiproc", "multigpu", "profile", "mjwarp", "gridwarp", "searchgen",
-         "searchwarp", "insectsearch", "search")
+         "searchwarp", "insectsearch", "search", "warpcause")
 PROFILE_STEPS = 12     # chaos steps of the profiled chunk (cost is linear in them; > TANGENT_SKIP)
 SEARCH_BATCH = 2816    # a muscle-joint search generation: 32 candidates x 8 ICs x 11 runs
 SEARCH_POPULATION = 256   # searchgen's generation: the GPU search's population
@@ -375,6 +380,7 @@ def main():
     def gpu_search(name):
         notes[name] = resume_gpu_search(GPU_SEARCHES[name], out, left, small)
 
+    item("warpcause", 60, lambda: notes.update(warpcause=warp_causes(8 if small else 2048, 2 if small else 40)))
     item("search", 200, lambda: gpu_search("search"))
     item("searchgen", 60, searchgen)
     item("searchwarp", 60, lambda: searchgen("warp"))
@@ -544,6 +550,64 @@ def tune_child(sparse, batch, n_steps, ref_path, label, preset="fig7"):
     row["max_dxy_one_step_vs_default"] = float(np.nanmax(np.abs(xy - np.load(ref_path))))
     row["workload"] += f" [{label}]"
     print("ROW", json.dumps(row, default=float), flush=True)
+
+
+# warpcause: warp's physics step with body fields and beside a thread holding the GIL
+
+def warp_causes(batch, steps):
+    """ms a physics step of the muscle joint on warp in four settings (module docstring)."""
+    import contextlib
+    import threading
+
+    from cmsweep.config.presets import PRESETS
+    from cmsweep.engine import mjx as engine_mjx
+    from cmsweep.experiments import search as se
+    from cmsweep.experiments.space import load_space
+    from cmsweep.model import body_fields
+    from cmsweep.model.body import load_body
+    from cmsweep.model.params import Setup, stack
+
+    e = PRESETS["fig3"]
+    body = load_body(e.model)
+    setup = Setup(e.model, e.rule, e.sensor, steps)
+    plain = [e.params(s, body.n_elements) for s in range(batch)]
+    space = load_space(SEARCH_SPACE)
+    drawn = se.ask_generation(se.make_optimiser(space, batch, 0), space, batch, 0, 0)[1]
+    fielded = [dataclasses.replace(p, body={k[5:]: v for k, v in c.items() if k.startswith("body.")})
+               for p, c in zip(plain, drawn)]
+    rollout = engine_mjx.make_rollout(body, setup, impl="warp")
+
+    @contextlib.contextmanager
+    def busy_thread(switch_s):
+        stop, saved = threading.Event(), engine_mjx.WARP_SWITCH_S
+
+        def count():                      # pure Python: holds the GIL but for the forced switches
+            n = 0
+            while not stop.is_set():
+                n += 1
+        engine_mjx.WARP_SWITCH_S = switch_s
+        thread = threading.Thread(target=count)
+        thread.start()
+        try:
+            yield
+        finally:
+            stop.set()
+            thread.join()
+            engine_mjx.WARP_SWITCH_S = saved
+
+    out = {"batch": batch, "chaos_steps": steps, "physics_steps": steps * body.substeps}
+    for label, params, beside in (("as compiled", plain, contextlib.nullcontext()),
+                                  ("body fields", fielded, contextlib.nullcontext()),
+                                  ("beside a Python thread, 5 ms switch", plain, busy_thread(0.005)),
+                                  ("beside a Python thread, WARP_SWITCH_S", plain, busy_thread(engine_mjx.WARP_SWITCH_S))):
+        keys = body_fields.keys(body, params)
+        rollout(stack(params), keys)                        # compiles this batch's program
+        with beside:
+            t = time.perf_counter()
+            rollout(stack(params), keys)
+            out[label] = (time.perf_counter() - t) / out["physics_steps"] * 1e3
+        print(f"WARPCAUSE {label}: {out[label]:.3f} ms a physics step", flush=True)
+    return out
 
 
 # breakdown: where one chaos step's time goes
