@@ -6,11 +6,11 @@ Run from the repository root: the sweep spec, the reproduce target and the child
 found relative to it.
 
 Runs the items in the order of main's item() calls (warpcause, search, searchgen, searchwarp,
-insectsearch, then the rest as listed below; with --only, the named ones in that order), each only if the
-seconds left under --limit cover what it usually needs, each in a try block (a failure is
+insectsearch, then the rest as listed below; with --only, the named ones in that order), each only
+if the seconds left under --limit cover what it usually needs, each in a try block (a failure is
 recorded and the next item runs), and rewrites DIR/rows.json after each (bench rows + notes:
-timings, failures, the grid summary), so a call stopped at its limit still returns what
-finished. Items:
+timings, failures, the grid summary), so a call stopped at its limit still returns what finished.
+Items:
 
   grid       the full-resolution Fig. 7 grid (sweeps/fig7_full.toml, one chunk of 26,010) with the
              compile / simulate / analyse split; cells CSV, fig7 PNG and instances parquet to DIR
