@@ -92,6 +92,7 @@ import json
 import os
 import pathlib
 import re
+import shutil
 import subprocess
 import sys
 import time
@@ -203,7 +204,6 @@ def main():
         from cmsweep.config.spec import load_spec, resolve
         from cmsweep.pipeline.sweep import run_sweep
         flags = {"a": "1.5,1.6", "eps": "0.1", "ics": 4, "steps": 60} if small else {}
-        import shutil
         # a sweep resumes the chunks its folder holds: on a warm machine the last call's grid would
         # be read back rather than timed
         shutil.rmtree("/tmp/gpu_run_grid", ignore_errors=True)
@@ -417,8 +417,6 @@ def resume_gpu_search(search, out, left, small):
     one where nothing is committed) for the generations the time left allows, in a child process
     stopped at the limit (the search resumes after its last whole generation), then copied to
     OUT/searches/. --small: a new search of 4 candidates on 2 ICs and one claim (a CPU check)."""
-    import shutil
-
     import pandas as pd
     name = pathlib.Path(search.folder).name + ("_small" if small else "")
     work = pathlib.Path("/tmp/gpu_run_" + name)
@@ -562,6 +560,7 @@ def warp_causes(batch, steps):
     from cmsweep.config.presets import PRESETS
     from cmsweep.engine import mjx as engine_mjx
     from cmsweep.experiments import search as se
+    from cmsweep.experiments.evaluate import split_key
     from cmsweep.experiments.space import load_space
     from cmsweep.model import body_fields
     from cmsweep.model.body import load_body
@@ -573,8 +572,8 @@ def warp_causes(batch, steps):
     plain = [e.params(s, body.n_elements) for s in range(batch)]
     space = load_space(SEARCH_SPACE)
     drawn = se.ask_generation(se.make_optimiser(space, batch, 0), space, batch, 0, 0)[1]
-    fielded = [dataclasses.replace(p, body={k[5:]: v for k, v in c.items() if k.startswith("body.")})
-               for p, c in zip(plain, drawn)]
+    fielded = [dataclasses.replace(p, body={name: v for k, v in c.items() for scope, name in [split_key(k)]
+                                            if scope == "body"}) for p, c in zip(plain, drawn)]
     rollout = engine_mjx.make_rollout(body, setup, impl="warp")
 
     @contextlib.contextmanager
@@ -596,15 +595,16 @@ def warp_causes(batch, steps):
             engine_mjx.WARP_SWITCH_S = saved
 
     out = {"batch": batch, "chaos_steps": steps, "physics_steps": steps * body.substeps}
-    for label, params, beside in (("as compiled", plain, contextlib.nullcontext()),
-                                  ("body fields", fielded, contextlib.nullcontext()),
-                                  ("beside a Python thread, 5 ms switch", plain, busy_thread(0.005)),
-                                  ("beside a Python thread, WARP_SWITCH_S", plain, busy_thread(engine_mjx.WARP_SWITCH_S))):
-        keys = body_fields.keys(body, params)
-        rollout(stack(params), keys)                        # compiles this batch's program
+    runs = {name: (stack(params), body_fields.keys(body, params)) for name, params in (("plain", plain), ("fielded", fielded))}
+    for args in runs.values():
+        rollout(*args)                                      # compiles each batch's program once
+    for label, which, beside in (("as compiled", "plain", contextlib.nullcontext()),
+                                 ("body fields", "fielded", contextlib.nullcontext()),
+                                 ("beside a Python thread, 5 ms switch", "plain", busy_thread(0.005)),
+                                 ("beside a Python thread, WARP_SWITCH_S", "plain", busy_thread(engine_mjx.WARP_SWITCH_S))):
         with beside:
             t = time.perf_counter()
-            rollout(stack(params), keys)
+            rollout(*runs[which])
             out[label] = (time.perf_counter() - t) / out["physics_steps"] * 1e3
         print(f"WARPCAUSE {label}: {out[label]:.3f} ms a physics step", flush=True)
     return out
