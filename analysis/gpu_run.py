@@ -5,7 +5,7 @@
 Run from the repository root: the sweep spec, the reproduce target and the child processes are
 found relative to it.
 
-Runs the items in the order of main's item() calls (warpcause, search, searchgen, searchwarp,
+Runs the items in the order of main's item() calls (warpcause, callsize, search, searchgen, searchwarp,
 insectsearch, then the rest as listed below; with --only, the named ones in that order), each only
 if the seconds left under --limit cover what it usually needs, each in a try block (a failure is
 recorded and the next item runs), and rewrites DIR/rows.json after each (bench rows + notes:
@@ -64,6 +64,11 @@ Items:
              for the body as compiled, with per-instance body fields drawn from the search's
              space, and beside a thread running pure Python at a 5 ms and at WARP_SWITCH_S's
              thread switch interval (engine.mjx), each after its compile
+  callsize  what a search call's size costs on MJX: the muscle joint (Fig. 3's loop, body fields
+             drawn from the search's space) at 2,048 and 10,240 runs x 20 chaos steps, ms a physics
+             step, in child processes: with XLA's default flags, with the command buffers widened to
+             the loops (LOOPS), and three processes at 2,048 started together on the one GPU (can
+             the latency-bound calls of a generation share the card?)
   search     the muscle joint's GPU search (GPU_SEARCHES: analysis/results/searches/muscle_joint_gpu_h100,
              sweeps/search/muscle_joint.toml at a population of 256 on 8 ICs, on mjx), resumed for
              as many generations as the time left allows (kept in /tmp between calls on a warm
@@ -110,7 +115,7 @@ from cmsweep.reports.bench import bench_analyse_rows, bench_lyap, bench_numpy, b
 
 ITEMS = ("grid", "lyap", "analyse", "mujoco", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost",
          "tuning", "multiproc", "multigpu", "profile", "mjwarp", "gridwarp", "searchgen",
-         "searchwarp", "insectsearch", "search", "warpcause")
+         "searchwarp", "insectsearch", "search", "warpcause", "callsize")
 PROFILE_STEPS = 12     # chaos steps of the profiled chunk (cost is linear in them; > TANGENT_SKIP)
 SEARCH_BATCH = 2816    # a muscle-joint search generation: 32 candidates x 8 ICs x 11 runs
 SEARCH_POPULATION = 256   # searchgen's generation: the GPU search's population
@@ -373,6 +378,31 @@ def main():
         res["compare"] = compare_grids(f"{base}/warp", f"{base}/mjx")
         print("GRIDWARP", json.dumps(res, default=float), flush=True)
 
+    def callsize():
+        batches, n_steps, together = ((8, 16), 2, 3) if small else ((2048, 10240), 20, 3)
+        res = notes["callsize"] = {"chaos_steps": n_steps}
+        sync = f"/tmp/gpu_run_callsize_{os.getpid()}"
+        os.makedirs(sync)
+
+        def children(n, batch_list, flags, tag):
+            code = lambda i: ("from analysis import gpu_run; "
+                              f"gpu_run.callsize_child({batch_list!r}, {n_steps}, {sync!r}, {tag!r}, {i}, {n})")
+            procs = [subprocess.Popen([sys.executable, "-c", code(i)], env=os.environ | {"XLA_FLAGS": flags}, cwd=ROOT,
+                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in range(n)]
+            got = []
+            for p in procs:
+                o, e = p.communicate(timeout=max(left() - 5, 1))
+                got += [json.loads(ln[5:]) for ln in o.splitlines() if ln.startswith("CALL ")]
+                if p.returncode:
+                    res[f"{tag}_failed"] = f"rc {p.returncode}: {e[-300:]}"
+            for g in got:
+                print("CALLSIZE", json.dumps(g), flush=True)
+            return got
+
+        for tag, flags in (("default", os.environ.get("XLA_FLAGS", "")), ("loops", LOOPS)):
+            res[tag] = children(1, batches, flags, tag)
+        res["together"] = children(together, batches[:1], os.environ.get("XLA_FLAGS", ""), "together")
+
     def searchgen(backend="mjx"):
         notes["searchgen" if backend == "mjx" else f"searchgen_{backend}"] = search_generation_stages(
             4 if small else SEARCH_POPULATION, 2 if small else 8, steps=200 if small else None, backend=backend)
@@ -381,6 +411,7 @@ def main():
         notes[name] = resume_gpu_search(GPU_SEARCHES[name], out, left, small)
 
     item("warpcause", 60, lambda: notes.update(warpcause=warp_causes(8 if small else 2048, 2 if small else 40)))
+    item("callsize", 90, callsize)
     item("search", 200, lambda: gpu_search("search"))
     item("searchgen", 60, searchgen)
     item("searchwarp", 60, lambda: searchgen("warp"))
@@ -550,21 +581,17 @@ def tune_child(sparse, batch, n_steps, ref_path, label, preset="fig7"):
     print("ROW", json.dumps(row, default=float), flush=True)
 
 
-# warpcause: warp's physics step with body fields and beside a thread holding the GIL
+# warpcause and callsize: the muscle joint's Fig. 3 loop with a search's body fields
 
-def warp_causes(batch, steps):
-    """ms a physics step of the muscle joint on warp in four settings (module docstring)."""
-    import contextlib
-    import threading
-
+def search_like_batch(batch, steps):
+    """(body, setup, plain params, params with body fields drawn from SEARCH_SPACE's first
+    generation) of Fig. 3's loop at `batch` runs over `steps` chaos steps."""
     from cmsweep.config.presets import PRESETS
-    from cmsweep.engine import mjx as engine_mjx
     from cmsweep.experiments import search as se
     from cmsweep.experiments.evaluate import split_key
     from cmsweep.experiments.space import load_space
-    from cmsweep.model import body_fields
     from cmsweep.model.body import load_body
-    from cmsweep.model.params import Setup, stack
+    from cmsweep.model.params import Setup
 
     e = PRESETS["fig3"]
     body = load_body(e.model)
@@ -574,6 +601,46 @@ def warp_causes(batch, steps):
     drawn = se.ask_generation(se.make_optimiser(space, batch, 0), space, batch, 0, 0)[1]
     fielded = [dataclasses.replace(p, body={name: v for k, v in c.items() for scope, name in [split_key(k)]
                                             if scope == "body"}) for p, c in zip(plain, drawn)]
+    return body, setup, plain, fielded
+
+
+def callsize_child(batches, steps, sync, tag, index, together):
+    """One process of the callsize item: for each batch, compile and run the search-like rollout
+    once, then (after all `together` processes of this tag are ready: files in `sync`) time one
+    run; print 'CALL {json}' per batch."""
+    from cmsweep.engine import mjx as engine_mjx
+    from cmsweep.model import body_fields
+    from cmsweep.model.params import stack
+
+    for batch in batches:
+        body, setup, _, fielded = search_like_batch(batch, steps)
+        rollout = engine_mjx.make_rollout(body, setup)
+        args = stack(fielded), body_fields.keys(body, fielded)
+        t = time.perf_counter()
+        rollout(*args)
+        first_s = time.perf_counter() - t
+        ready = pathlib.Path(sync, f"{tag}_{batch}_{index}")
+        ready.touch()
+        while len(list(pathlib.Path(sync).glob(f"{tag}_{batch}_*"))) < together:
+            time.sleep(0.01)
+        t = time.perf_counter()
+        rollout(*args)
+        s = time.perf_counter() - t
+        physics = steps * body.substeps
+        print("CALL " + json.dumps({"tag": tag, "process": index, "of": together, "batch": batch, "first_s": first_s,
+                                    "s": s, "ms_a_physics_step": s / physics * 1e3}), flush=True)
+
+
+def warp_causes(batch, steps):
+    """ms a physics step of the muscle joint on warp in four settings (module docstring)."""
+    import contextlib
+    import threading
+
+    from cmsweep.engine import mjx as engine_mjx
+    from cmsweep.model import body_fields
+    from cmsweep.model.params import stack
+
+    body, setup, plain, fielded = search_like_batch(batch, steps)
     rollout = engine_mjx.make_rollout(body, setup, impl="warp")
 
     @contextlib.contextmanager
