@@ -64,8 +64,9 @@ Items:
              for the body as compiled, with per-instance body fields drawn from the search's
              space, and beside a thread running pure Python at a 5 ms and at WARP_SWITCH_S's
              thread switch interval (engine.mjx), each after its compile
-  callsize  what a search call's size costs on MJX: the muscle joint (Fig. 3's loop, body fields
-             drawn from the search's space) at 2,048 and 10,240 runs x 20 chaos steps, ms a physics
+  callsize  what a search call's size costs on MJX: the muscle joint (Fig. 3's loop, the body as
+             compiled: body fields change leaves' values, not a step's work) at 2,048 and 10,240
+             runs x 20 chaos steps, ms a physics
              step, in child processes: with XLA's default flags, with the command buffers widened to
              the loops (LOOPS), and three processes at 2,048 started together on the one GPU (can
              the latency-bound calls of a generation share the card?)
@@ -121,6 +122,7 @@ SEARCH_BATCH = 2816    # a muscle-joint search generation: 32 candidates x 8 ICs
 SEARCH_POPULATION = 256   # searchgen's generation: the GPU search's population
 SEARCH_SPACE = "sweeps/search/muscle_joint.toml"                 # searchgen's and search's space
 SEARCH_SEED0 = 1000                                              # the searches' ICs: seeds from here
+SEARCH_ICS = 8                                                   # ... and how many a candidate runs
 
 
 @dataclasses.dataclass(frozen=True)
@@ -585,7 +587,9 @@ def tune_child(sparse, batch, n_steps, ref_path, label, preset="fig7"):
 
 def search_like_batch(batch, steps):
     """(body, setup, plain params, params with body fields drawn from SEARCH_SPACE's first
-    generation) of Fig. 3's loop at `batch` runs over `steps` chaos steps."""
+    generation) of Fig. 3's loop at `batch` runs over `steps` chaos steps: as in a search, each
+    drawn candidate runs on SEARCH_ICS initial conditions, so the batch holds batch / SEARCH_ICS
+    instance models (one MuJoCo compile each)."""
     from cmsweep.config.presets import PRESETS
     from cmsweep.experiments import search as se
     from cmsweep.experiments.evaluate import split_key
@@ -596,11 +600,13 @@ def search_like_batch(batch, steps):
     e = PRESETS["fig3"]
     body = load_body(e.model)
     setup = Setup(e.model, e.rule, e.sensor, steps)
-    plain = [e.params(s, body.n_elements) for s in range(batch)]
+    plain = [e.params(SEARCH_SEED0 + s % SEARCH_ICS, body.n_elements) for s in range(batch)]
     space = load_space(SEARCH_SPACE)
-    drawn = se.ask_generation(se.make_optimiser(space, batch, 0), space, batch, 0, 0)[1]
-    fielded = [dataclasses.replace(p, body={name: v for k, v in c.items() for scope, name in [split_key(k)]
-                                            if scope == "body"}) for p, c in zip(plain, drawn)]
+    n = max(8, -(-batch // SEARCH_ICS))      # candidates drawn (CatCMA needs a few); the first batch / SEARCH_ICS run
+    drawn = se.ask_generation(se.make_optimiser(space, n, 0), space, n, 0, 0)[1]
+    fielded = [dataclasses.replace(p, body={name: v for k, v in drawn[i // SEARCH_ICS].items()
+                                            for scope, name in [split_key(k)] if scope == "body"})
+               for i, p in enumerate(plain)]
     return body, setup, plain, fielded
 
 
@@ -609,13 +615,12 @@ def callsize_child(batches, steps, sync, tag, index, together):
     once, then (after all `together` processes of this tag are ready: files in `sync`) time one
     run; print 'CALL {json}' per batch."""
     from cmsweep.engine import mjx as engine_mjx
-    from cmsweep.model import body_fields
     from cmsweep.model.params import stack
 
     for batch in batches:
-        body, setup, _, fielded = search_like_batch(batch, steps)
+        body, setup, plain, _ = search_like_batch(batch, steps)
         rollout = engine_mjx.make_rollout(body, setup)
-        args = stack(fielded), body_fields.keys(body, fielded)
+        args = (stack(plain),)
         t = time.perf_counter()
         rollout(*args)
         first_s = time.perf_counter() - t
