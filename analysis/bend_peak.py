@@ -16,7 +16,7 @@ import pathlib
 import numpy as np
 import pandas as pd
 
-from analysis.script import parser, write_markdown
+from analysis.script import add_claims_option, claim_bodies, parser, write_markdown
 from cmsweep.cli.arguments import parse_seeds
 
 LIMIT_RAD, TOLERANCE = 0.5, 0.05
@@ -35,30 +35,20 @@ def link_bend(body):
 
 def main():
     p = parser(__doc__, "0:32", "joint_limit")
-    p.add_argument("--claims", default=None, help="comma list (default: the muscle-joint claims)")
+    add_claims_option(p)
     args = p.parse_args()
     from cmsweep.engine.reference import run_reference
-    from cmsweep.experiments.claims import CLAIMS, MUSCLE_CLAIMS
-    from cmsweep.experiments.evaluate import configure
-    from cmsweep.model.body import load_body
 
-    keys = args.claims.split(",") if args.claims else list(MUSCLE_CLAIMS)
-    claims = {c.key: c for c in CLAIMS}
+    seeds = parse_seeds(args.seeds)
     rows = []
-    for key in keys:
-        claim = claims[key]
-        for role, model in (("main", None), ("baseline", claim.baseline_model)):
-            if role == "baseline" and model is None:
-                continue
-            sweep = configure(claim, {}, model)
-            setup = sweep.setup
-            body = load_body(setup.model, setup.tc)
-            for seed, params in zip(parse_seeds(args.seeds), sweep.instances(body.n_elements, parse_seeds(args.seeds))[1]):
-                hook, peak = link_bend(body)
-                run_reference(body, setup, [params], on_substep=hook)
-                rows.append({"claim": key, "body": setup.model, "role": role, "seed": seed, "peak_bend_rad": peak[0]})
-            last = [r["peak_bend_rad"] for r in rows if r["claim"] == key and r["role"] == role]
-            print(f"{key:10s} {setup.model:32s} max {max(last):.3f} rad", flush=True)
+    for key, role, sweep, body in claim_bodies(args.claims):
+        setup = sweep.setup
+        for seed, params in zip(seeds, sweep.instances(body.n_elements, seeds)[1]):
+            hook, peak = link_bend(body)
+            run_reference(body, setup, [params], on_substep=hook)
+            rows.append({"claim": key, "body": setup.model, "role": role, "seed": seed, "peak_bend_rad": peak[0]})
+        last = [r["peak_bend_rad"] for r in rows if r["claim"] == key and r["role"] == role]
+        print(f"{key:10s} {setup.model:32s} max {max(last):.3f} rad", flush=True)
     table = pd.DataFrame(rows)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

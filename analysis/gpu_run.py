@@ -583,7 +583,7 @@ def tune_child(sparse, batch, n_steps, ref_path, label, preset="fig7"):
     print("ROW", json.dumps(row, default=float), flush=True)
 
 
-# warpcause and callsize: the muscle joint's Fig. 3 loop with a search's body fields
+# warpcause and callsize: the muscle joint's Fig. 3 loop at a search call's size (warpcause also with a search's body fields)
 
 def search_like_batch(batch, steps):
     """(body, setup, plain params, params with body fields drawn from SEARCH_SPACE's first

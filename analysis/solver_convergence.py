@@ -20,7 +20,7 @@ import pathlib
 import numpy as np
 import pandas as pd
 
-from analysis.script import parser, write_markdown
+from analysis.script import add_claims_option, claim_bodies, parser, write_markdown
 from cmsweep.cli.arguments import parse_seeds
 
 ITERATIONS, LS_ITERATIONS = 100, 50      # far above what the solver needs: it stops on its tolerance
@@ -59,33 +59,22 @@ def histogram_lines(table, column, caption):
 
 def main():
     p = parser(__doc__, "0:8", "solver_convergence")
-    p.add_argument("--claims", default=None, help="comma list (default: the muscle-joint claims)")
+    add_claims_option(p)
     args = p.parse_args()
     from cmsweep.engine.reference import run_reference
-    from cmsweep.experiments.claims import CLAIMS, MUSCLE_CLAIMS
-    from cmsweep.experiments.evaluate import configure
-    from cmsweep.model.body import load_body
 
-    keys = args.claims.split(",") if args.claims else list(MUSCLE_CLAIMS)
-    claims = {c.key: c for c in CLAIMS}
     seeds = parse_seeds(args.seeds)
     rows = []
-    for key in keys:
-        claim = claims[key]
-        for role, model in (("main", None), ("baseline", claim.baseline_model)):
-            if role == "baseline" and model is None:
-                continue
-            sweep = configure(claim, {}, model)
-            setup = sweep.setup
-            body = uncapped(load_body(setup.model, setup.tc))
-            for seed, params in zip(seeds, sweep.instances(body.n_elements, seeds)[1]):
-                hook, counts = solver_counts()
-                run_reference(body, setup, [params], on_substep=hook)
-                rows += [{"claim": key, "body": setup.model, "role": role, "seed": seed,
-                          "iterations": n, "evaluations": e} for n, e in counts]
-            g = [r for r in rows if r["claim"] == key and r["role"] == role]
-            print(f"{key:10s} {setup.model:32s} {len(g)} active steps, at most {max((r['iterations'] for r in g), default=0)} "
-                  f"iterations and {max((r['evaluations'] for r in g), default=0)} evaluations", flush=True)
+    for key, role, sweep, body in claim_bodies(args.claims):
+        setup, body = sweep.setup, uncapped(body)
+        for seed, params in zip(seeds, sweep.instances(body.n_elements, seeds)[1]):
+            hook, counts = solver_counts()
+            run_reference(body, setup, [params], on_substep=hook)
+            rows += [{"claim": key, "body": setup.model, "role": role, "seed": seed,
+                      "iterations": n, "evaluations": e} for n, e in counts]
+        g = [r for r in rows if r["claim"] == key and r["role"] == role]
+        print(f"{key:10s} {setup.model:32s} {len(g)} active steps, at most {max((r['iterations'] for r in g), default=0)} "
+              f"iterations and {max((r['evaluations'] for r in g), default=0)} evaluations", flush=True)
     table = pd.DataFrame(rows, columns=["claim", "body", "role", "seed", "iterations", "evaluations"])
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
