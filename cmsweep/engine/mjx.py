@@ -48,7 +48,8 @@ def warp_sizes(batch):
 class Impl:
     """Which MJX implementation steps the physics: "jax" (MJX's own, differentiable; the muscle
     term of engine.mjx_physics) or "warp" (MuJoCo Warp's kernels through MJX, for bodies with
-    contacts; not differentiable). batch: instances per call (warp sizes its contact pool by it)."""
+    contacts; not differentiable). batch: worlds per call, the instances and, with the exponent,
+    their twins (warp sizes its contact pool by it)."""
 
     name: str = "jax"
     batch: int = 0
@@ -89,6 +90,15 @@ def physics_chaos_step(mx, body, d, ctrl, impl=Impl()):
 
     d, touching = jax.lax.scan(substep, d, None, length=body.substeps)
     return d, jnp.sum(touching, dtype=jnp.int32)
+
+
+def warp_call_wide(d):
+    """A pytree of bools like warp's Data d: True for the fields that are one for the whole call
+    (the contact pool, index tables), not one per world; the rule MJX's own Data.where merges by."""
+    from mujoco.mjx._src.types import tree_path_to_attr_str
+    from mujoco.mjx.warp import types as warp_types
+    per_world = warp_types._BATCH_DIM["Data"]      # noqa: SLF001 (MJX keeps the table private)
+    return jax.tree_util.tree_map_with_path(lambda path, _: not per_world.get(tree_path_to_attr_str(path), True), d)
 
 
 def initial_data(mx, impl=Impl(), mj_model=None):
@@ -191,8 +201,9 @@ def rollout_one(body, setup, tangent, mx, params, varied=None, changed=(), impl=
 
     z0 = (d0.qpos, d0.qvel, d0.act, u0) + ((s0,) if older else ())
     exponent = twin if impl.name == "warp" else benettin
+    kw = {"shared": lambda aux: (warp_call_wide(aux[0]), False, False)} if impl.name == "warp" else {}
     lam, (_, _, bad), (xy, u_out, contact, yaw) = exponent(chaos_map, (d0, s0, no_flag), z0, setup.n_steps,
-                                                           TANGENT_SKIP)
+                                                           TANGENT_SKIP, **kw)
     return Trace(xy=xy, u_out=u_out, contact=contact, diverged=bad, lyap_true=jnp.where(bad, jnp.nan, lam), yaw=yaw)
 
 
@@ -271,7 +282,8 @@ class Rollout:
     def _run(self, changed, mx, args):
         shapes = tuple((x.shape, str(x.dtype)) for x in jax.tree_util.tree_leaves(args))
         key = (self.body, self.setup, self.tangent, changed, shapes, tuple(str(d) for d in self.devices), self.impl)
-        how = Impl(self.impl, len(jax.tree_util.tree_leaves(args[0])[0]) if self.impl == "warp" else 0)
+        worlds = len(jax.tree_util.tree_leaves(args[0])[0]) * (2 if self.tangent else 1)   # warp's twin: one call of both
+        how = Impl(self.impl, worlds if self.impl == "warp" else 0)
         exe, self.memory_bytes, seconds = executable(_compiled(self.body, self.setup, self.tangent, changed, how), key,
                                                      mx, *args, exportable=self.impl == "jax" and len(self.devices) == 1)
         COMPILED_BATCHES.setdefault((self.body, self.setup, self.tangent, self.impl), set()).add(

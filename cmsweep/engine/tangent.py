@@ -68,17 +68,39 @@ FLOAT32_TWIN_DISTANCE = 1e-4
 FLOOR = 1e-3          # the smallest stretch a float32 twin resolves at that distance (~6e-8 / 1e-4)
 
 
-def twin(chaos_map, aux0, z0, n_steps, skip, seed=0, distance=FLOAT32_TWIN_DISTANCE):
+def twin(chaos_map, aux0, z0, n_steps, skip, seed=0, distance=FLOAT32_TWIN_DISTANCE, shared=None):
     """Maximal exponent of z -> chaos_map(aux, z) = (z', (aux', record)) from a twin trajectory
     (the module docstring), the same signature and return as `benettin`: (lambda, final aux of
-    the main trajectory, its stacked records)."""
+    the main trajectory, its stacked records).
 
+    Both trajectories take each step as one call of chaos_map, vmapped over the pair: a backend
+    that launches its kernels per call (MuJoCo Warp) runs one launch of twice the worlds instead
+    of two. shared(aux): a pytree of bools like aux, True for the leaves that are one for the
+    whole call rather than one per trajectory (MuJoCo Warp's contact pool, its index tables);
+    the pair sees the main trajectory's."""
+    T = jax.tree_util
     v = random_unit(z0, seed)
+    mask = T.tree_leaves(shared(aux0)) if shared else [False] * len(T.tree_leaves(aux0))
+    pair = lambda a, b: T.tree_map(lambda x, y: jnp.stack([x, y]), a, b)
+
+    def both_maps(aux, aux_t, z, z_t):
+        leaves, tree = T.tree_flatten(aux)
+        own = [jnp.stack([x, y]) for m, x, y in zip(mask, leaves, T.tree_leaves(aux_t)) if not m]
+
+        def one(own_leaves, z):
+            rest = iter(own_leaves)
+            return chaos_map(T.tree_unflatten(tree, [x if m else next(rest) for m, x in zip(mask, leaves)]), z)
+
+        zs, (auxs, records) = jax.vmap(one)(own, pair(z, z_t))
+        # a leaf that comes back without the pair axis (MuJoCo Warp returns its empty per-world
+        # fields so) is the same for both
+        pick = lambda t, i: T.tree_map(lambda x: x[i], t)
+        pick_aux = lambda i: T.tree_map(lambda x, ref: x[i] if x.shape == (2,) + ref.shape else x, auxs, aux)
+        return pick(zs, 0), pick_aux(0), pick(records, 0), pick(zs, 1), pick_aux(1)
 
     def step(carry, _):
         aux, z, aux_t, z_t = carry
-        z1, (aux1, record) = chaos_map(aux, z)
-        z1_t, (aux1_t, _) = chaos_map(aux_t, z_t)
+        z1, aux1, record, z1_t, aux1_t = both_maps(aux, aux_t, z, z_t)
         dz = jax.tree_util.tree_map(lambda a, b: b - a, z1, z1_t)
         dist = tree_norm(dz)
         # a twin that float32 rounds onto its trajectory (where the map contracts hard) starts
