@@ -15,8 +15,7 @@ def _host(trace):
     once on the JAX device (whose float32 sums depend on the batch's compiled shape)."""
     bad = np.zeros(len(trace.xy), bool)
     windows, late, _ = table.device_start(trace.xy)
-    window_rhythm, late_rhythm = windows(), late()
-    return table.host_columns(trace.xy, trace.u_out, bad, TC, lambda: window_rhythm, lambda: late_rhythm)
+    return table.host_columns(trace.xy, trace.u_out, bad, TC, batch.ready(windows()), batch.ready(late()))
 
 
 def _equal(a, b):
@@ -63,3 +62,18 @@ def test_the_bench_rows_split_analyse_into_its_device_and_host_parts():
     rows = bench_analyse([24], repeats=1)
     assert [r["workload"] for r in rows] == ["analyse", "analyse device", "analyse host"]
     assert all(r["batch"] == 24 and r["wall_s"] > 0 for r in rows)
+
+
+def test_a_chunked_waiter_gives_any_rows_as_the_whole_does():
+    """start_in_chunks' waiter: a slice of the runs, within a chunk, across chunk edges, at the
+    padded end or empty, is that slice of the joined result."""
+    import jax
+    run = jax.jit(lambda x: (x * 2.0, x.sum(axis=1)))
+    values = np.arange(13 * 3, dtype=np.float32).reshape(13, 3)
+    wait = batch.start_in_chunks(run, values, 5)
+    whole = wait()
+    assert whole[0].shape == (13, 3) and whole[1].shape == (13,)
+    for lo, hi in ((0, 13), (1, 4), (3, 11), (10, 13), (12, 13), (13, 13), (0, 0)):
+        for got, want in zip(wait(slice(lo, hi)), whole):
+            np.testing.assert_array_equal(got, want[lo:hi])
+    np.testing.assert_array_equal(batch.ready(whole)(slice(2, 6))[1], whole[1][2:6])

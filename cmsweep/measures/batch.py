@@ -78,14 +78,30 @@ def row_sums(values, n):
 def start_in_chunks(run, batch, size):
     """Dispatch a jitted run(chunk) -> tuple of arrays over batch (B, ...) in chunks of `size`
     rows, the last padded with copies of the batch's last row so that one compiled shape serves
-    all; returns at once (JAX computes asynchronously, on a GPU while the host works) a function
-    that waits and returns the outputs joined, as NumPy arrays of B rows. The compile goes
-    through the persistent cache (engine.compile_cache), so a new process loads it from disk."""
+    all; returns at once (JAX computes asynchronously, on a GPU while the host works) a waiter:
+    wait() returns the outputs joined, as NumPy arrays of B rows; wait(rows), rows a slice of
+    the batch, returns those rows only, waiting only for the chunks that hold them (a consumer
+    that goes through the batch in order starts before the device has finished). The compile
+    goes through the persistent cache (engine.compile_cache), so a new process loads it from
+    disk."""
     compile_cache.enable()
     B = len(batch)
     if B == 0:
         parts = [run(batch)]
-    else:
-        padded = np.concatenate([batch, np.repeat(batch[-1:], (-B) % size, axis=0)])
-        parts = [run(padded[s:s + size]) for s in range(0, len(padded), size)]
-    return lambda: tuple(np.concatenate([np.asarray(p[i]) for p in parts])[:B] for i in range(len(parts[0])))
+        return lambda rows=None: tuple(np.asarray(x) for x in parts[0])
+    padded = np.concatenate([batch, np.repeat(batch[-1:], (-B) % size, axis=0)])
+    parts = [run(padded[s:s + size]) for s in range(0, len(padded), size)]
+
+    def wait(rows=None):
+        lo, hi, _ = (rows or slice(0, B)).indices(B)
+        first = min(lo // size, len(parts) - 1)
+        last = max(first, (hi - 1) // size)
+        held = [[np.asarray(x) for x in parts[k]] for k in range(first, last + 1)]
+        return tuple(np.concatenate(c)[lo - first * size:hi - first * size] for c in zip(*held))
+
+    return wait
+
+
+def ready(arrays):
+    """A waiter like start_in_chunks' for arrays already computed."""
+    return lambda rows=None: tuple(arrays) if rows is None else tuple(a[rows] for a in arrays)

@@ -185,7 +185,8 @@ def block_rhythm(xy, starts, length, max_lag=MAX_LAG, threshold=RHYTHMIC):
 
 def block_rhythm_start(xy, starts, length, max_lag=MAX_LAG, threshold=RHYTHMIC):
     """block_rhythm, dispatched: returns at once (JAX computes asynchronously, on a GPU while the
-    host does other work) a function that waits for the result and returns it."""
+    host does other work) a waiter (batch.start_in_chunks): wait() the result, and for xy of
+    runs (B, T, 2) wait(rows) that of a slice of the runs."""
     xy = np.asarray(xy, np.float64)
     starts = tuple(int(s) for s in starts)
     T = xy.shape[-2]
@@ -195,11 +196,18 @@ def block_rhythm_start(xy, starts, length, max_lag=MAX_LAG, threshold=RHYTHMIC):
     flat = xy.reshape(-1, T, 2)
     n = len(flat)
     if n == 0 or not starts:
-        return lambda: (np.full(shape, np.nan), np.full(shape, np.nan))
+        return lambda rows=None: tuple(np.full(shape, np.nan)[rows or slice(None)] for _ in range(2))
     flat = (flat - flat.mean(axis=1, keepdims=True)).astype(np.float32)      # centred, then rounded
     size = min(CHUNK, 1 << (n - 1).bit_length())             # a few compiled shapes: powers of two
     wait = start_in_chunks(_compiled(starts, int(length), int(max_lag), float(threshold)), flat, size)
-    return lambda: tuple(np.asarray(v, np.float64).reshape(shape) for v in wait())
+
+    def result(rows=None):
+        if rows is not None and xy.ndim != 3:
+            raise ValueError("rows of a waiter are runs: xy must be (runs, steps, 2)")
+        return tuple(np.asarray(v, np.float64).reshape(shape if rows is None else (-1, len(starts)))
+                     for v in wait(rows))
+
+    return result
 
 
 def window_starts(n_steps, window=WINDOW, hop=HOP, first=FIRST):
@@ -213,10 +221,10 @@ def rhythm_windows(xy, window=WINDOW, hop=HOP, first=FIRST, max_lag=MAX_LAG, thr
 
 
 def rhythm_windows_start(xy, window=WINDOW, hop=HOP, first=FIRST, max_lag=MAX_LAG, threshold=RHYTHMIC):
-    """rhythm_windows, dispatched (block_rhythm_start): a function that waits for it."""
+    """rhythm_windows, dispatched (block_rhythm_start): a waiter for it."""
     starts = window_starts(np.shape(xy)[-2], window, hop, first)
     wait = block_rhythm_start(xy, starts, window, max_lag, threshold)
-    return lambda: (starts, *wait())
+    return lambda rows=None: (starts, *wait(rows))
 
 
 def rhythm_peak(xy, start=150, stop=None, max_lag=MAX_LAG):
@@ -227,16 +235,16 @@ def rhythm_peak(xy, start=150, stop=None, max_lag=MAX_LAG):
 
 
 def rhythm_peak_start(xy, start=150, stop=None, max_lag=MAX_LAG):
-    """rhythm_peak, dispatched (block_rhythm_start): a function that waits for it."""
+    """rhythm_peak, dispatched (block_rhythm_start): a waiter for it."""
     w = np.asarray(xy, np.float64)[..., start:stop, :]
     T = w.shape[-2]
     max_lag = min(max_lag, T // 2)
     if max_lag < 2:
-        return lambda: (np.full(w.shape[:-2], np.nan), np.full(w.shape[:-2], np.nan))
+        return lambda rows=None: tuple(np.full(w.shape[:-2], np.nan)[rows or slice(None)] for _ in range(2))
     wait = block_rhythm_start(w, [0], T - max_lag, max_lag)   # every lag compares T - max_lag steps
 
-    def result():
-        r, period = wait()
+    def result(rows=None):
+        r, period = wait(rows)
         return r[..., 0], period[..., 0]
 
     return result

@@ -100,18 +100,26 @@ def _host_columns(xy, u_out, bad, tc, window_rhythm=None, late_rhythm=None):
 
 def device_start(clean):
     """The measures analyse runs on the JAX device, dispatched asynchronously: the rhythm first
-    (the host's columns wait for it), then the Lyapunov estimates, which a GPU computes while the
-    host works. clean: (B, steps, 2) without NaNs. Returns (windows, late, lyap), each a function
-    that waits for its result (windows None for runs too short for a window)."""
+    (the host's columns wait for it; the late steps' single block before the windows, so that
+    the host's first chunks need only the windows' first device chunk), then the Lyapunov
+    estimates, which a GPU computes while the host works. clean: (B, steps, 2) without NaNs.
+    Returns (windows, late, lyap): waiters (batch.start_in_chunks; windows None for runs too
+    short for a window)."""
+    late = rhythm_peak_start(clean, _late(clean.shape[1]))
     windows = rhythm_windows_start(clean) if clean.shape[1] >= WINDOW + FIRST else None
-    return windows, rhythm_peak_start(clean, _late(clean.shape[1])), paper_measure_start(clean)
+    return windows, late, paper_measure_start(clean)
 
 
 def host_columns(xy, u_out, bad, tc, windows, late):
     """The host's columns of every run (_host_columns over chunks on the thread pool), given the
-    rhythm functions of device_start."""
-    arrays = [xy, u_out, bad, *late()] + (list(windows()[1:]) if windows else [])
-    return map_runs(lambda x, u, b, lr, lp, *w: _host_columns(x, u, b, tc, tuple(w) or None, (lr, lp)), arrays)
+    rhythm waiters of device_start: each chunk waits only for its own runs' rhythm, so the host
+    starts while the device is still on the later runs."""
+    def chunk(runs, x, u, b):
+        rows = slice(runs[0], runs[-1] + 1)
+        window_rhythm = tuple(windows(rows)[1:]) if windows else None
+        return _host_columns(x, u, b, tc, window_rhythm, late(rows))
+
+    return map_runs(chunk, [np.arange(len(xy)), xy, u_out, bad])
 
 
 def analyse(trace, tc, body=None):

@@ -53,7 +53,7 @@ def synthetic_batch(B, n_steps=310, n_elements=12, seed=0):
 def bench_analyse(batch_sizes, repeats=2, tc=0.21):
     """Rows (without device and memory, which bench adds) of the analyse workload."""
     from cmsweep.measures import table
-    from cmsweep.measures.batch import threads
+    from cmsweep.measures.batch import ready, threads
 
     rows = []
     for B in batch_sizes:
@@ -67,9 +67,8 @@ def bench_analyse(batch_sizes, repeats=2, tc=0.21):
                      for _ in range(repeats))
         # the host's share: its columns given the device's rhythm, as analyse runs them
         windows, late, _ = table.device_start(trace.xy)
-        window_rhythm, late_rhythm = (windows() if windows else None), late()
-        host = min(_timed(lambda: table.host_columns(trace.xy, trace.u_out, bad, tc,
-                                                     window_rhythm and (lambda: window_rhythm), lambda: late_rhythm))
+        window_rhythm, late_rhythm = (ready(windows()) if windows else None), ready(late())
+        host = min(_timed(lambda: table.host_columns(trace.xy, trace.u_out, bad, tc, window_rhythm, late_rhythm))
                    for _ in range(repeats))
         for label, wall, compile_s, backend in (
                 ("analyse", whole, max(first - whole, 0.0), f"numpy, {threads()} threads + jax"),
