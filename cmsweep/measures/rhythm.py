@@ -43,7 +43,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from cmsweep.measures.batch import start_in_chunks
+from cmsweep.measures.batch import ready, start_in_chunks
 
 RHYTHMIC = 0.9
 MAX_LAG = 60
@@ -196,7 +196,7 @@ def block_rhythm_start(xy, starts, length, max_lag=MAX_LAG, threshold=RHYTHMIC):
     flat = xy.reshape(-1, T, 2)
     n = len(flat)
     if n == 0 or not starts:
-        return lambda rows=None: tuple(np.full(shape, np.nan)[rows or slice(None)] for _ in range(2))
+        return ready([np.full(shape, np.nan)] * 2)
     flat = (flat - flat.mean(axis=1, keepdims=True)).astype(np.float32)      # centred, then rounded
     size = min(CHUNK, 1 << (n - 1).bit_length())             # a few compiled shapes: powers of two
     wait = start_in_chunks(_compiled(starts, int(length), int(max_lag), float(threshold)), flat, size)
@@ -240,7 +240,7 @@ def rhythm_peak_start(xy, start=150, stop=None, max_lag=MAX_LAG):
     T = w.shape[-2]
     max_lag = min(max_lag, T // 2)
     if max_lag < 2:
-        return lambda rows=None: tuple(np.full(w.shape[:-2], np.nan)[rows or slice(None)] for _ in range(2))
+        return ready([np.full(w.shape[:-2], np.nan)] * 2)
     wait = block_rhythm_start(w, [0], T - max_lag, max_lag)   # every lag compares T - max_lag steps
 
     def result(rows=None):

@@ -115,7 +115,7 @@ def host_columns(xy, u_out, bad, tc, windows, late):
     rhythm waiters of device_start: each chunk waits only for its own runs' rhythm, so the host
     starts while the device is still on the later runs."""
     def chunk(runs, x, u, b):
-        rows = slice(runs[0], runs[-1] + 1)
+        rows = slice(runs[0], runs[-1] + 1) if len(runs) else slice(0, 0)
         window_rhythm = tuple(windows(rows)[1:]) if windows else None
         return _host_columns(x, u, b, tc, window_rhythm, late(rows))
 
