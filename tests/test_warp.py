@@ -87,6 +87,21 @@ def test_the_plain_warp_run_is_the_tangent_runs_trace(insect_runs):
     np.testing.assert_allclose(plain.xy, warp.xy[:2, :10], atol=1e-5)
 
 
+def test_the_twin_keeps_each_instance_on_its_own_body_fields():
+    """The exponent's twin runs in one call with the instances (tangent.twin), so each trajectory
+    must keep its own instance's model: with body fields per instance, the paths with the twin are
+    those without it (the same bits on the CPU; a GPU rounds twice the worlds differently, 1e-8 m
+    after a chaos step), and the exponents are finite."""
+    e = PRESETS["fig7"]
+    body = load_body(e.model)
+    setup = Setup(e.model, e.rule, e.sensor, 12)
+    fields = [{}, {"damping": 0.3}, {"damping": 0.2, "sensor.length.scale": 0.9}]
+    batch = [dataclasses.replace(e.params(s, body.n_elements), body=f) for s, f in enumerate(fields)]
+    twin, plain = simulate(body, setup, batch, "warp", tangent=True), simulate(body, setup, batch, "warp")
+    np.testing.assert_allclose(twin.xy[:, :4], plain.xy[:, :4], atol=1e-6)
+    assert np.all(np.isfinite(twin.lyap_true))
+
+
 def test_body_fields_on_warp_run_as_on_mujoco_c(insect_runs):
     """A batch with body fields per instance (a dof field, a geometry field that recompiles the
     MJCF, the sensor's scale): each instance's first chaos step as MuJoCo C's with the same fields,

@@ -174,17 +174,17 @@ def rollout_one(body, setup, tangent, mx, params, varied=None, changed=(), impl=
     The exponent is the jvp's (tangent.benettin), or on warp, which has no derivatives, the twin
     trajectory's (tangent.twin) of the same chaos map."""
     leaves, norm = varied if varied is not None else ((), None)
-    mx = with_leaves(mx, changed, leaves)
-    phys = MjxPhysics(mx, body, norm, impl)
+    base, mx = mx, with_leaves(mx, changed, leaves)
     d0 = initial_data(mx, impl, body.mj_model)
     u0 = jnp.asarray(params.u0, jnp.float32)
     s0 = no_reading(jnp, u0.shape).astype(jnp.float32)
     no_flag = jnp.array(False)
     older = any(reading == "older" for _, _, reading in variants(setup))
 
-    def step(carry):
+    def step(carry, model=mx):
         d, u, s_prev, bad = carry
-        d, u_next, rec = chaos_step(phys, body, setup, params, d, u, s_prev if older else None)
+        d, u_next, rec = chaos_step(MjxPhysics(model, body, norm, impl), body, setup, params, d, u,
+                                    s_prev if older else None)
         return (d, u_next, rec.s if older else s_prev, bad | rec.unstable), (rec.xy, rec.u_out, rec.contact, rec.yaw)
 
     if not tangent:
@@ -192,18 +192,26 @@ def rollout_one(body, setup, tangent, mx, params, varied=None, changed=(), impl=
                                                                  length=setup.n_steps)
         return Trace(xy=xy, u_out=u_out, contact=contact, diverged=bad, lyap_true=jnp.float32(jnp.nan), yaw=yaw)
 
-    def chaos_map(aux, z):   # the state z = (qpos, qvel, act, u[, s_prev]); the rest of Data rides in aux
-        d_prev, s_same, bad = aux
+    # The state z = (qpos, qvel, act, u[, s_prev]); the rest of Data rides in aux. On warp so do
+    # the instance's varied model leaves: the twin steps both trajectories as one call of twice
+    # the worlds, and MuJoCo Warp gives a world its batched model fields by the world's index, so
+    # each trajectory carries its instance's own (closed over, they would not be paired).
+    own = leaves if impl.name == "warp" else ()
+
+    def chaos_map(aux, z):
+        d_prev, s_same, bad, own = aux
         qpos, qvel, act, u = z[:4]
         s_prev = z[4] if older else s_same
-        (d1, u1, s1, bad1), record = step((d_prev.replace(qpos=qpos, qvel=qvel, act=act), u, s_prev, bad))
-        return (d1.qpos, d1.qvel, d1.act, u1) + ((s1,) if older else ()), ((d1, s1, bad1), record)
+        (d1, u1, s1, bad1), record = step((d_prev.replace(qpos=qpos, qvel=qvel, act=act), u, s_prev, bad),
+                                          with_leaves(base, changed, own) if own else mx)
+        return (d1.qpos, d1.qvel, d1.act, u1) + ((s1,) if older else ()), ((d1, s1, bad1, own), record)
 
     z0 = (d0.qpos, d0.qvel, d0.act, u0) + ((s0,) if older else ())
     exponent = twin if impl.name == "warp" else benettin
-    kw = {"shared": lambda aux: (warp_call_wide(aux[0]), False, False)} if impl.name == "warp" else {}
-    lam, (_, _, bad), (xy, u_out, contact, yaw) = exponent(chaos_map, (d0, s0, no_flag), z0, setup.n_steps,
-                                                           TANGENT_SKIP, **kw)
+    kw = {"shared": lambda aux: (warp_call_wide(aux[0]), False, False, [False] * len(aux[3]))} if impl.name == "warp" \
+        else {}
+    lam, (_, _, bad, _), (xy, u_out, contact, yaw) = exponent(chaos_map, (d0, s0, no_flag, own), z0, setup.n_steps,
+                                                              TANGENT_SKIP, **kw)
     return Trace(xy=xy, u_out=u_out, contact=contact, diverged=bad, lyap_true=jnp.where(bad, jnp.nan, lam), yaw=yaw)
 
 
