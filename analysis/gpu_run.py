@@ -205,6 +205,16 @@ def main():
         with open(f"{out}/rows.json", "w") as f:
             json.dump({"rows": rows, "notes": notes}, f, indent=1, default=float)
 
+    def cmsweep_child(label, cmd, env=None, margin=10, tails=(3000, 1500)):
+        """`python -m cmsweep CMD` in its own process from the repository root, within the call's
+        time left less `margin` seconds; prints its return code, seconds and output's tails."""
+        t = time.time()
+        p = subprocess.run([sys.executable, "-m", "cmsweep", *cmd], env=env or os.environ, cwd=ROOT,
+                           capture_output=True, text=True, timeout=max(left() - margin, 1))
+        seconds = time.time() - t
+        print(f"{label} rc {p.returncode} {seconds:.0f} s\n{p.stdout[-tails[0]:]}{p.stderr[-tails[1]:]}", flush=True)
+        return p, seconds
+
     # --- The items (module docstring), in the order of the item() calls at the end ---
 
     def grid():
@@ -300,12 +310,8 @@ def main():
             for what, cmd in (("bench", ["bench", *bench_args, "--out", f"{out}/multigpu_bench_{tag}"]),
                               ("grid", ["grid", "--spec", "sweeps/fig7_full.toml", *grid_args, "--backend", "mjx",
                                         "--quiet", "--out", f"{base}/{tag}"])):
-                t = time.time()
-                r = subprocess.run([sys.executable, "-m", "cmsweep", *cmd], env=env, capture_output=True, text=True,
-                                   timeout=max(left() - 10, 1))
-                res[f"{what}_{tag}"] = {"rc": r.returncode, "s": time.time() - t}
-                print(f"MULTIGPU {what} {tag} rc {r.returncode} {time.time() - t:.0f} s\n{r.stdout[-3000:]}{r.stderr[-1500:]}",
-                      flush=True)
+                r, seconds = cmsweep_child(f"MULTIGPU {what} {tag}", cmd, env)
+                res[f"{what}_{tag}"] = {"rc": r.returncode, "s": seconds}
             with open(f"{base}/{tag}/run.json") as f:
                 res[f"grid_{tag}"]["summary"] = json.load(f)["summary"]
         res["grid_compare"] = compare_grids(f"{base}/all", f"{base}/one")
@@ -343,14 +349,11 @@ def main():
         skip = "reference,mujoco-open,elements,lyap,analyse,insect" + ("" if with_tangent else ",tangent")
         for tag, sizes, more in ((f"{big}", f"{search},{big}", ""), (f"{search}", f"{search}", ",tangent")):
             fast = f"{out}/fastest_{tag}.json"
-            cmd = [sys.executable, "-m", "cmsweep", "bench", "--steps", str(steps), "--sizes", sizes,
-                   "--skip", skip + more, "--out", f"{out}/mjwarp_bench_{tag}"]
-            t = time.time()
-            p = subprocess.run(cmd, env=os.environ | {"CMSWEEP_FASTEST": fast}, cwd=ROOT, capture_output=True, text=True,
-                               timeout=max(left() - 10, 1))
-            res[tag] = {"rc": p.returncode, "s": time.time() - t, "cmd": " ".join(cmd[1:])}
-            print(f"MJWARP bench {tag} rc {p.returncode} {time.time() - t:.0f} s\n{p.stdout[-5000:]}{p.stderr[-3000:]}",
-                  flush=True)
+            cmd = ["bench", "--steps", str(steps), "--sizes", sizes, "--skip", skip + more,
+                   "--out", f"{out}/mjwarp_bench_{tag}"]
+            p, seconds = cmsweep_child(f"MJWARP bench {tag}", cmd, os.environ | {"CMSWEEP_FASTEST": fast},
+                                       tails=(5000, 3000))
+            res[tag] = {"rc": p.returncode, "s": seconds, "cmd": " ".join(["-m", "cmsweep", *cmd])}
             if os.path.exists(fast):
                 with open(fast) as f:
                     res[tag]["fastest"] = json.load(f)
@@ -367,13 +370,10 @@ def main():
         os.makedirs(base)
         grid_args = ["--a", "1.5,1.6", "--eps", "0.1", "--ics", "2", "--steps", "60"] if small else []
         for backend in ("warp", "mjx"):
-            cmd = [sys.executable, "-m", "cmsweep", "grid", "--spec", "sweeps/fig7_full.toml", *grid_args, "--backend",
-                   backend, "--no-explore", "--quiet", "--out", f"{base}/{backend}"]
-            t = time.time()
-            p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=max(left() - 10, 1))
-            res[backend] = {"rc": p.returncode, "s": time.time() - t}
-            print(f"GRIDWARP {backend} rc {p.returncode} {time.time() - t:.0f} s\n{p.stdout[-2000:]}{p.stderr[-2000:]}",
-                  flush=True)
+            cmd = ["grid", "--spec", "sweeps/fig7_full.toml", *grid_args, "--backend", backend, "--no-explore", "--quiet",
+                   "--out", f"{base}/{backend}"]
+            p, seconds = cmsweep_child(f"GRIDWARP {backend}", cmd, tails=(2000, 2000))
+            res[backend] = {"rc": p.returncode, "s": seconds}
             if os.path.exists(f"{base}/{backend}/run.json"):
                 with open(f"{base}/{backend}/run.json") as f:
                     res[backend]["summary"] = json.load(f)["summary"]
