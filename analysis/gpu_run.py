@@ -15,6 +15,9 @@ Items:
   grid       the full-resolution Fig. 7 grid (sweeps/fig7_full.toml, one chunk of 26,010) with the
              compile / simulate / analyse split; cells CSV, fig7 PNG and instances parquet to DIR
   lyap       the batched Lyapunov estimator, series/s at 8192, 32768, 65536 series
+  analysescale  why analyse's host share does not shrink with the cores (analysis.analyse_scale at
+             26,010 runs, in a child process): the host's columns on 1-16 threads and on 16 worker
+             processes, and one analyse's timeline of host chunks and device waits; DIR/analyse_scale.json
   analyse    bench's analyse rows at 2,816 and 26,010 runs: the whole analysis, the device's
              measures alone and the host's columns alone (reports.bench_analyse)
   mujoco     the CPU baseline (batched MuJoCo C on all cores), muscle joint
@@ -116,7 +119,7 @@ from cmsweep.reports.bench import bench_analyse_rows, bench_lyap, bench_numpy, b
 
 ITEMS = ("grid", "lyap", "analyse", "mujoco", "tangent", "insect", "rollout", "bigbatch", "breakdown", "reproduce", "elements", "cost",
          "tuning", "multiproc", "multigpu", "profile", "mjwarp", "gridwarp", "searchgen",
-         "searchwarp", "insectsearch", "search", "warpcause", "callsize")
+         "searchwarp", "insectsearch", "search", "warpcause", "callsize", "analysescale")
 PROFILE_STEPS = 12     # chaos steps of the profiled chunk (cost is linear in them; > TANGENT_SKIP)
 SEARCH_BATCH = 2816    # a muscle-joint search generation: 32 candidates x 8 ICs x 11 runs
 SEARCH_POPULATION = 256   # searchgen's generation: the GPU search's population
@@ -380,6 +383,13 @@ def main():
         res["compare"] = compare_grids(f"{base}/warp", f"{base}/mjx")
         print("GRIDWARP", json.dumps(res, default=float), flush=True)
 
+    def analysescale():
+        """analysis.analyse_scale in its own process (its thread pools and worker processes)."""
+        cmd = [sys.executable, "-m", "analysis.analyse_scale", "--out", f"{out}/analyse_scale.json"]
+        cmd += ["--runs", "512", "--threads", "1,2", "--processes", "2"] if small else []
+        p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=max(left() - 5, 1))
+        print(f"ANALYSESCALE rc {p.returncode}\n{p.stdout[-3000:]}{p.stderr[-1500:]}", flush=True)
+
     def callsize():
         batches, n_steps, together = ((8, 16), 2, 3) if small else ((2048, 10240), 20, 3)
         res = notes["callsize"] = {"chaos_steps": n_steps}
@@ -420,6 +430,7 @@ def main():
     item("insectsearch", 300, lambda: gpu_search("insectsearch"))
     item("grid", 120, grid)
     item("lyap", 30, lambda: bench_lyap([64] if small else [8192, 32768, 65536]))
+    item("analysescale", 60, analysescale)
     item("analyse", 40, lambda: bench_analyse_rows([32] if small else [SEARCH_BATCH, 26010]))
     item("mujoco", 40, lambda: bench_numpy("mujoco", 16 if small else 4096, steps))
     item("tangent", 60, lambda: bench_rollout([big], steps, tangent=True))
