@@ -1,11 +1,13 @@
 """Why analyse's host share does not shrink with the cores: bench's synthetic batch
 (reports.bench_analyse) through measures.table, timed three ways.
 
-    python -m analysis.analyse_scale [--runs 26010] [--threads 1,2,4,8,16] [--processes 16] [--out F.json]
+    python -m analysis.analyse_scale [--runs 26010] [--threads 1,2,4,8,16] [--chunks 128,512,1024]
+        [--processes 16] [--out F.json]
 
 1. The host's columns alone (measures.table.host_columns, the device's rhythm already computed)
    on 1, 2, 4, ... threads (CMSWEEP_ANALYSE_THREADS): if the time stops falling well before the
-   cores run out, the chunks' Python holds the GIL (or the memory bus is full).
+   cores run out, the chunks' Python holds the GIL (or the memory bus is full); then on all the
+   cores with other chunk sizes (batch.CHUNK): fewer, larger chunks hold the GIL less often.
 2. The same chunks on a pool of worker processes (forkserver: this process runs JAX's threads),
    each chunk's arrays pickled to a worker: no GIL is shared; if this scales where threads do not,
    the GIL is the bound.
@@ -153,6 +155,8 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=int, default=26010)
     p.add_argument("--threads", default="1,2,4,8,16", help="comma list of thread counts for the host's columns")
+    p.add_argument("--chunks", default="128,512,1024",
+                   help="other chunk sizes (runs) for the host's columns on all the cores")
     p.add_argument("--processes", type=int, default=16, help="worker processes (0: skip)")
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--out", help="write the JSON here too")
@@ -170,6 +174,15 @@ def main():
         if n <= cores:
             result["host_threads_s"][n] = host_columns_on_threads(trace, window_rhythm, late_rhythm, n, args.repeats)
             print("threads", n, result["host_threads_s"][n], flush=True)
+    chunk = batch.CHUNK
+    result["host_all_cores_by_chunk_s"] = {chunk: result["host_threads_s"].get(cores) or host_columns_on_threads(
+        trace, window_rhythm, late_rhythm, cores, args.repeats)}
+    for size in (int(x) for x in args.chunks.split(",") if x):
+        batch.CHUNK = size
+        result["host_all_cores_by_chunk_s"][size] = host_columns_on_threads(trace, window_rhythm, late_rhythm, cores,
+                                                                           args.repeats)
+        print("chunk", size, result["host_all_cores_by_chunk_s"][size], flush=True)
+    batch.CHUNK = chunk
     if args.processes:
         n = min(args.processes, cores)
         seconds, same = host_columns_on_processes(trace, window_rhythm, late_rhythm, n, args.repeats)
