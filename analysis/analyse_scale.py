@@ -8,10 +8,10 @@
    on 1, 2, 4, ... threads (CMSWEEP_ANALYSE_THREADS): if the time stops falling well before the
    cores run out, the chunks' Python holds the GIL (or the memory bus is full); then on all the
    cores with other chunk sizes (batch.CHUNK): fewer, larger chunks hold the GIL less often.
-2. The same chunks on a pool of worker processes (forkserver: this process runs JAX's threads),
-   each chunk's arrays pickled to a worker: no GIL is shared; if this scales where threads do not,
-   the GIL is the bound.
-3. One whole measures.table.analyse with a timeline: when each host chunk asked for its rows of
+2. The same on measures.batch's worker processes (CMSWEEP_ANALYSE_WORKERS=processes: the batch
+   through shared memory, no GIL shared): if this scales where threads do not, the GIL is the
+   bound.
+3. One whole measures.table.analyse (its default workers) with a timeline: when each host chunk asked for its rows of
    the device's rhythm, when they came, when it finished, and when the Lyapunov estimates were
    waited for: whether the host's chunks overlap the device at all.
 
@@ -20,9 +20,7 @@ object and writes it to --out.
 """
 
 import argparse
-import concurrent.futures
 import json
-import multiprocessing
 import os
 import threading
 import time
@@ -45,45 +43,37 @@ def _best(fn, repeats):
 
 
 def host_columns_on_threads(trace, window_rhythm, late_rhythm, n, repeats):
-    os.environ["CMSWEEP_ANALYSE_THREADS"] = str(n)
+    os.environ |= {"CMSWEEP_ANALYSE_WORKERS": "threads", "CMSWEEP_ANALYSE_THREADS": str(n)}
     bad = np.zeros(len(trace.xy), bool)
     W, L = batch.ready(window_rhythm), batch.ready(late_rhythm)
     try:
         return _best(lambda: table.host_columns(trace.xy, trace.u_out, bad, TC, W, L), repeats)
     finally:
-        os.environ.pop("CMSWEEP_ANALYSE_THREADS", None)
-
-
-def _chunk(xy, u_out, bad, window_rhythm, late_rhythm):
-    return table._host_columns(xy, u_out, bad, TC, window_rhythm, late_rhythm)
+        for k in ("CMSWEEP_ANALYSE_WORKERS", "CMSWEEP_ANALYSE_THREADS"):
+            os.environ.pop(k, None)
 
 
 def host_columns_on_processes(trace, window_rhythm, late_rhythm, n, repeats):
-    """The host's columns, chunk by chunk (batch.CHUNK runs) on n worker processes; returns
-    (best seconds, whether the columns equal host_columns' to the bit)."""
-    B, size = len(trace.xy), batch.CHUNK
-    bad = np.zeros(B, bool)
-
-    def run(pool):
-        futures = [pool.submit(_chunk, trace.xy[s:s + size], trace.u_out[s:s + size], bad[s:s + size],
-                               tuple(a[s:s + size] for a in window_rhythm[1:]),
-                               tuple(a[s:s + size] for a in late_rhythm))
-                   for s in range(0, B, size)]
-        parts = [f.result() for f in futures]
-        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-
-    ctx = multiprocessing.get_context("forkserver")
-    with concurrent.futures.ProcessPoolExecutor(n, mp_context=ctx) as pool:
-        list(pool.map(abs, range(4 * n)))                 # start the workers (their imports)
-        got = run(pool)                                   # and their first chunks
-        seconds = _best(lambda: run(pool), repeats)
-    want = table.host_columns(trace.xy, trace.u_out, bad, TC, batch.ready(window_rhythm), batch.ready(late_rhythm))
+    """The host's columns on n worker processes (measures.batch's, CMSWEEP_ANALYSE_WORKERS=processes);
+    returns (best seconds, whether the columns equal the threads' to the bit)."""
+    bad = np.zeros(len(trace.xy), bool)
+    W, L = batch.ready(window_rhythm), batch.ready(late_rhythm)
+    os.environ["CMSWEEP_ANALYSE_WORKERS"] = "threads"
+    want = table.host_columns(trace.xy, trace.u_out, bad, TC, W, L)
+    os.environ |= {"CMSWEEP_ANALYSE_WORKERS": "processes", "CMSWEEP_ANALYSE_THREADS": str(n)}
+    try:
+        got = table.host_columns(trace.xy, trace.u_out, bad, TC, W, L)
+        seconds = _best(lambda: table.host_columns(trace.xy, trace.u_out, bad, TC, W, L), repeats)
+    finally:
+        for k in ("CMSWEEP_ANALYSE_WORKERS", "CMSWEEP_ANALYSE_THREADS"):
+            os.environ.pop(k, None)
     same = all(np.array_equal(got[k], want[k], equal_nan=want[k].dtype.kind == "f") for k in want)
     return seconds, same
 
 
 def analyse_timeline(trace):
-    """One measures.table.analyse with its waiters and host chunks timed (seconds from the call)."""
+    """One measures.table.analyse with its waiters timed (seconds from the call), and its host
+    chunks where they run on threads (a worker process cannot report to this one's clock)."""
     events, lock = [], threading.Lock()
     t0 = time.perf_counter()
 
@@ -117,7 +107,9 @@ def analyse_timeline(trace):
         note("chunk end", runs=len(args[0]))
         return out
 
-    table.device_start, table._host_columns = timed_device_start, timed_host_chunk
+    table.device_start = timed_device_start
+    if batch.workers() == "threads":
+        table._host_columns = timed_host_chunk
     try:
         t0 = time.perf_counter()
         table.analyse(trace, TC)
@@ -169,7 +161,10 @@ def main():
     result = {"runs": args.runs, "cores": cores, "chunk": batch.CHUNK,
               "analyse_whole_s": _best(lambda: table.analyse(trace, TC), args.repeats),
               "device_s": _best(lambda: [f() for f in table.device_start(trace.xy) if f is not None], args.repeats),
-              "host_threads_s": {}}
+              "workers": batch.workers(), "host_threads_s": {}}
+    os.environ["CMSWEEP_ANALYSE_WORKERS"] = "threads"
+    result["analyse_whole_on_threads_s"] = _best(lambda: table.analyse(trace, TC), args.repeats)
+    os.environ.pop("CMSWEEP_ANALYSE_WORKERS")
     for n in (int(x) for x in args.threads.split(",")):
         if n <= cores:
             result["host_threads_s"][n] = host_columns_on_threads(trace, window_rhythm, late_rhythm, n, args.repeats)
@@ -189,7 +184,7 @@ def main():
         result["host_processes"] = {"processes": n, "seconds": seconds, "same_bits": same}
         print("processes", n, seconds, same, flush=True)
     whole, events = analyse_timeline(trace)
-    result["timeline"] = summarise_timeline(whole, events)
+    result["timeline"] = summarise_timeline(whole, events) | {"workers": batch.workers()}
     result["timeline_events"] = events
     text = json.dumps(result, default=float)
     print(json.dumps({k: v for k, v in result.items() if k != "timeline_events"}, default=float))

@@ -3,6 +3,7 @@ the chunk size or the number of threads; one run through judge / patterns is the
 with a batch of one."""
 
 import numpy as np
+import pytest
 
 from cmsweep.measures import batch, clusters, order, table
 from cmsweep.reports.bench_analyse import synthetic_batch
@@ -33,6 +34,25 @@ def test_columns_do_not_depend_on_chunks_or_threads(monkeypatch):
     monkeypatch.setenv("CMSWEEP_ANALYSE_THREADS", "2")
     monkeypatch.setattr(batch, "CHUNK", 7)
     _equal(_host(trace), want)
+
+
+def test_worker_processes_give_the_threads_columns(monkeypatch):
+    """The host's columns on two worker processes (the batch through shared memory, each chunk's
+    rhythm by pickle) are the threads' to the bit, and the shared-memory folder is removed."""
+    import glob
+    trace = synthetic_batch(60, seed=6)
+    monkeypatch.setenv("CMSWEEP_ANALYSE_THREADS", "2")
+    monkeypatch.setattr(batch, "CHUNK", 16)
+    monkeypatch.setenv("CMSWEEP_ANALYSE_WORKERS", "threads")
+    want = _host(trace)
+    before = set(glob.glob("/dev/shm/cmsweep-runs-*"))
+    monkeypatch.setenv("CMSWEEP_ANALYSE_WORKERS", "processes")
+    assert batch.workers() == "processes"
+    _equal(_host(trace), want)
+    assert batch._PROCESSES is not None and set(glob.glob("/dev/shm/cmsweep-runs-*")) == before
+    monkeypatch.setenv("CMSWEEP_ANALYSE_WORKERS", "fibres")
+    with pytest.raises(ValueError, match="threads or processes"):
+        batch.workers()
 
 
 def test_one_run_is_a_batch_of_one():

@@ -1,14 +1,24 @@
 """Running a per-run NumPy function over a large batch: in chunks, on all cores.
 
 The measures are elementwise over runs, so a batch can be cut into chunks of runs and each chunk
-computed on its own: a chunk's temporaries stay in the cores' caches, and since NumPy releases
-the GIL inside its loops, threads over chunks use every core. Each run's numbers come from the
-same operations whatever the chunk, so the result does not depend on the chunk size or the
-number of threads.
+computed on its own: a chunk's temporaries stay in the cores' caches. Each run's numbers come
+from the same operations whatever the chunk, so the result does not depend on the chunk size, the
+number of workers or their kind.
+
+Two kinds of workers. Threads: NumPy releases the GIL inside its loops, but a chunk of the host's
+columns also runs Python (the patterns' loop over windows, NumPy's per-call overhead) that holds
+it, about a third of a chunk's time on one core of the 2-core CPU, so threads stop gaining at a
+few cores. Worker processes share no GIL: the batch's arrays go to them once through a file in
+shared memory, each chunk's small inputs by pickle. map_runs uses processes where the caller's fn
+allows it (a module-level function) and the machine has PROCESSES_FROM cores or more.
 """
 
+import atexit
 import concurrent.futures
+import multiprocessing
 import os
+import shutil
+import tempfile
 import threading
 
 import numpy as np
@@ -20,8 +30,15 @@ from cmsweep.engine import compile_cache
 # chunk at a time; its arrays must still fit the caches. measures.table.host_columns, one thread of
 # the 2-core CPU, 8,192 runs: 0.25 ms a run at 64, 0.14 at 128, 0.135 at 256, 0.14 at 512.
 CHUNK = 256
+# Cores from which map_runs hands chunks to worker processes rather than threads (where its
+# caller allows). On the 2-core CPU two processes were no faster than two threads (0.87 s against
+# 0.77 s for the host's columns of 8,192 runs, the arrays pickled); with a third of a chunk's time
+# under the GIL, threads gain at most about 3x however many cores there are.
+PROCESSES_FROM = 4
 _POOL = None
-_INSIDE = threading.local()     # set in the pool's threads: a nested map_runs runs in its caller
+_PROCESSES = None
+_PROCESSES_LOCK = threading.Lock()
+_INSIDE = threading.local()     # set in the pool's threads and processes: a nested map_runs runs in its caller
 
 
 def threads():
@@ -31,6 +48,15 @@ def threads():
     return max(1, min(n, int(cap))) if cap else n
 
 
+def workers():
+    """The kind of workers map_runs uses where its caller allows processes: "processes" or
+    "threads". CMSWEEP_ANALYSE_WORKERS sets it; by default processes from PROCESSES_FROM cores."""
+    kind = os.environ.get("CMSWEEP_ANALYSE_WORKERS")
+    if kind not in (None, "", "threads", "processes"):
+        raise ValueError(f"CMSWEEP_ANALYSE_WORKERS must be threads or processes, not {kind!r}")
+    return kind or ("processes" if threads() >= PROCESSES_FROM else "threads")
+
+
 def _pool(n):
     global _POOL
     if _POOL is None or _POOL._max_workers != n:
@@ -38,23 +64,67 @@ def _pool(n):
     return _POOL
 
 
-def map_runs(fn, arrays, chunk=None):
-    """fn(*chunk_arrays) -> a dict or tuple of arrays whose first axis is the chunk's runs, over
-    the leading axis of every array of `arrays` (all of one length B); the chunks' results
-    joined in order, of the same structure."""
+def _in_worker_process():
+    _INSIDE.on = True
+
+
+def _process_pool(n, preload):
+    """A pool of n worker processes, kept for the process's life. Forkserver, not fork: this
+    process runs JAX's threads, which a fork would copy mid-work; the server imports `preload`
+    once and forks each worker from it."""
+    global _PROCESSES
+    with _PROCESSES_LOCK:
+        if _PROCESSES is None or _PROCESSES._max_workers != n:
+            if _PROCESSES is not None:
+                _PROCESSES.shutdown(wait=False)
+            ctx = multiprocessing.get_context("forkserver")
+            ctx.set_forkserver_preload(list(preload))
+            _PROCESSES = concurrent.futures.ProcessPoolExecutor(n, mp_context=ctx, initializer=_in_worker_process)
+            atexit.register(_PROCESSES.shutdown)     # before the interpreter's teardown, which the
+        return _PROCESSES                            # pool's manager thread does not survive quietly
+
+
+def start_workers(preload=("cmsweep.measures.table",)):
+    """Start the worker processes on a thread of their own, so that their start (a second or two:
+    the server's imports, then a fork each) overlaps the caller's own work, such as a simulation
+    before its analysis; nothing where threads are the workers."""
+    def start():
+        pool = _process_pool(threads(), preload)
+        for f in [pool.submit(abs, 0) for _ in range(threads())]:
+            f.result()
+
+    if workers() == "processes" and (_PROCESSES is None or _PROCESSES._max_workers != threads()):
+        threading.Thread(target=start, name="cmsweep-start-workers", daemon=True).start()
+
+
+def _chunk_in_process(fn, paths, lo, hi, extra):
+    arrays = [np.load(p, mmap_mode="r")[lo:hi] for p in paths]
+    return fn(*arrays, *extra)
+
+
+def map_runs(fn, arrays, chunk=None, inputs=None, processes=False):
+    """fn(*chunk_arrays, *inputs(rows)) -> a dict or tuple of arrays whose first axis is the
+    chunk's runs, over the leading axis of every array of `arrays` (all of one length B); the
+    chunks' results joined in order, of the same structure. inputs(rows), rows a slice of the
+    batch: a chunk's further arguments (default none), asked for in the worker thread, or for
+    worker processes in this one before the chunk is handed out. processes: fn is a module-level
+    function, so the chunks may go to worker processes (see workers())."""
     B, chunk = len(arrays[0]), chunk or CHUNK
     spans = range(0, max(B, 1), chunk)
+    inputs = inputs or (lambda rows: ())
 
     def one(s):
         _INSIDE.on = True
         try:
-            return fn(*(a[s:s + chunk] for a in arrays))
+            return fn(*(a[s:s + chunk] for a in arrays), *inputs(slice(s, s + chunk)))
         finally:
             _INSIDE.on = False
 
     n = min(threads(), len(spans))
     if n <= 1 or getattr(_INSIDE, "on", False) or B <= chunk:
-        parts = [fn(*(a[s:s + chunk] for a in arrays)) for s in spans]
+        parts = [fn(*(a[s:s + chunk] for a in arrays), *inputs(slice(s, min(s + chunk, B)))) for s in spans]
+    elif processes and workers() == "processes":
+        parts = _map_on_processes(fn, arrays, spans, chunk, inputs, B)
     else:
         parts = list(_pool(n).map(one, spans))
     if len(parts) == 1:
@@ -62,6 +132,23 @@ def map_runs(fn, arrays, chunk=None):
     if isinstance(parts[0], dict):
         return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     return tuple(np.concatenate(c) for c in zip(*parts))
+
+
+def _map_on_processes(fn, arrays, spans, chunk, inputs, B):
+    """map_runs' chunks on the worker processes: the arrays written once to a folder in shared
+    memory (/dev/shm where there is one), which each worker maps; removed when the chunks are done."""
+    folder = tempfile.mkdtemp(prefix="cmsweep-runs-", dir="/dev/shm" if os.path.isdir("/dev/shm") else None)
+    try:
+        paths = []
+        for i, a in enumerate(arrays):
+            paths.append(os.path.join(folder, f"{i}.npy"))
+            np.save(paths[-1], np.ascontiguousarray(a))
+        pool = _process_pool(threads(), (fn.__module__,))
+        futures = [pool.submit(_chunk_in_process, fn, paths, s, min(s + chunk, B), inputs(slice(s, min(s + chunk, B))))
+                   for s in spans]
+        return [f.result() for f in futures]
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def row_sums(values, n):

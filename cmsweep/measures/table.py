@@ -111,15 +111,13 @@ def device_start(clean):
 
 
 def host_columns(xy, u_out, bad, tc, windows, late):
-    """The host's columns of every run (_host_columns over chunks on the thread pool), given the
-    rhythm waiters of device_start: each chunk waits only for its own runs' rhythm, so the host
-    starts while the device is still on the later runs."""
-    def chunk(runs, x, u, b):
-        rows = slice(runs[0], runs[-1] + 1) if len(runs) else slice(0, 0)
-        window_rhythm = tuple(windows(rows)[1:]) if windows else None
-        return _host_columns(x, u, b, tc, window_rhythm, late(rows))
+    """The host's columns of every run (_host_columns over chunks on the worker threads or
+    processes of batch.map_runs), given the rhythm waiters of device_start: each chunk waits only
+    for its own runs' rhythm, so the host starts while the device is still on the later runs."""
+    def inputs(rows):
+        return tc, (tuple(windows(rows)[1:]) if windows else None), late(rows)
 
-    return map_runs(chunk, [np.arange(len(xy)), xy, u_out, bad])
+    return map_runs(_host_columns, [xy, u_out, bad], inputs=inputs, processes=True)
 
 
 def analyse(trace, tc, body=None):
