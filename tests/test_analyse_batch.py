@@ -48,6 +48,7 @@ def test_worker_processes_give_the_threads_columns(monkeypatch):
     before = set(glob.glob("/dev/shm/cmsweep-runs-*"))
     monkeypatch.setenv("CMSWEEP_ANALYSE_WORKERS", "processes")
     assert batch.workers() == "processes"
+    batch.start_workers()                     # as a sweep does before its chunk simulates
     _equal(_host(trace), want)
     assert batch._PROCESSES is not None and set(glob.glob("/dev/shm/cmsweep-runs-*")) == before
     monkeypatch.setenv("CMSWEEP_ANALYSE_WORKERS", "fibres")
