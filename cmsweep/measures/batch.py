@@ -136,8 +136,11 @@ def map_runs(fn, arrays, chunk=None, inputs=None, processes=False):
 
 def _map_on_processes(fn, arrays, spans, chunk, inputs, B):
     """map_runs' chunks on the worker processes: the arrays written once to a folder in shared
-    memory (/dev/shm where there is one), which each worker maps; removed when the chunks are done."""
-    folder = tempfile.mkdtemp(prefix="cmsweep-runs-", dir="/dev/shm" if os.path.isdir("/dev/shm") else None)
+    memory (/dev/shm where it has room: a container's may hold only 64 MB; else the temporary
+    folder), which each worker maps; removed when the chunks are done."""
+    need = sum(np.asarray(a).nbytes for a in arrays) * 1.1 + 2**20
+    shm = "/dev/shm" if os.path.isdir("/dev/shm") and shutil.disk_usage("/dev/shm").free > need else None
+    folder = tempfile.mkdtemp(prefix="cmsweep-runs-", dir=shm)
     try:
         paths = []
         for i, a in enumerate(arrays):
