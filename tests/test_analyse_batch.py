@@ -50,7 +50,8 @@ def test_worker_processes_give_the_threads_columns(monkeypatch):
     assert batch.workers() == "processes"
     batch.start_workers()                     # as a sweep does before its chunk simulates
     _equal(_host(trace), want)
-    assert batch._PROCESSES is not None and set(glob.glob("/dev/shm/cmsweep-runs-*")) == before
+    from cmsweep import processes
+    assert (2, 0) in processes._KEPT and set(glob.glob("/dev/shm/cmsweep-runs-*")) == before
     monkeypatch.setenv("CMSWEEP_ANALYSE_WORKERS", "fibres")
     with pytest.raises(ValueError, match="threads or processes"):
         batch.workers()

@@ -8,12 +8,12 @@ number of workers or their kind.
 Two kinds of workers. Threads: NumPy releases the GIL inside its loops, but a chunk of the host's
 columns also runs Python (the patterns' loop over windows, NumPy's per-call overhead) that holds
 it, about a third of a chunk's time on one core of the 2-core CPU, so threads stop gaining at a
-few cores. Worker processes share no GIL: the batch's arrays go to them once through a file in
-shared memory, each chunk's small inputs by pickle. map_runs uses processes where the caller's fn
-allows it (a module-level function) and the machine has PROCESSES_FROM cores or more.
+few cores. Worker processes (cmsweep.processes' kept pool) share no GIL: the batch's arrays go
+to them once through a file in shared memory, each chunk's small inputs by pickle. map_runs uses
+processes where the caller's fn allows it (a module-level function) and the machine has
+PROCESSES_FROM cores or more, except in a worker process of a pool itself.
 """
 
-import atexit
 import concurrent.futures
 import multiprocessing
 import os
@@ -23,6 +23,7 @@ import threading
 
 import numpy as np
 
+from cmsweep import processes
 from cmsweep.engine import compile_cache
 
 # Runs per chunk. A chunk of the host's columns costs a few milliseconds of Python that holds the
@@ -36,8 +37,7 @@ CHUNK = 256
 # under the GIL, threads gain at most about 3x however many cores there are.
 PROCESSES_FROM = 4
 _POOL = None
-_PROCESSES = None
-_PROCESSES_LOCK = threading.Lock()
+_STARTED = None                 # the worker processes start_workers started (their number)
 _INSIDE = threading.local()     # set in the pool's threads and processes: a nested map_runs runs in its caller
 
 
@@ -54,6 +54,8 @@ def workers():
     kind = os.environ.get("CMSWEEP_ANALYSE_WORKERS")
     if kind not in (None, "", "threads", "processes"):
         raise ValueError(f"CMSWEEP_ANALYSE_WORKERS must be threads or processes, not {kind!r}")
+    if multiprocessing.parent_process() is not None:     # a worker of a pool already: no pool of its own
+        return "threads"
     return kind or ("processes" if threads() >= PROCESSES_FROM else "threads")
 
 
@@ -64,40 +66,31 @@ def _pool(n):
     return _POOL
 
 
-def _in_worker_process():
-    _INSIDE.on = True
+def _ready_worker():
+    import cmsweep.measures.table  # noqa: F401  (the measures a worker runs: their imports, once)
 
 
-def _process_pool(n, preload):
-    """A pool of n worker processes, kept for the process's life. Forkserver, not fork: this
-    process runs JAX's threads, which a fork would copy mid-work; the server imports `preload`
-    once and forks each worker from it."""
-    global _PROCESSES
-    with _PROCESSES_LOCK:
-        if _PROCESSES is None or _PROCESSES._max_workers != n:
-            if _PROCESSES is not None:
-                _PROCESSES.shutdown(wait=False)
-            ctx = multiprocessing.get_context("forkserver")
-            ctx.set_forkserver_preload(list(preload))
-            _PROCESSES = concurrent.futures.ProcessPoolExecutor(n, mp_context=ctx, initializer=_in_worker_process)
-            atexit.register(_PROCESSES.shutdown)     # before the interpreter's teardown, which the
-        return _PROCESSES                            # pool's manager thread does not survive quietly
+def start_workers():
+    """Start the worker processes (cmsweep.processes' kept pool) on a thread of their own, so that
+    their start (a second or so each: a fresh interpreter importing the measures) overlaps the
+    caller's own work, such as a simulation before its analysis; nothing where threads are the
+    workers or the processes are up."""
+    global _STARTED
+    n = threads()
+    if workers() != "processes" or _STARTED == n:
+        return
+    _STARTED = n
 
-
-def start_workers(preload=("cmsweep.measures.table",)):
-    """Start the worker processes on a thread of their own, so that their start (a second or two:
-    the server's imports, then a fork each) overlaps the caller's own work, such as a simulation
-    before its analysis; nothing where threads are the workers."""
     def start():
-        pool = _process_pool(threads(), preload)
-        for f in [pool.submit(abs, 0) for _ in range(threads())]:
-            f.result()
+        with processes.pool(n, keep=True) as executor:
+            for f in [executor.submit(_ready_worker) for _ in range(n)]:
+                f.result()
 
-    if workers() == "processes" and (_PROCESSES is None or _PROCESSES._max_workers != threads()):
-        threading.Thread(target=start, name="cmsweep-start-workers", daemon=True).start()
+    threading.Thread(target=start, name="cmsweep-start-workers", daemon=True).start()
 
 
 def _chunk_in_process(fn, paths, lo, hi, extra):
+    _INSIDE.on = True              # a map_runs inside fn runs here, not on a pool of its own
     arrays = [np.load(p, mmap_mode="r")[lo:hi] for p in paths]
     return fn(*arrays, *extra)
 
@@ -146,10 +139,10 @@ def _map_on_processes(fn, arrays, spans, chunk, inputs, B):
         for i, a in enumerate(arrays):
             paths.append(os.path.join(folder, f"{i}.npy"))
             np.save(paths[-1], np.ascontiguousarray(a))
-        pool = _process_pool(threads(), (fn.__module__,))
-        futures = [pool.submit(_chunk_in_process, fn, paths, s, min(s + chunk, B), inputs(slice(s, min(s + chunk, B))))
-                   for s in spans]
-        return [f.result() for f in futures]
+        with processes.pool(threads(), keep=True) as pool:
+            futures = [pool.submit(_chunk_in_process, fn, paths, s, min(s + chunk, B), inputs(slice(s, min(s + chunk, B))))
+                       for s in spans]
+            return [f.result() for f in futures]
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
