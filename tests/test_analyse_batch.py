@@ -48,7 +48,7 @@ def test_worker_processes_give_the_threads_columns(monkeypatch):
     before = set(glob.glob("/dev/shm/cmsweep-runs-*"))
     monkeypatch.setenv("CMSWEEP_ANALYSE_WORKERS", "processes")
     assert batch.workers() == "processes"
-    batch.start_workers()                     # as a sweep does before its chunk simulates
+    table.start_host_workers()                # as a sweep does before its chunk simulates
     _equal(_host(trace), want)
     from cmsweep import processes
     assert (2, 0) in processes._KEPT and set(glob.glob("/dev/shm/cmsweep-runs-*")) == before

@@ -15,6 +15,7 @@ PROCESSES_FROM cores or more, except in a worker process of a pool itself.
 """
 
 import concurrent.futures
+import importlib
 import multiprocessing
 import os
 import shutil
@@ -66,15 +67,16 @@ def _pool(n):
     return _POOL
 
 
-def _ready_worker():
-    import cmsweep.measures.table  # noqa: F401  (the measures a worker runs: their imports, once)
+def _ready_worker(module):
+    importlib.import_module(module)      # the measures a worker will run: their imports, once
 
 
-def start_workers():
-    """Start the worker processes (cmsweep.processes' kept pool) on a thread of their own, so that
-    their start (a second or so each: a fresh interpreter importing the measures) overlaps the
-    caller's own work, such as a simulation before its analysis; nothing where threads are the
-    workers or the processes are up."""
+def start_workers(module):
+    """Start the worker processes (cmsweep.processes' kept pool) on a thread of their own, each
+    importing `module` (the caller's, whose functions the chunks will run), so that their start
+    (a second or so each: a fresh interpreter and its imports) overlaps the caller's own work,
+    such as a simulation before its analysis; nothing where threads are the workers or the
+    processes are up."""
     global _STARTED
     n = threads()
     if workers() != "processes" or _STARTED == n:
@@ -83,7 +85,7 @@ def start_workers():
 
     def start():
         with processes.pool(n, keep=True) as executor:
-            for f in [executor.submit(_ready_worker) for _ in range(n)]:
+            for f in [executor.submit(_ready_worker, module) for _ in range(n)]:
                 f.result()
 
     threading.Thread(target=start, name="cmsweep-start-workers", daemon=True).start()

@@ -26,7 +26,7 @@ a body's rows hold.
 
 import numpy as np
 
-from cmsweep.measures import legs, locomotion
+from cmsweep.measures import batch, legs, locomotion
 from cmsweep.measures.batch import map_runs
 from cmsweep.measures.clusters import count_clusters
 from cmsweep.measures.motion import STILL, bend_lever, max_bend
@@ -118,6 +118,12 @@ def host_columns(xy, u_out, bad, tc, windows, late):
         return tc, (tuple(windows(rows)[1:]) if windows else None), late(rows)
 
     return map_runs(_host_columns, [xy, u_out, bad], inputs=inputs, processes=True)
+
+
+def start_host_workers():
+    """Start the worker processes of host_columns ahead of the first analyse (batch.start_workers;
+    nothing where its workers are threads)."""
+    batch.start_workers(__name__)
 
 
 def analyse(trace, tc, body=None):

@@ -40,8 +40,7 @@ import pyarrow as pa
 from cmsweep.engine import JAX_BACKENDS, determinism, resolve_backend, simulate
 from cmsweep.errors import InputError
 from cmsweep.config.spec import Sweep, instance_count
-from cmsweep.measures.batch import start_workers
-from cmsweep.measures.table import analyse
+from cmsweep.measures.table import analyse, start_host_workers
 from cmsweep.model.body import load_body
 from cmsweep.pipeline import traces as trace_files
 from cmsweep.pipeline.cells import cell_table, rank_correlation
@@ -301,7 +300,7 @@ class ChunkJob:
 
     def __call__(self, i):
         body, chunks, params = self._setup()
-        start_workers()          # the analysis's worker processes start while the chunk simulates
+        start_host_workers()     # the analysis's worker processes start while the chunk simulates
         t = time.time()
         trace, compile_s = _simulate_chunk(self.sweep, body, self.config["backend"], params[chunks.span(i)],
                                            chunks.size, self.nthread)
