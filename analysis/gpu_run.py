@@ -65,8 +65,9 @@ Items:
   warpcause  why warp's physics steps cost more in a search's calls than in bench's: the muscle
              joint on warp at a search's call size (2,048 runs, 40 chaos steps), ms a physics step
              for the body as compiled, with per-instance body fields drawn from the search's
-             space, and beside a thread running pure Python at a 5 ms and at WARP_SWITCH_S's
-             thread switch interval (engine.mjx), each after its compile
+             space, beside a thread running pure Python at a 5 ms and at WARP_SWITCH_S's
+             thread switch interval (engine.mjx), and beside a busy process per core at
+             cmsweep.processes.BESIDE_NICE (as a search's judging workers), each after its compile
   callsize  what a search call's size costs on MJX: the muscle joint (Fig. 3's loop, the body as
              compiled: body fields change leaves' values, not a step's work) at 2,048 and 10,240
              runs x 20 chaos steps, ms a physics
@@ -655,6 +656,7 @@ def warp_causes(batch, steps):
     from cmsweep.engine import mjx as engine_mjx
     from cmsweep.model import body_fields
     from cmsweep.model.params import stack
+    from cmsweep.processes import BESIDE_NICE
 
     body, setup, plain, fielded = search_like_batch(batch, steps)
     rollout = engine_mjx.make_rollout(body, setup, impl="warp")
@@ -677,6 +679,20 @@ def warp_causes(batch, steps):
             thread.join()
             engine_mjx.WARP_SWITCH_S = saved
 
+    @contextlib.contextmanager
+    def busy_processes(nice):
+        """A process per core counting in pure Python at `nice`, as a search's host workers
+        (cmsweep.processes) keep the cores busy beside its engine calls."""
+        from cmsweep import processes
+        code = f"import os; os.nice({nice})\nwhile True: pass"
+        procs = [subprocess.Popen([sys.executable, "-c", code]) for _ in range(processes.cores())]
+        try:
+            yield
+        finally:
+            for p in procs:
+                p.kill()
+                p.wait()
+
     out = {"batch": batch, "chaos_steps": steps, "physics_steps": steps * body.substeps}
     runs = {name: (stack(params), body_fields.keys(body, params)) for name, params in (("plain", plain), ("fielded", fielded))}
     for args in runs.values():
@@ -684,7 +700,8 @@ def warp_causes(batch, steps):
     for label, which, beside in (("as compiled", "plain", contextlib.nullcontext()),
                                  ("body fields", "fielded", contextlib.nullcontext()),
                                  ("beside a Python thread, 5 ms switch", "plain", busy_thread(0.005)),
-                                 ("beside a Python thread, WARP_SWITCH_S", "plain", busy_thread(engine_mjx.WARP_SWITCH_S))):
+                                 ("beside a Python thread, WARP_SWITCH_S", "plain", busy_thread(engine_mjx.WARP_SWITCH_S)),
+                                 ("beside busy processes at BESIDE_NICE", "plain", busy_processes(BESIDE_NICE))):
         with beside:
             t = time.perf_counter()
             rollout(*runs[which])
