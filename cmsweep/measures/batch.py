@@ -91,37 +91,37 @@ def start_workers(module):
     threading.Thread(target=start, name="cmsweep-start-workers", daemon=True).start()
 
 
-def _chunk_in_process(fn, paths, lo, hi, extra):
+def _chunk_in_process(fn, paths, rows, extra):
     _INSIDE.on = True              # a map_runs inside fn runs here, not on a pool of its own
-    arrays = [np.load(p, mmap_mode="r")[lo:hi] for p in paths]
+    arrays = [np.load(p, mmap_mode="r")[rows] for p in paths]
     return fn(*arrays, *extra)
 
 
-def map_runs(fn, arrays, chunk=None, inputs=None, processes=False):
+def map_runs(fn, arrays, chunk=None, inputs=None, allow_processes=False):
     """fn(*chunk_arrays, *inputs(rows)) -> a dict or tuple of arrays whose first axis is the
     chunk's runs, over the leading axis of every array of `arrays` (all of one length B); the
     chunks' results joined in order, of the same structure. inputs(rows), rows a slice of the
     batch: a chunk's further arguments (default none), asked for in the worker thread, or for
-    worker processes in this one before the chunk is handed out. processes: fn is a module-level
-    function, so the chunks may go to worker processes (see workers())."""
+    worker processes in this one before the chunk is handed out. allow_processes: fn is a
+    module-level function, so the chunks may go to worker processes (see workers())."""
     B, chunk = len(arrays[0]), chunk or CHUNK
-    spans = range(0, max(B, 1), chunk)
+    chunks = [slice(s, min(s + chunk, B)) for s in range(0, max(B, 1), chunk)]
     inputs = inputs or (lambda rows: ())
 
-    def one(s):
+    def one(rows):
         _INSIDE.on = True
         try:
-            return fn(*(a[s:s + chunk] for a in arrays), *inputs(slice(s, s + chunk)))
+            return fn(*(a[rows] for a in arrays), *inputs(rows))
         finally:
             _INSIDE.on = False
 
-    n = min(threads(), len(spans))
+    n = min(threads(), len(chunks))
     if n <= 1 or getattr(_INSIDE, "on", False) or B <= chunk:
-        parts = [fn(*(a[s:s + chunk] for a in arrays), *inputs(slice(s, min(s + chunk, B)))) for s in spans]
-    elif processes and workers() == "processes":
-        parts = _map_on_processes(fn, arrays, spans, chunk, inputs, B)
+        parts = [fn(*(a[rows] for a in arrays), *inputs(rows)) for rows in chunks]
+    elif allow_processes and workers() == "processes":
+        parts = _map_on_processes(fn, arrays, chunks, inputs)
     else:
-        parts = list(_pool(n).map(one, spans))
+        parts = list(_pool(n).map(one, chunks))
     if len(parts) == 1:
         return parts[0]
     if isinstance(parts[0], dict):
@@ -129,7 +129,7 @@ def map_runs(fn, arrays, chunk=None, inputs=None, processes=False):
     return tuple(np.concatenate(c) for c in zip(*parts))
 
 
-def _map_on_processes(fn, arrays, spans, chunk, inputs, B):
+def _map_on_processes(fn, arrays, chunks, inputs):
     """map_runs' chunks on the worker processes: the arrays written once to a folder in shared
     memory (/dev/shm where it has room: a container's may hold only 64 MB; else the temporary
     folder), which each worker maps; removed when the chunks are done."""
@@ -142,8 +142,7 @@ def _map_on_processes(fn, arrays, spans, chunk, inputs, B):
             paths.append(os.path.join(folder, f"{i}.npy"))
             np.save(paths[-1], np.ascontiguousarray(a))
         with processes.pool(threads(), keep=True) as pool:
-            futures = [pool.submit(_chunk_in_process, fn, paths, s, min(s + chunk, B), inputs(slice(s, min(s + chunk, B))))
-                       for s in spans]
+            futures = [pool.submit(_chunk_in_process, fn, paths, rows, inputs(rows)) for rows in chunks]
             return [f.result() for f in futures]
     finally:
         shutil.rmtree(folder, ignore_errors=True)

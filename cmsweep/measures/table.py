@@ -117,7 +117,7 @@ def host_columns(xy, u_out, bad, tc, windows, late):
     def inputs(rows):
         return tc, (tuple(windows(rows)[1:]) if windows else None), late(rows)
 
-    return map_runs(_host_columns, [xy, u_out, bad], inputs=inputs, processes=True)
+    return map_runs(_host_columns, [xy, u_out, bad], inputs=inputs, allow_processes=True)
 
 
 def start_host_workers():
