@@ -60,7 +60,9 @@ Items:
              simulate (one per body: its loops, batch, padded size, steps, seconds), and the
              host's work left outside the calls (the instance models and the predicates run
              beside them: before the first call, between calls, after the last), with the
-             search's multiplier tie-break (the rest states' Newton in host processes beside the calls)
+             search's multiplier tie-break (the rest states' Newton in host processes beside the calls);
+             then the next generation's calls again, one after another with the search's workers
+             idle ("alone": the calls' own cost, against their cost inside the generation)
   searchwarp the same two generations on warp (MuJoCo Warp's kernels)
   warpcause  why warp's physics steps cost more in a search's calls than in bench's: the muscle
              joint on warp at a search's call size (2,048 runs, 40 chaos steps), ms a physics step
@@ -511,9 +513,10 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     opt = se.make_optimiser(space, population, 0)
     generations = {"first": se.ask_generation(opt, space, population, 0, 0)[1],      # compiles
                    "next": se.ask_generation(opt, space, population, 0, 1)[1]}       # new candidates, same shapes
-    calls, real = [], ev.simulate
+    calls, args_of_calls, real = [], [], ev.simulate
 
     def timed(body, setup, params, backend, **kw):
+        args_of_calls.append((body, setup, params, backend, kw))
         t = time.time()
         trace = real(body, setup, params, backend, **kw)      # NumPy arrays: the device work is done
         calls.append({"model": setup.model, "loops": [list(v) for v in variants(setup)], "steps": setup.n_steps,
@@ -529,6 +532,7 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     try:
         for tag, generation in generations.items():
             calls.clear()
+            args_of_calls.clear()
             started[0] = t = time.time()
             judge(generation)
             total = time.time() - t
@@ -542,6 +546,15 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
                         "calls": list(calls)}
             print("SEARCHGEN", tag, json.dumps({k: v for k, v in res[tag].items() if k != "calls"}, default=str),
                   flush=True)
+        # the last generation's calls again, one after another with nothing else of the search
+        # running (its judging and rest-state workers idle): what the calls cost on their own
+        res["alone"] = []
+        for body, setup, params, backend_, kw in args_of_calls:
+            t = time.time()
+            real(body, setup, params, backend_, **kw)
+            res["alone"].append({"model": setup.model, "batch": len(params), "steps": setup.n_steps,
+                                 "s": time.time() - t})
+            print("SEARCHGEN alone", json.dumps(res["alone"][-1]), flush=True)
     finally:
         ev.simulate = real
     return res
