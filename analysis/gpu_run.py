@@ -61,8 +61,10 @@ Items:
              host's work left outside the calls (the instance models and the predicates run
              beside them: before the first call, between calls, after the last), with the
              search's multiplier tie-break (the rest states' Newton in host processes beside the calls);
-             then the next generation's calls again, one after another with the search's workers
-             idle ("alone": the calls' own cost, against their cost inside the generation)
+             then the last generation's calls again, one after another with the search's workers
+             idle ("alone": the calls' own cost, against their cost inside the generation), and
+             beside a busy process per core for each of the search's two pools ("beside busy
+             processes"); GPU_RUN_SEARCHGEN_FIRST_ONLY=1 skips the next generation
   searchwarp the same two generations on warp (MuJoCo Warp's kernels)
   warpcause  why warp's physics steps cost more in a search's calls than in bench's: the muscle
              joint on warp at a search's call size (2,048 runs, 40 chaos steps), ms a physics step
@@ -99,6 +101,7 @@ analysis/results/bench/h100_fibres_24_48_tuning.* from `--only elements,cost,tun
 """
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import os
@@ -420,7 +423,7 @@ def main():
 
     def searchgen(backend="mjx"):
         notes["searchgen" if backend == "mjx" else f"searchgen_{backend}"] = search_generation_stages(
-            4 if small else SEARCH_POPULATION, 2 if small else 8, steps=200 if small else None, backend=backend)
+            4 if small else SEARCH_POPULATION, 2 if small else 8, left, steps=200 if small else None, backend=backend)
 
     def gpu_search(name):
         notes[name] = resume_gpu_search(GPU_SEARCHES[name], out, left, small)
@@ -497,7 +500,7 @@ def resume_gpu_search(search, out, left, small):
 
 # searchgen: one search generation, stage by stage
 
-def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
+def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx"):
     """searchgen: where one search generation's time goes (module docstring). steps, if given,
     shortens every claim's runs (a CPU check of the script)."""
     import dataclasses
@@ -513,6 +516,8 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
     opt = se.make_optimiser(space, population, 0)
     generations = {"first": se.ask_generation(opt, space, population, 0, 0)[1],      # compiles
                    "next": se.ask_generation(opt, space, population, 0, 1)[1]}       # new candidates, same shapes
+    if os.environ.get("GPU_RUN_SEARCHGEN_FIRST_ONLY"):       # the calls replayed are then the first's, compiled
+        del generations["next"]
     calls, args_of_calls, real = [], [], ev.simulate
 
     def timed(body, setup, params, backend, **kw):
@@ -547,14 +552,21 @@ def search_generation_stages(population, n_seeds, steps=None, backend="mjx"):
             print("SEARCHGEN", tag, json.dumps({k: v for k, v in res[tag].items() if k != "calls"}, default=str),
                   flush=True)
         # the last generation's calls again, one after another with nothing else of the search
-        # running (its judging and rest-state workers idle): what the calls cost on their own
-        res["alone"] = []
-        for body, setup, params, backend_, kw in args_of_calls:
-            t = time.time()
-            real(body, setup, params, backend_, **kw)
-            res["alone"].append({"model": setup.model, "batch": len(params), "steps": setup.n_steps,
-                                 "s": time.time() - t})
-            print("SEARCHGEN alone", json.dumps(res["alone"][-1]), flush=True)
+        # running (its judging and rest-state workers idle): what the calls cost on their own; then
+        # beside processes as busy as the search's two pools (a core each), without their work
+        from cmsweep.processes import BEHIND_NICE, BESIDE_NICE
+        for tag, beside in (("alone", contextlib.nullcontext()),
+                            ("beside busy processes", busy_processes((BESIDE_NICE, BEHIND_NICE)))):
+            res[tag] = []
+            with beside:
+                for body, setup, params, backend_, kw in args_of_calls:
+                    if left() < 60:
+                        break
+                    t = time.time()
+                    real(body, setup, params, backend_, **kw)
+                    res[tag].append({"model": setup.model, "batch": len(params), "steps": setup.n_steps,
+                                     "s": time.time() - t})
+                    print("SEARCHGEN", tag, json.dumps(res[tag][-1]), flush=True)
     finally:
         ev.simulate = real
     return res
@@ -606,6 +618,22 @@ def tune_child(sparse, batch, n_steps, ref_path, label, preset="fig7"):
     row["max_dxy_one_step_vs_default"] = float(np.nanmax(np.abs(xy - np.load(ref_path))))
     row["workload"] += f" [{label}]"
     print("ROW", json.dumps(row, default=float), flush=True)
+
+
+@contextlib.contextmanager
+def busy_processes(nices):
+    """A process per core and per entry of `nices`, each counting in pure Python at its nice
+    value, as a search's host workers (cmsweep.processes: the judging pool at BESIDE_NICE, the
+    rest states' at BEHIND_NICE) keep the cores busy beside its engine calls."""
+    from cmsweep import processes
+    procs = [subprocess.Popen([sys.executable, "-c", f"import os; os.nice({nice})\nwhile True: pass"])
+             for nice in nices for _ in range(processes.cores())]
+    try:
+        yield
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
 
 
 # warpcause and callsize: the muscle joint's Fig. 3 loop at a search call's size (warpcause also with a search's body fields)
@@ -663,7 +691,6 @@ def callsize_child(batches, steps, sync, tag, index, together):
 
 def warp_causes(batch, steps):
     """ms a physics step of the muscle joint on warp in four settings (module docstring)."""
-    import contextlib
     import threading
 
     from cmsweep.engine import mjx as engine_mjx
@@ -692,20 +719,6 @@ def warp_causes(batch, steps):
             thread.join()
             engine_mjx.WARP_SWITCH_S = saved
 
-    @contextlib.contextmanager
-    def busy_processes(nice):
-        """A process per core counting in pure Python at `nice`, as a search's host workers
-        (cmsweep.processes) keep the cores busy beside its engine calls."""
-        from cmsweep import processes
-        code = f"import os; os.nice({nice})\nwhile True: pass"
-        procs = [subprocess.Popen([sys.executable, "-c", code]) for _ in range(processes.cores())]
-        try:
-            yield
-        finally:
-            for p in procs:
-                p.kill()
-                p.wait()
-
     out = {"batch": batch, "chaos_steps": steps, "physics_steps": steps * body.substeps}
     runs = {name: (stack(params), body_fields.keys(body, params)) for name, params in (("plain", plain), ("fielded", fielded))}
     for args in runs.values():
@@ -714,7 +727,7 @@ def warp_causes(batch, steps):
                                  ("body fields", "fielded", contextlib.nullcontext()),
                                  ("beside a Python thread, 5 ms switch", "plain", busy_thread(0.005)),
                                  ("beside a Python thread, WARP_SWITCH_S", "plain", busy_thread(engine_mjx.WARP_SWITCH_S)),
-                                 ("beside busy processes at BESIDE_NICE", "plain", busy_processes(BESIDE_NICE))):
+                                 ("beside busy processes at BESIDE_NICE", "plain", busy_processes((BESIDE_NICE,)))):
         with beside:
             t = time.perf_counter()
             rollout(*runs[which])
