@@ -530,8 +530,16 @@ def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx
         print("SEARCHGEN call", json.dumps(calls[-1]), flush=True)     # as it goes: a cut call keeps these
         return trace
 
+    evaluated = [0.0]                      # when evaluate returned: its claims judged (the rest states may still run)
+    real_evaluate = se.evaluate
+
+    def timed_evaluate(*a, **kw):
+        out = real_evaluate(*a, **kw)
+        evaluated[0] = time.time() - started[0]
+        return out
+
     judge = se.generation_judge(space, claims, list(range(SEARCH_SEED0, SEARCH_SEED0 + n_seeds)), backend)   # as the search judges
-    ev.simulate = timed
+    ev.simulate, se.evaluate = timed, timed_evaluate
     started = [time.time()]
     res = {"population": population, "seeds": n_seeds, "claims": len(claims), "host_cores": os.cpu_count()}
     try:
@@ -546,9 +554,12 @@ def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx
             # the time before the first call (its body's models) and after the last (the last claims' judging)
             before = calls[0]["since_start_s"] - calls[0]["s"] if calls else 0.0
             after = total - calls[-1]["since_start_s"] if calls else 0.0
+            # after the last call: the last claims' judging (until evaluate returns), then the wait
+            # for the rest states' multipliers
             res[tag] = {"total_s": total, "simulate_s": sim, "before_first_call_s": before,
                         "after_last_call_s": after, "between_calls_s": total - sim - before - after,
-                        "calls": list(calls)}
+                        "judged_after_last_call_s": evaluated[0] - calls[-1]["since_start_s"] if calls else 0.0,
+                        "rest_states_after_judged_s": total - evaluated[0], "calls": list(calls)}
             print("SEARCHGEN", tag, json.dumps({k: v for k, v in res[tag].items() if k != "calls"}, default=str),
                   flush=True)
         # the last generation's calls again, one after another with nothing else of the search
@@ -568,7 +579,7 @@ def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx
                                      "s": time.time() - t})
                     print("SEARCHGEN", tag, json.dumps(res[tag][-1]), flush=True)
     finally:
-        ev.simulate = real
+        ev.simulate, se.evaluate = real, real_evaluate
     return res
 
 
