@@ -65,7 +65,8 @@ Items:
              idle ("alone": the calls' own cost, against their cost inside the generation), and
              beside a busy process per core for each of the search's two pools ("beside busy
              processes"); GPU_RUN_SEARCHGEN_FIRST_ONLY=1 skips the next generation
-  searchwarp the same two generations on warp (MuJoCo Warp's kernels)
+  searchwarp the same on warp (MuJoCo Warp's kernels), with the CUDA graphs warp captured in each
+             call (warp_graph_captures) and one more replay with warp's graph caches unbounded
   warpcause  why warp's physics steps cost more in a search's calls than in bench's: the muscle
              joint on warp at a search's call size (2,048 runs, 40 chaos steps), ms a physics step
              for the body as compiled, with per-instance body fields drawn from the search's
@@ -519,14 +520,15 @@ def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx
     if os.environ.get("GPU_RUN_SEARCHGEN_FIRST_ONLY"):       # the calls replayed are then the first's, compiled
         del generations["next"]
     calls, args_of_calls, real = [], [], ev.simulate
+    captures = warp_graph_captures() if backend == "warp" else (lambda: 0)
 
     def timed(body, setup, params, backend, **kw):
         args_of_calls.append((body, setup, params, backend, kw))
-        t = time.time()
+        t, n = time.time(), captures()
         trace = real(body, setup, params, backend, **kw)      # NumPy arrays: the device work is done
         calls.append({"model": setup.model, "loops": [list(v) for v in variants(setup)], "steps": setup.n_steps,
                       "batch": len(params), "pad_to": kw.get("pad_to"), "s": time.time() - t,
-                      "since_start_s": time.time() - started[0]})
+                      "since_start_s": time.time() - started[0], "graph_captures": captures() - n})
         print("SEARCHGEN call", json.dumps(calls[-1]), flush=True)     # as it goes: a cut call keeps these
         return trace
 
@@ -563,20 +565,23 @@ def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx
             print("SEARCHGEN", tag, json.dumps({k: v for k, v in res[tag].items() if k != "calls"}, default=str),
                   flush=True)
         # the last generation's calls again, one after another with nothing else of the search
-        # running (its judging and rest-state workers idle): what the calls cost on their own; then
-        # beside processes as busy as the search's two pools (a core each), without their work
+        # running (its judging and rest-state workers idle): what the calls cost on their own; on
+        # warp then with its graph caches unbounded; then beside processes as busy as the search's
+        # two pools (a core each), without their work
         from cmsweep.processes import BEHIND_NICE, BESIDE_NICE
-        for tag, beside in (("alone", contextlib.nullcontext()),
-                            ("beside busy processes", busy_processes((BESIDE_NICE, BEHIND_NICE)))):
+        settings = [("alone", contextlib.nullcontext())]
+        settings += [("warp graph caches unbounded", warp_graph_caches_unbounded())] if backend == "warp" else []
+        settings += [("beside busy processes", busy_processes((BESIDE_NICE, BEHIND_NICE)))]
+        for tag, beside in settings:
             res[tag] = []
             with beside:
                 for body, setup, params, backend_, kw in args_of_calls:
                     if left() < 60:
                         break
-                    t = time.time()
+                    t, n = time.time(), captures()
                     real(body, setup, params, backend_, **kw)
                     res[tag].append({"model": setup.model, "batch": len(params), "steps": setup.n_steps,
-                                     "s": time.time() - t})
+                                     "s": time.time() - t, "graph_captures": captures() - n})
                     print("SEARCHGEN", tag, json.dumps(res[tag][-1]), flush=True)
     finally:
         ev.simulate, se.evaluate = real, real_evaluate
@@ -629,6 +634,40 @@ def tune_child(sparse, batch, n_steps, ref_path, label, preset="fig7"):
     row["max_dxy_one_step_vs_default"] = float(np.nanmax(np.abs(xy - np.load(ref_path))))
     row["workload"] += f" [{label}]"
     print("ROW", json.dumps(row, default=float), flush=True)
+
+
+def warp_graph_captures():
+    """A function giving the CUDA graphs warp has captured in this process since this call. warp's
+    JAX callables capture a graph of a call's kernels and replay it for the same buffer addresses
+    (GraphMode.WARP, MJX's default on a GPU), keeping the last JAX_CALLABLE_DEFAULT_GRAPH_CACHE_MAX
+    (32) per callable: a call whose physics steps see more address sets than that captures again
+    at every step. Counted by warp.ScopedCapture's entries (none on a CPU, which captures nothing)."""
+    import warp as wp
+    count = [0]
+    plain = getattr(wp.ScopedCapture, "_uncounted", wp.ScopedCapture)
+
+    class Counted(plain):
+        _uncounted = plain
+
+        def __enter__(self):
+            count[0] += 1
+            return super().__enter__()
+    wp.ScopedCapture = Counted
+    return lambda: count[0]
+
+
+@contextlib.contextmanager
+def warp_graph_caches_unbounded():
+    """Every registered warp JAX callable keeps all its captured graphs inside the block."""
+    from warp._src.jax import ffi
+    saved = {key: c.graph_cache_max for key, c in ffi._FFI_CALLABLE_REGISTRY.items()}
+    for c in ffi._FFI_CALLABLE_REGISTRY.values():
+        c.graph_cache_max = None
+    try:
+        yield
+    finally:
+        for key, c in ffi._FFI_CALLABLE_REGISTRY.items():
+            c.graph_cache_max = saved.get(key, ffi.JAX_CALLABLE_DEFAULT_GRAPH_CACHE_MAX)
 
 
 @contextlib.contextmanager
@@ -711,6 +750,7 @@ def warp_causes(batch, steps):
 
     body, setup, plain, fielded = search_like_batch(batch, steps)
     rollout = engine_mjx.make_rollout(body, setup, impl="warp")
+    captures = warp_graph_captures()
 
     @contextlib.contextmanager
     def busy_thread(switch_s):
@@ -740,10 +780,11 @@ def warp_causes(batch, steps):
                                  ("beside a Python thread, WARP_SWITCH_S", "plain", busy_thread(engine_mjx.WARP_SWITCH_S)),
                                  ("beside busy processes at BESIDE_NICE", "plain", busy_processes((BESIDE_NICE,)))):
         with beside:
-            t = time.perf_counter()
+            t, n = time.perf_counter(), captures()
             rollout(*runs[which])
             out[label] = (time.perf_counter() - t) / out["physics_steps"] * 1e3
-        print(f"WARPCAUSE {label}: {out[label]:.3f} ms a physics step", flush=True)
+            out[label + ", graph captures"] = captures() - n
+        print(f"WARPCAUSE {label}: {out[label]:.3f} ms a physics step, {captures() - n} graph captures", flush=True)
     return out
 
 
