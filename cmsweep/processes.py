@@ -34,6 +34,9 @@ def workers_for(n_items, per_worker):
 
 
 def _start_on_host(nice=0):
+    # no device for a worker: MuJoCo Warp, whose models a search on warp builds here, looks for
+    # CUDA devices when it starts, and a context of its own would take the parent's device memory
+    os.environ["CUDA_VISIBLE_DEVICES"] = ""
     import jax
     jax.config.update("jax_platforms", "cpu")
     if nice:

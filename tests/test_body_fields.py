@@ -298,7 +298,7 @@ def test_instance_models_built_in_workers_are_the_models_built_here():
     tasks = []
     mjx_models.build_missing([(body, keys)], lambda fn, t: tasks.extend(t) or processes.map_spread(fn, t, 2),
                              tasks_per_call=2)
-    assert sorted(len(k) for _, k, _ in tasks) == [1, 1]               # two distinct keys, two tasks
+    assert sorted(len(k) for _, k, *_ in tasks) == [1, 1]              # two distinct keys, two tasks
     for k in keys[:2]:
         k = body_fields.physical(k)
         there, (leaves, tree) = instance_models.instance_model(body, k), mjx_models.model_leaves(body, k)

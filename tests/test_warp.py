@@ -177,3 +177,41 @@ def test_a_warp_rollout_runs_with_a_short_thread_switch_interval(monkeypatch):
         engine_mjx.make_rollout(body, Setup(e.model, e.rule, e.sensor, 2), impl=impl)(batch)
     assert seen == pytest.approx([engine_mjx.WARP_SWITCH_S, before])      # Python keeps it in microseconds
     assert sys.getswitchinterval() == before
+
+
+def test_warp_instance_models_built_in_workers_are_the_models_built_here(monkeypatch):
+    """A search on warp builds its candidates' warp leaves in host workers (evaluate's builds),
+    in the parent's graph mode (a static field: GraphMode.WARP on a GPU, forced here), and they
+    equal the leaves built here; leaves of another tree (a worker's own mode) are not kept, and
+    the parent builds those when asked."""
+    import jax
+    from mujoco.mjx.warp.types import GraphMode
+
+    from cmsweep import processes
+    from cmsweep.engine import mjx_models
+    from cmsweep.model import body_fields
+    body = load_body("muscle_joint")
+    keys = [body_fields.check(body, {"damping": d}) for d in (0.21, 0.33)]
+    physical = [body_fields.physical(k) for k in keys]
+    monkeypatch.setattr(mjx_models, "warp_graph_mode", lambda: GraphMode.WARP)
+    for k in [()] + physical:
+        mjx_models._LEAVES.pop((body, k, "warp"), None)
+    here = []
+    real = mjx_models._leaves_of
+    monkeypatch.setattr(mjx_models, "_leaves_of", lambda b, m, k, *a: here.append(k) or real(b, m, k, *a))
+    mjx_models.build_missing([(body, keys)], lambda fn, t: processes.map_spread(fn, t, 2), tasks_per_call=2,
+                             impl="warp")
+    assert here == [()]                       # this process built only the body's own model
+    for k in physical:
+        leaves, tree = mjx_models._LEAVES[body, k, "warp"]
+        want, want_tree = real(body, mjx_models.instance_models.instance_model(body, k), k, "warp",
+                               body.mj_model.signature, GraphMode.WARP)
+        assert tree == want_tree and all(np.array_equal(a, b) for a, b in zip(leaves, want))
+        assert jax.tree_util.tree_unflatten(tree, leaves).opt._impl.graph_mode == GraphMode.WARP
+    changed, _ = mjx_models.variation(body, ("tension",), keys, "warp")
+    assert changed                            # they batch against the body's model built here
+    # a worker's leaves in another mode are another tree: not kept
+    mjx_models._LEAVES.pop((body, physical[0], "warp"))
+    task = (body, [physical[0]], body.mj_model.signature, "warp", GraphMode.JAX)
+    mjx_models.keep_built([task], [mjx_models.build_task(task)])
+    assert (body, physical[0], "warp") not in mjx_models._LEAVES

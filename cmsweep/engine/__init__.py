@@ -33,6 +33,7 @@ class Backend:
     run: Callable
     jax: bool = False                  # the JAX loop of engine.mjx: batched, compiled per shape
     options: tuple = ()
+    impl: str = ""                     # a JAX backend's MJX implementation: "jax" or "warp"
 
 
 def _jax(impl):
@@ -58,8 +59,8 @@ def _reference(body, setup, plist, tangent, keys, options):
 # The backends by name (module docstring). pad_to: pad the batch to this many instances, so that
 # chunks of a sweep share one compiled shape; nthread: MuJoCo C's threads (default all cores);
 # on_substep: called as on_substep(mjData, k) after every physics step of the first instance.
-BACKEND_TABLE = {"mjx": Backend(_jax("jax"), jax=True, options=("pad_to",)),
-                 "warp": Backend(_jax("warp"), jax=True, options=("pad_to",)),
+BACKEND_TABLE = {"mjx": Backend(_jax("jax"), jax=True, options=("pad_to",), impl="jax"),
+                 "warp": Backend(_jax("warp"), jax=True, options=("pad_to",), impl="warp"),
                  "mujoco": Backend(_mujoco, options=("nthread",)),
                  "reference": Backend(_reference, options=("on_substep",))}
 BACKENDS = tuple(BACKEND_TABLE)
@@ -88,7 +89,7 @@ def compiled_batches(body, setup, backend, tangent=False):
     if not BACKEND_TABLE[backend].jax:
         return frozenset()
     from cmsweep.engine.mjx import COMPILED_BATCHES
-    return frozenset(COMPILED_BATCHES.get((body, setup, tangent, "warp" if backend == "warp" else "jax"), ()))
+    return frozenset(COMPILED_BATCHES.get((body, setup, tangent, BACKEND_TABLE[backend].impl), ()))
 
 
 def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, timings=None,

@@ -49,20 +49,29 @@ def _keep(body, key, impl, leaves):
 WARP_SILENT = ("ITERATIONS", "LS_ITERATIONS")
 
 
-def put_model(m, impl="jax"):
+def put_model(m, impl="jax", graph_mode=None):
     """mjx.put_model of MjModel m for MJX implementation `impl`, on warp without WARP_SILENT's
-    warnings. Every mjx.Model of the package comes from here, so the static fields agree."""
-    mx = mjx.put_model(m, impl=impl)
+    warnings and in `graph_mode` (default: mjx's for this process's device, warp_graph_mode).
+    Every mjx.Model of the package comes from here, so the static fields agree."""
     if impl != "warp":
-        return mx
+        return mjx.put_model(m, impl=impl)
+    mx = mjx.put_model(m, impl=impl, graph_mode=warp_graph_mode() if graph_mode is None else graph_mode)
     from mujoco.mjx.third_party.mujoco_warp._src.types import OverflowType
     opt = mx.opt._impl
     silent = sum(int(OverflowType[name]) for name in WARP_SILENT)
     return mx.replace(opt=mx.opt.replace(_impl=opt.replace(warn_overflow=int(opt.warn_overflow) & ~silent)))
 
 
-def _leaves_of(body, m, key, impl, signature):
-    mx = put_model(m, impl)
+def warp_graph_mode():
+    """The CUDA graph mode mjx.put_model gives a warp model on this process's default device (a
+    static field of the model): JAX's on a CPU, warp's own capture on a GPU. Worker processes run
+    on the CPU, so they build their parent's (build_tasks)."""
+    from mujoco.mjx.warp.types import GraphMode
+    return GraphMode.JAX if jax.default_backend() == "cpu" else GraphMode.WARP
+
+
+def _leaves_of(body, m, key, impl, signature, graph_mode=None):
+    mx = put_model(m, impl, graph_mode)
     # the body's signature (the hash of its structure): an MjModel that crossed a process boundary
     # has signature 0 (pickling does not keep it), and whether an instance keeps the structure is
     # checked by the other static fields (variation)
@@ -74,51 +83,73 @@ def _leaves_of(body, m, key, impl, signature):
     return tuple(np.asarray(x) for x in flat), tree
 
 
-def build_missing(requests, map_fn=None, tasks_per_call=1):
+def build_missing(requests, map_fn=None, tasks_per_call=1, impl="jax"):
     """Build the instance models that requests ([(body, keys)], keys as model.body_fields.keys
-    gives them) need on MJX's jax implementation and the caches lack: the MjModel
+    gives them) need on MJX implementation `impl` and the caches lack: the MjModel
     (instance_models) and its mjx.Model leaves, both in the task of map_fn(fn, tasks) that builds
     it (processes.map_spread over worker processes; default here), about tasks_per_call tasks."""
-    tasks = build_tasks(requests, tasks_per_call)
+    tasks = build_tasks(requests, tasks_per_call, impl)
     if tasks:
         keep_built(tasks, (map_fn or (lambda fn, items: [fn(t) for t in items]))(build_task, tasks))
 
 
-def build_tasks(requests, tasks_per_call=1):
+def build_tasks(requests, tasks_per_call=1, impl="jax"):
     """build_missing's tasks, about tasks_per_call of them: each is run by build_task (in any
-    process) and its result handed back to keep_built, so a caller can run them beside other work."""
+    process) and its result handed back to keep_built, so a caller can run them beside other work.
+    A warp model's leaves are built in this process's graph mode (warp_graph_mode): a worker's
+    own, on its CPU, would be another static field."""
     todo = []
     for body, keys in requests:
         own = body_fields.physical(body.chosen)
         todo += [(body, k) for k in dict.fromkeys(map(body_fields.physical, keys))
-                 if k and k != own and (body, k, "jax") not in _LEAVES]
+                 if k and k != own and (body, k, impl) not in _LEAVES]
     todo = list(dict.fromkeys(todo))
     if not todo:
         return []
+    graph_mode = warp_graph_mode() if impl == "warp" else None
     size = -(-len(todo) // max(1, tasks_per_call))
     tasks = []
     for i in range(0, len(todo), size):
         part = todo[i:i + size]
         for body in dict.fromkeys(b for b, _ in part):          # one task per body in each part
-            tasks.append((body, [k for b, k in part if b is body], body.mj_model.signature))
+            tasks.append((body, [k for b, k in part if b is body], body.mj_model.signature, impl, graph_mode))
     return tasks
 
 
 def keep_built(tasks, results):
-    """Cache what build_task returned for each of build_tasks' tasks."""
-    for (body, keys, _), built in zip(tasks, results):
+    """Cache what build_task returned for each of build_tasks' tasks: the MjModels, and the leaves
+    where their tree is this process's own (else model_leaves builds them here when asked)."""
+    for (body, keys, _, impl, _), built in zip(tasks, results):
+        tree = model_leaves(body, (), impl)[1]
         for k, (m, leaves) in zip(keys, built):
             instance_models.keep(body, k, m)
-            _keep(body, k, "jax", leaves)
+            if leaves is not None and _same_tree(leaves[1], tree):
+                _keep(body, k, impl, leaves)
 
 
 def build_task(task):
-    body, keys, signature = task
+    """[(MjModel, mjx.Model leaves and tree)] of a build_tasks task. A warp model whose leaves a
+    host worker cannot build (warp's CPU device missing from its build) comes back with None
+    for them, and keep_built leaves those to model_leaves in the process that runs them."""
+    body, keys, signature, impl, graph_mode = task
     out = []
     for k in keys:
         m = instance_models.instance_model(body, k)
-        out.append((m, _leaves_of(body, m, k, "jax", signature)))
+        try:
+            leaves = _leaves_of(body, m, k, impl, signature, graph_mode)
+        except Exception:  # noqa: BLE001 -- only warp's: the jax implementation builds on any host
+            if impl == "jax":
+                raise
+            leaves = None
+        out.append((m, leaves))
     return out
+
+
+def _same_tree(a, b):
+    try:
+        return a == b
+    except ValueError:                        # static NumPy fields that differ compare ambiguously
+        return False
 
 
 @functools.lru_cache(maxsize=None)
@@ -161,11 +192,7 @@ def variation(body, kinds, keys, impl="jax"):
     per = []
     for k in distinct:
         leaves, t = model_leaves(body, body_fields.physical(k), impl)
-        try:
-            same_tree = t == tree
-        except ValueError:                    # static NumPy fields that differ compare ambiguously
-            same_tree = False
-        if not same_tree:
+        if not _same_tree(t, tree):
             raise InputError(f"body fields {dict(k)} change a static field of the MJX model; sweep them on "
                              f"the mujoco or reference backend")
         per.append(leaves)

@@ -31,7 +31,7 @@ import numpy as np
 
 from cmsweep import processes
 from cmsweep.config.spec import resolve
-from cmsweep.engine import JAX_BACKENDS, compiled_batches, resolve_backend, simulate
+from cmsweep.engine import BACKEND_TABLE, JAX_BACKENDS, compiled_batches, resolve_backend, simulate
 from cmsweep.engine.loop import OLDER_RULES
 from cmsweep.errors import InputError
 from cmsweep.model import body_fields
@@ -159,7 +159,7 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
         run = executor.submit if executor else _now
         # a JAX backend's new instance models and their MJX leaves, built over the host's cores while
         # the device runs the calls before theirs (a call waits only for its own body's)
-        builds = [_submit_builds(run, setup, members, workers) for setup, members in calls] \
+        builds = [_submit_builds(run, setup, members, workers, BACKEND_TABLE[backend].impl) for setup, members in calls] \
             if backend in JAX_BACKENDS else [[] for _ in calls]
         runs, judging, judged = {}, [], set()
         for (setup, members), built in zip(calls, builds):
@@ -190,12 +190,13 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
              for ci, claim in enumerate(claims)} for k in range(len(candidates))]
 
 
-def _submit_builds(run, setup, members, workers):
-    """An engine call's instance-model builds as (tasks, future) pairs (mjx_models.build_tasks)."""
+def _submit_builds(run, setup, members, workers, impl):
+    """An engine call's instance-model builds on MJX implementation `impl` as (tasks, future) pairs
+    (mjx_models.build_tasks)."""
     from cmsweep.engine import mjx_models
     body = load_body(setup.model, setup.tc)
     keys = body_fields.keys(body, [p for _, group in members for *_, plist in group for p in plist])
-    tasks = mjx_models.build_tasks([(body, keys)], tasks_per_call=workers)
+    tasks = mjx_models.build_tasks([(body, keys)], tasks_per_call=workers, impl=impl)
     return [([t], run(_build_all, [t])) for t in tasks]
 
 
