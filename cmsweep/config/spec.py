@@ -162,7 +162,8 @@ class Sweep:
         """The parameter columns of a row (GRID_KEYS, then the body axes), read from the Params
         that runs: a row says what ran."""
         body = {k: params.body[k[len("body."):]] for k in self.body_keys()}
-        return {"a": params.a, "eps1": params.eps1, "eps2": params.eps2, **dataclasses.asdict(params.gains), **body}
+        gains = {g: getattr(params.gains, g) for g in GAIN_NAMES}     # asdict's deep copies cost 60 us a row
+        return {"a": params.a, "eps1": params.eps1, "eps2": params.eps2, **gains, **body}
 
     def instances(self, n_elements, seeds=None):
         """(rows, params): one Params per (cell, initial condition) and its row. Initial condition

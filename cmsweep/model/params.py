@@ -12,6 +12,7 @@ another, not by the batch, so a search generation's claims on one body run as on
 """
 
 import dataclasses
+import functools
 
 import jax
 import numpy as np
@@ -91,9 +92,14 @@ def merged(setups):
     return Setup(model, "", "", n_steps, tc, "", variants=loops), [loops.index(variants(s)[0]) for s in setups]
 
 
+@functools.lru_cache(maxsize=4096)
 def initial_u(seed, n):
-    """Initial element states, uniform in (0, 1) (section 2.2), reproducible from the seed."""
-    return np.random.default_rng(seed).uniform(0.0, 1.0, n)
+    """Initial element states, uniform in (0, 1) (section 2.2), reproducible from the seed.
+    Read-only and cached: a search generation's thousands of runs share a few ICs (one generator
+    each cost 50 us)."""
+    u = np.random.default_rng(seed).uniform(0.0, 1.0, n)
+    u.flags.writeable = False
+    return u
 
 
 def check(setup, a, eps1, eps2):
