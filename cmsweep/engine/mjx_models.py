@@ -132,6 +132,8 @@ def build_task(task):
     host worker cannot build (warp's CPU device missing from its build) comes back with None
     for them, and keep_built leaves those to model_leaves in the process that runs them."""
     body, keys, signature, impl, graph_mode = task
+    if impl == "warp":
+        _without_warp_greeting()
     out = []
     for k in keys:
         m = instance_models.instance_model(body, k)
@@ -143,6 +145,14 @@ def build_task(task):
             leaves = None
         out.append((m, leaves))
     return out
+
+
+def _without_warp_greeting():
+    """warp's start-up greeting (its version, devices and cache, five lines) off in a process
+    where warp has not started: each host worker of a search would print it."""
+    import warp
+    if warp._src.context.runtime is None:
+        warp.config.log_level = warp.LOG_WARNING
 
 
 def _same_tree(a, b):
