@@ -78,7 +78,9 @@ Items:
              runs x 20 chaos steps, ms a physics
              step, in child processes: with XLA's default flags, with the command buffers widened to
              the loops (LOOPS), and three processes at 2,048 started together on the one GPU (can
-             the latency-bound calls of a generation share the card?)
+             the latency-bound calls of a generation share the card?); with the default flags also
+             the askew body (24 fibres) at 20,480 runs, the three 310-step bodies' runs of a
+             generation: a floor for one call of them all on a union body
   search     the muscle joint's GPU search (GPU_SEARCHES: analysis/results/searches/muscle_joint_gpu_h100,
              sweeps/search/muscle_joint.toml at a population of 256 on 8 ICs, on mjx), resumed for
              as many generations as the time left allows (kept in /tmp between calls on a warm
@@ -398,7 +400,11 @@ def main():
         print(f"ANALYSESCALE rc {p.returncode}\n{p.stdout[-3000:]}{p.stderr[-1500:]}", flush=True)
 
     def callsize():
-        batches, n_steps, together = ((8, 16), 2, 3) if small else ((2048, 10240), 20, 3)
+        # the muscle joint at two search-call sizes; the askew body (24 fibres) at the three
+        # 310-step bodies' 20,480 runs of a generation: what one call of them all, on a body of
+        # the union of their fibres (28), would cost at least
+        sizes, n_steps, together = ((8, 16, 24), 2, 3) if small else ((2048, 10240, 20480), 20, 3)
+        batches = [("muscle_joint", sizes[0]), ("muscle_joint", sizes[1]), ("muscle_joint_askew", sizes[2])]
         res = notes["callsize"] = {"chaos_steps": n_steps}
         sync = f"/tmp/gpu_run_callsize_{os.getpid()}"
         os.makedirs(sync)
@@ -418,8 +424,8 @@ def main():
                 print("CALLSIZE", json.dumps(g), flush=True)
             return got
 
-        for tag, flags in (("default", os.environ.get("XLA_FLAGS", "")), ("loops", LOOPS)):
-            res[tag] = children(1, batches, flags, tag)
+        for tag, flags, which in (("default", os.environ.get("XLA_FLAGS", ""), batches), ("loops", LOOPS, batches[:2])):
+            res[tag] = children(1, which, flags, tag)
         res["together"] = children(together, batches[:1], os.environ.get("XLA_FLAGS", ""), "together")
 
     def searchgen(backend="mjx"):
@@ -688,11 +694,11 @@ def busy_processes(nices):
 
 # warpcause and callsize: the muscle joint's Fig. 3 loop at a search call's size (warpcause also with a search's body fields)
 
-def search_like_batch(batch, steps):
+def search_like_batch(batch, steps, model=None):
     """(body, setup, plain params, params with body fields drawn from SEARCH_SPACE's first
-    generation) of Fig. 3's loop at `batch` runs over `steps` chaos steps: as in a search, each
-    drawn candidate runs on SEARCH_ICS initial conditions, so the batch holds batch / SEARCH_ICS
-    instance models (one MuJoCo compile each)."""
+    generation) of Fig. 3's loop at `batch` runs over `steps` chaos steps, on Fig. 3's body or
+    `model` (one of its variants): as in a search, each drawn candidate runs on SEARCH_ICS initial
+    conditions, so the batch holds batch / SEARCH_ICS instance models (one MuJoCo compile each)."""
     from cmsweep.config.presets import PRESETS
     from cmsweep.experiments import search as se
     from cmsweep.experiments.evaluate import split_key
@@ -701,8 +707,8 @@ def search_like_batch(batch, steps):
     from cmsweep.model.params import Setup
 
     e = PRESETS["fig3"]
-    body = load_body(e.model)
-    setup = Setup(e.model, e.rule, e.sensor, steps)
+    body = load_body(model or e.model)
+    setup = Setup(body.name, e.rule, e.sensor, steps)
     plain = [e.params(SEARCH_SEED0 + s % SEARCH_ICS, body.n_elements) for s in range(batch)]
     space = load_space(SEARCH_SPACE)
     n = max(8, -(-batch // SEARCH_ICS))      # candidates drawn (CatCMA needs a few); the first batch / SEARCH_ICS run
@@ -714,14 +720,14 @@ def search_like_batch(batch, steps):
 
 
 def callsize_child(batches, steps, sync, tag, index, together):
-    """One process of the callsize item: for each batch, compile and run the search-like rollout
-    once, then (after all `together` processes of this tag are ready: files in `sync`) time one
-    run; print 'CALL {json}' per batch."""
+    """One process of the callsize item: for each (model, batch) of `batches`, compile and run the
+    search-like rollout once, then (after all `together` processes of this tag are ready: files
+    in `sync`) time one run; print 'CALL {json}' per batch."""
     from cmsweep.engine import mjx as engine_mjx
     from cmsweep.model.params import stack
 
-    for batch in batches:
-        body, setup, plain, _ = search_like_batch(batch, steps)
+    for model, batch in batches:
+        body, setup, plain, _ = search_like_batch(batch, steps, model)
         rollout = engine_mjx.make_rollout(body, setup)
         args = (stack(plain),)
         t = time.perf_counter()
@@ -735,7 +741,8 @@ def callsize_child(batches, steps, sync, tag, index, together):
         rollout(*args)
         s = time.perf_counter() - t
         physics = steps * body.substeps
-        print("CALL " + json.dumps({"tag": tag, "process": index, "of": together, "batch": batch, "first_s": first_s,
+        print("CALL " + json.dumps({"tag": tag, "model": body.name, "process": index, "of": together, "batch": batch,
+                                    "first_s": first_s,
                                     "s": s, "ms_a_physics_step": s / physics * 1e3}), flush=True)
 
 
