@@ -505,141 +505,30 @@ def resume_gpu_search(search, out, left, small):
             "candidates_after": done(work), "log": lines}
 
 
-# searchgen: one search generation, stage by stage
+# searchgen and warpcause: what runs beside a timed call, and the CUDA graphs warp captures
 
-def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx"):
-    """searchgen: where one search generation's time goes (module docstring). steps, if given,
-    shortens every claim's runs (a CPU check of the script)."""
-    import dataclasses
-    from cmsweep.experiments import evaluate as ev
-    from cmsweep.experiments import search as se
-    from cmsweep.experiments.claims import CLAIMS
-    from cmsweep.experiments.space import load_space
-    from cmsweep.model.params import variants
-    space = load_space(SEARCH_SPACE)
-    claims = [c for c in CLAIMS if c.key in space.claims]
-    if steps:
-        claims = [dataclasses.replace(c, steps=steps) for c in claims]
-    opt = se.make_optimiser(space, population, 0)
-    generations = {"first": se.ask_generation(opt, space, population, 0, 0)[1],      # compiles
-                   "next": se.ask_generation(opt, space, population, 0, 1)[1]}       # new candidates, same shapes
-    if os.environ.get("GPU_RUN_SEARCHGEN_FIRST_ONLY"):       # the calls replayed are then the first's, compiled
-        del generations["next"]
-    calls, args_of_calls, real = [], [], ev.simulate
-    captures = warp_graph_captures() if backend == "warp" else (lambda: 0)
+@contextlib.contextmanager
+def busy_thread(switch_s):
+    """A thread of this process counting in pure Python (it holds the GIL but for the forced
+    switches), with a warp rollout's switch interval (engine.mjx.WARP_SWITCH_S) set to switch_s."""
+    import threading
 
-    def timed(body, setup, params, backend, **kw):
-        args_of_calls.append((body, setup, params, backend, kw))
-        t, n = time.time(), captures()
-        trace = real(body, setup, params, backend, **kw)      # NumPy arrays: the device work is done
-        calls.append({"model": setup.model, "loops": [list(v) for v in variants(setup)], "steps": setup.n_steps,
-                      "batch": len(params), "pad_to": kw.get("pad_to"), "s": time.time() - t,
-                      "since_start_s": time.time() - started[0], "graph_captures": captures() - n})
-        print("SEARCHGEN call", json.dumps(calls[-1]), flush=True)     # as it goes: a cut call keeps these
-        return trace
+    from cmsweep.engine import mjx as engine_mjx
+    stop, saved = threading.Event(), engine_mjx.WARP_SWITCH_S
 
-    evaluated = [0.0]                      # when evaluate returned: its claims judged (the rest states may still run)
-    real_evaluate = se.evaluate
-
-    def timed_evaluate(*a, **kw):
-        out = real_evaluate(*a, **kw)
-        evaluated[0] = time.time() - started[0]
-        return out
-
-    judge = se.generation_judge(space, claims, list(range(SEARCH_SEED0, SEARCH_SEED0 + n_seeds)), backend)   # as the search judges
-    ev.simulate, se.evaluate = timed, timed_evaluate
-    started = [time.time()]
-    res = {"population": population, "seeds": n_seeds, "claims": len(claims), "host_cores": os.cpu_count()}
+    def count():
+        n = 0
+        while not stop.is_set():
+            n += 1
+    engine_mjx.WARP_SWITCH_S = switch_s
+    thread = threading.Thread(target=count)
+    thread.start()
     try:
-        for tag, generation in generations.items():
-            calls.clear()
-            args_of_calls.clear()
-            started[0] = t = time.time()
-            judge(generation)
-            total = time.time() - t
-            sim = sum(c["s"] for c in calls)
-            # the host's work (instance models, predicates) runs beside the calls: what is left of it is
-            # the time before the first call (its body's models) and after the last (the last claims' judging)
-            before = calls[0]["since_start_s"] - calls[0]["s"] if calls else 0.0
-            after = total - calls[-1]["since_start_s"] if calls else 0.0
-            # after the last call: the last claims' judging (until evaluate returns), then the wait
-            # for the rest states' multipliers
-            res[tag] = {"total_s": total, "simulate_s": sim, "before_first_call_s": before,
-                        "after_last_call_s": after, "between_calls_s": total - sim - before - after,
-                        "judged_after_last_call_s": evaluated[0] - calls[-1]["since_start_s"] if calls else 0.0,
-                        "rest_states_after_judged_s": total - evaluated[0], "calls": list(calls)}
-            print("SEARCHGEN", tag, json.dumps({k: v for k, v in res[tag].items() if k != "calls"}, default=str),
-                  flush=True)
-        # the last generation's calls again, one after another with nothing else of the search
-        # running (its judging and rest-state workers idle): what the calls cost on their own; on
-        # warp then with its graph caches unbounded; then beside processes as busy as the search's
-        # two pools (a core each), without their work
-        from cmsweep.processes import BEHIND_NICE, BESIDE_NICE
-        settings = [("alone", contextlib.nullcontext())]
-        settings += [("warp graph caches unbounded", warp_graph_caches_unbounded())] if backend == "warp" else []
-        settings += [("beside busy processes", busy_processes((BESIDE_NICE, BEHIND_NICE)))]
-        for tag, beside in settings:
-            res[tag] = []
-            with beside:
-                for body, setup, params, backend_, kw in args_of_calls:
-                    if left() < 60:
-                        break
-                    t, n = time.time(), captures()
-                    real(body, setup, params, backend_, **kw)
-                    res[tag].append({"model": setup.model, "batch": len(params), "steps": setup.n_steps,
-                                     "s": time.time() - t, "graph_captures": captures() - n})
-                    print("SEARCHGEN", tag, json.dumps(res[tag][-1]), flush=True)
+        yield
     finally:
-        ev.simulate, se.evaluate = real, real_evaluate
-    return res
-
-
-# gridwarp, multigpu, tuning: two runs of one sweep compared, and one tuning setting in its own process
-
-def compare_grids(dir_a, dir_b):
-    """How far two runs of one sweep agree: tables equal, and where not, in how many instances and
-    by how much (chaos makes any float32 rounding difference the size of the motion)."""
-    import numpy as np
-    import pandas as pd
-
-    a, b = (pd.read_parquet(f"{d}/instances.parquet") for d in (dir_a, dir_b))
-    ca, cb = (pd.read_parquet(f"{d}/cells.parquet") for d in (dir_a, dir_b))
-    floats = [c for c in a.columns if a[c].dtype.kind == "f"]
-    same = np.all([(a[c] == b[c]) | (a[c].isna() & b[c].isna()) for c in floats], axis=0)
-    return {"instances": len(a), "instances_equal": bool(a.equals(b)), "cells_equal": bool(ca.equals(cb)),
-            "instances_all_floats_equal": int(same.sum()),
-            "order_class_agree": float((a["order_class"] == b["order_class"]).mean()),
-            "ordered_agree": float((a["ordered"] == b["ordered"]).mean()),
-            "max_abs_diff_lyap_max": float(np.nanmax(np.abs(a["lyap_max"] - b["lyap_max"]))),
-            "diverged": [int(a["diverged"].sum()), int(b["diverged"].sum())]}
-
-
-def tune_child(sparse, batch, n_steps, ref_path, label, preset="fig7"):
-    """One TUNING setting in this (child) process: print 'ROW {json}' with the preset's rollout's
-    rate at `batch` over n_steps, and max |x, y| after one chaos step against the default run's
-    (saved at ref_path). One step: over many, chaos grows any rounding difference to the size of
-    the motion (0.3 m by 40 steps on the H100), so only bitwise equality would mean anything."""
-    import mujoco
-    import numpy as np
-
-    from cmsweep.engine import simulate
-    from cmsweep.config.presets import PRESETS
-    from cmsweep.model.body import load_body
-    from cmsweep.model.params import Setup
-    from cmsweep.reports.bench import bench_rollout
-
-    e = PRESETS[preset]
-    body = load_body(e.model)
-    if sparse:       # before anything compiles: the cached Body is this process's own
-        body.mj_model.opt.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
-    row = bench_rollout([batch], n_steps, preset=preset)[0]
-    xy = simulate(body, Setup(body.name, e.rule, e.sensor, 1),
-                  [e.params(s, body.n_elements) for s in range(batch)], "mjx").xy
-    if not os.path.exists(ref_path):
-        np.save(ref_path, xy)
-    row["max_dxy_one_step_vs_default"] = float(np.nanmax(np.abs(xy - np.load(ref_path))))
-    row["workload"] += f" [{label}]"
-    print("ROW", json.dumps(row, default=float), flush=True)
+        stop.set()
+        thread.join()
+        engine_mjx.WARP_SWITCH_S = saved
 
 
 def warp_graph_captures():
@@ -690,6 +579,153 @@ def busy_processes(nices):
         for p in procs:
             p.kill()
             p.wait()
+
+
+# searchgen: one search generation, stage by stage
+
+def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx"):
+    """searchgen: where one search generation's time goes (module docstring). steps, if given,
+    shortens every claim's runs (a CPU check of the script)."""
+    from cmsweep.experiments import evaluate as ev
+    from cmsweep.experiments import search as se
+    from cmsweep.experiments.claims import CLAIMS
+    from cmsweep.experiments.space import load_space
+    from cmsweep.model.params import variants
+    space = load_space(SEARCH_SPACE)
+    claims = [c for c in CLAIMS if c.key in space.claims]
+    if steps:
+        claims = [dataclasses.replace(c, steps=steps) for c in claims]
+    opt = se.make_optimiser(space, population, 0)
+    generations = {"first": se.ask_generation(opt, space, population, 0, 0)[1],      # compiles
+                   "next": se.ask_generation(opt, space, population, 0, 1)[1]}       # new candidates, same shapes
+    if os.environ.get("GPU_RUN_SEARCHGEN_FIRST_ONLY"):       # the calls replayed are then the first's, compiled
+        del generations["next"]
+    calls, args_of_calls, real = [], [], ev.simulate
+    captures = warp_graph_captures() if backend == "warp" else (lambda: 0)
+
+    def timed(body, setup, params, backend, **kw):
+        args_of_calls.append((body, setup, params, backend, kw))
+        trace, record = timed_call(real, captures, (body, setup, params, backend, kw))
+        calls.append(record | {"loops": [list(v) for v in variants(setup)], "pad_to": kw.get("pad_to"),
+                               "since_start_s": time.time() - started[0]})
+        print("SEARCHGEN call", json.dumps(calls[-1]), flush=True)     # as it goes: a cut call keeps these
+        return trace
+
+    evaluated = [0.0]                      # when evaluate returned: its claims judged (the rest states may still run)
+    real_evaluate = se.evaluate
+
+    def timed_evaluate(*a, **kw):
+        out = real_evaluate(*a, **kw)
+        evaluated[0] = time.time() - started[0]
+        return out
+
+    judge = se.generation_judge(space, claims, list(range(SEARCH_SEED0, SEARCH_SEED0 + n_seeds)), backend)   # as the search judges
+    ev.simulate, se.evaluate = timed, timed_evaluate
+    started = [time.time()]
+    res = {"population": population, "seeds": n_seeds, "claims": len(claims), "host_cores": os.cpu_count()}
+    try:
+        for tag, generation in generations.items():
+            calls.clear()
+            args_of_calls.clear()
+            started[0] = t = time.time()
+            judge(generation)
+            total = time.time() - t
+            sim = sum(c["s"] for c in calls)
+            # the host's work (instance models, predicates) runs beside the calls: what is left of it is
+            # the time before the first call (its body's models) and after the last (the last claims' judging)
+            before = calls[0]["since_start_s"] - calls[0]["s"] if calls else 0.0
+            after = total - calls[-1]["since_start_s"] if calls else 0.0
+            # after the last call: the last claims' judging (until evaluate returns), then the wait
+            # for the rest states' multipliers
+            res[tag] = {"total_s": total, "simulate_s": sim, "before_first_call_s": before,
+                        "after_last_call_s": after, "between_calls_s": total - sim - before - after,
+                        "judged_after_last_call_s": evaluated[0] - calls[-1]["since_start_s"] if calls else 0.0,
+                        "rest_states_after_judged_s": total - evaluated[0], "calls": list(calls)}
+            print("SEARCHGEN", tag, json.dumps({k: v for k, v in res[tag].items() if k != "calls"}, default=str),
+                  flush=True)
+        res |= replay_calls(real, captures, args_of_calls, backend, left)
+    finally:
+        ev.simulate, se.evaluate = real, real_evaluate
+    return res
+
+
+def timed_call(simulate, captures, call):
+    """(trace, record) of simulate(*call): its body, batch, chaos steps, seconds and the CUDA graphs
+    warp captured in it (captures: warp_graph_captures' function)."""
+    body, setup, params, backend, kw = call
+    t, n = time.time(), captures()
+    trace = simulate(body, setup, params, backend, **kw)      # NumPy arrays: the device work is done
+    return trace, {"model": setup.model, "batch": len(params), "steps": setup.n_steps, "s": time.time() - t,
+                   "graph_captures": captures() - n}
+
+
+def replay_calls(simulate, captures, calls, backend, left):
+    """A generation's engine calls again, one after another with nothing else of the search
+    running (its judging and rest-state workers idle): what the calls cost on their own; on warp
+    then with its graph caches unbounded; then beside processes as busy as the search's two pools
+    (a core each), without their work. {setting: [record per call]}, cut where under 60 s are left."""
+    from cmsweep.processes import BEHIND_NICE, BESIDE_NICE
+    settings = [("alone", contextlib.nullcontext())]
+    settings += [("warp graph caches unbounded", warp_graph_caches_unbounded())] if backend == "warp" else []
+    settings += [("beside busy processes", busy_processes((BESIDE_NICE, BEHIND_NICE)))]
+    res = {}
+    for tag, beside in settings:
+        res[tag] = []
+        with beside:
+            for call in calls:
+                if left() < 60:
+                    break
+                res[tag].append(timed_call(simulate, captures, call)[1])
+                print("SEARCHGEN", tag, json.dumps(res[tag][-1]), flush=True)
+    return res
+
+
+# gridwarp, multigpu, tuning: two runs of one sweep compared, and one tuning setting in its own process
+
+def compare_grids(dir_a, dir_b):
+    """How far two runs of one sweep agree: tables equal, and where not, in how many instances and
+    by how much (chaos makes any float32 rounding difference the size of the motion)."""
+    import numpy as np
+    import pandas as pd
+
+    a, b = (pd.read_parquet(f"{d}/instances.parquet") for d in (dir_a, dir_b))
+    ca, cb = (pd.read_parquet(f"{d}/cells.parquet") for d in (dir_a, dir_b))
+    floats = [c for c in a.columns if a[c].dtype.kind == "f"]
+    same = np.all([(a[c] == b[c]) | (a[c].isna() & b[c].isna()) for c in floats], axis=0)
+    return {"instances": len(a), "instances_equal": bool(a.equals(b)), "cells_equal": bool(ca.equals(cb)),
+            "instances_all_floats_equal": int(same.sum()),
+            "order_class_agree": float((a["order_class"] == b["order_class"]).mean()),
+            "ordered_agree": float((a["ordered"] == b["ordered"]).mean()),
+            "max_abs_diff_lyap_max": float(np.nanmax(np.abs(a["lyap_max"] - b["lyap_max"]))),
+            "diverged": [int(a["diverged"].sum()), int(b["diverged"].sum())]}
+
+
+def tune_child(sparse, batch, n_steps, ref_path, label, preset="fig7"):
+    """One TUNING setting in this (child) process: print 'ROW {json}' with the preset's rollout's
+    rate at `batch` over n_steps, and max |x, y| after one chaos step against the default run's
+    (saved at ref_path). One step: over many, chaos grows any rounding difference to the size of
+    the motion (0.3 m by 40 steps on the H100), so only bitwise equality would mean anything."""
+    import mujoco
+    import numpy as np
+
+    from cmsweep.engine import simulate
+    from cmsweep.config.presets import PRESETS
+    from cmsweep.model.body import load_body
+    from cmsweep.model.params import Setup
+    from cmsweep.reports.bench import bench_rollout
+
+    e = PRESETS[preset]
+    body = load_body(e.model)
+    if sparse:       # before anything compiles: the cached Body is this process's own
+        body.mj_model.opt.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
+    row = bench_rollout([batch], n_steps, preset=preset)[0]
+    xy = simulate(body, Setup(body.name, e.rule, e.sensor, 1),
+                  [e.params(s, body.n_elements) for s in range(batch)], "mjx").xy
+    if not os.path.exists(ref_path):
+        np.save(ref_path, xy)
+    row["max_dxy_one_step_vs_default"] = float(np.nanmax(np.abs(xy - np.load(ref_path))))
+    row["workload"] += f" [{label}]"
+    print("ROW", json.dumps(row, default=float), flush=True)
 
 
 # warpcause and callsize: the muscle joint's Fig. 3 loop at a search call's size (warpcause also with a search's body fields)
@@ -748,8 +784,6 @@ def callsize_child(batches, steps, sync, tag, index, together):
 
 def warp_causes(batch, steps):
     """ms a physics step of the muscle joint on warp in four settings (module docstring)."""
-    import threading
-
     from cmsweep.engine import mjx as engine_mjx
     from cmsweep.model import body_fields
     from cmsweep.model.params import stack
@@ -758,24 +792,6 @@ def warp_causes(batch, steps):
     body, setup, plain, fielded = search_like_batch(batch, steps)
     rollout = engine_mjx.make_rollout(body, setup, impl="warp")
     captures = warp_graph_captures()
-
-    @contextlib.contextmanager
-    def busy_thread(switch_s):
-        stop, saved = threading.Event(), engine_mjx.WARP_SWITCH_S
-
-        def count():                      # pure Python: holds the GIL but for the forced switches
-            n = 0
-            while not stop.is_set():
-                n += 1
-        engine_mjx.WARP_SWITCH_S = switch_s
-        thread = threading.Thread(target=count)
-        thread.start()
-        try:
-            yield
-        finally:
-            stop.set()
-            thread.join()
-            engine_mjx.WARP_SWITCH_S = saved
 
     out = {"batch": batch, "chaos_steps": steps, "physics_steps": steps * body.substeps}
     runs = {name: (stack(params), body_fields.keys(body, params)) for name, params in (("plain", plain), ("fielded", fielded))}

@@ -157,9 +157,10 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
     with processes.pool(workers, nice=processes.BESIDE_NICE, keep=keep_workers) if workers > 1 \
             else contextlib.nullcontext() as executor:
         run = executor.submit if executor else _now
+        impl = BACKEND_TABLE[backend].impl
         # a JAX backend's new instance models and their MJX leaves, built over the host's cores while
         # the device runs the calls before theirs (a call waits only for its own body's)
-        builds = [_submit_builds(run, setup, members, workers, BACKEND_TABLE[backend].impl) for setup, members in calls] \
+        builds = [_submit_builds(run, setup, members, workers, impl) for setup, members in calls] \
             if backend in JAX_BACKENDS else [[] for _ in calls]
         runs, judging, judged = {}, [], set()
         for (setup, members), built in zip(calls, builds):
