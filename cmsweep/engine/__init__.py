@@ -103,7 +103,7 @@ def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, 
     one backend (BACKEND_TABLE): pad_to (mjx, warp), nthread (mujoco), on_substep (reference);
     each backend ignores the others'.
     timings, if a dict, gets compile_s added (the seconds this call spent compiling)."""
-    from cmsweep.model import body_fields
+    from cmsweep.model import body_fields, union
     from cmsweep.model.body import load_body
     from cmsweep.model.params import READINGS, variants
     body = body or load_body(setup.model, setup.tc)
@@ -115,6 +115,8 @@ def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, 
         if reading not in READINGS:
             raise InputError(f"unknown reading {reading!r}; expected one of {', '.join(READINGS)}")
     backend = resolve_backend(backend, body.name)
+    if setup.members:                            # a union body: each instance its loop's member
+        union.check_members(body, setup)
     if setup.variants:
         if not 0 <= min(p.loop for p in plist) <= max(p.loop for p in plist) < len(setup.variants):
             raise InputError(f"an instance's loop is outside the merged setup's {len(setup.variants)} loops")
@@ -124,6 +126,8 @@ def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, 
         if not BACKEND_TABLE[backend].jax:       # one batch per loop: these backends gain nothing by merging
             return _per_loop(body, setup, plist, backend, single, timings=timings, pad_to=pad_to,
                              on_substep=on_substep, nthread=nthread)
+    if setup.members:
+        plist = union.as_members(body, setup, plist)
     keys = body_fields.keys(body, plist)
     keys = keys if any(keys) else None           # None: every instance is the body as compiled
     chosen = BACKEND_TABLE[backend]
@@ -143,7 +147,8 @@ def _per_loop(body, setup, plist, backend, single, **options):
     for k, (rule, sensor, reading) in enumerate(setup.variants):
         idx = [i for i, p in enumerate(plist) if p.loop == k]
         if idx:
-            one = Setup(setup.model, rule, sensor, setup.n_steps, setup.tc, reading)
+            one = Setup(setup.model, rule, sensor, setup.n_steps, setup.tc, reading,
+                        members=setup.members[k:k + 1])
             parts.append(simulate(body, one, [dataclasses.replace(plist[i], loop=0) for i in idx], backend,
                                   **options))
             order += idx

@@ -13,7 +13,8 @@ One chaos step of the paper's system (section 2, eqs (3)-(10)), whatever runs th
   6. every element updates by the rule, eqs (4)-(6) (`model.chaos`), from this reading, or, with
      Setup.reading = "older", rules A and C from the previous step's (the loop carries it). A
      merged Setup (model.params.merged) computes 5-6 for each of its loops and every instance
-     keeps its own loop's (Params.loop).
+     keeps its own loop's (Params.loop); on a union body a loop updates its member body's
+     elements alone (model.union).
 The trace of step n holds the global variable and the global body's yaw after 4, the u_out of 2
 and the physics substeps spent in contact.
 
@@ -36,7 +37,7 @@ import dataclasses
 
 import numpy as np
 
-from cmsweep.model import goal
+from cmsweep.model import goal, union
 from cmsweep.model.interface import GAIN_NAMES, Gains, element_output, motor_command, sensor_value
 from cmsweep.model.params import variants
 from cmsweep.model.trace import Trace
@@ -88,12 +89,18 @@ def chaos_step(phys, body, setup, params, state, u, s_prev=None):
     loops = variants(setup)
     readings = {kind: read_sensor(phys, body, kind, state, g) for kind in dict.fromkeys(k for _, k, _ in loops)}
     outcomes = []                           # (u_next, s) of each loop; an instance keeps its own
-    for rule, kind, reading in loops:
+    for k, (rule, kind, reading) in enumerate(loops):
         s = readings[kind]
         s_rule = s
         if reading == "older" and rule in OLDER_RULES and s_prev is not None:
             s_rule = phys.xp.where(phys.xp.isnan(s_prev), s, s_prev)
-        outcomes.append((phys.update(rule, u, s_rule, params.a, params.eps1, params.eps2), s))
+        if setup.members:                   # a union body: the loop's member's elements alone
+            at = body.members[setup.members[k]]
+            u_k = phys.update(rule, union.gather(u, at, phys.xp), union.gather(s_rule, at, phys.xp), params.a,
+                              params.eps1, params.eps2)
+            outcomes.append((union.spread(u_k, at, body.n_elements, phys.xp), s))
+        else:
+            outcomes.append((phys.update(rule, u, s_rule, params.a, params.eps1, params.eps2), s))
     u_next, s = outcomes[-1]
     for k in range(len(outcomes) - 2, -1, -1):      # a merged Setup: each instance's Params.loop
         u_next = phys.xp.where(params.loop == k, outcomes[k][0], u_next)

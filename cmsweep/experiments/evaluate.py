@@ -17,9 +17,10 @@ All runs of a generation that share a static setup (body, rule, sensor, steps, a
 where the rule takes it: run_setup) form one group, whichever claims and candidates they belong
 to. On MuJoCo C each group is one call of the engine; on mjx and warp every group of one body, Tc
 and length goes in one call of their merged Setup (engine_calls), so that a muscle-joint
-generation is one call per body, padded (padded_size) to a size the search compiles once (a
-float32 run can depend on its batch's shape: there a candidate's shares are not independent of
-the others'). The predicates then judge each candidate apart, in worker processes for a large
+generation is one call per body, and on an accelerator the bodies of a union body (model.union:
+the muscle joint, askew and disproportionate) one call on it; each call padded (padded_size) to a
+size the search compiles once (a float32 run can depend on its batch's shape: there a
+candidate's shares are not independent of the others'). The predicates then judge each candidate apart, in worker processes for a large
 generation.
 """
 
@@ -34,7 +35,7 @@ from cmsweep.config.spec import resolve
 from cmsweep.engine import BACKEND_TABLE, JAX_BACKENDS, compiled_batches, resolve_backend, simulate
 from cmsweep.engine.loop import OLDER_RULES
 from cmsweep.errors import InputError
-from cmsweep.model import body_fields
+from cmsweep.model import body_fields, union
 from cmsweep.model.body import load_body
 from cmsweep.model.params import merged
 from cmsweep.model.trace import unstack_trace
@@ -88,22 +89,34 @@ def run_setup(setup):
     return setup if setup.rule in OLDER_RULES else dataclasses.replace(setup, reading="same")
 
 
-def engine_calls(groups, merge):
+def engine_calls(groups, merge, unite=False):
     """A generation's calls of the engine: [(setup, [(loop, items), ...])], each setup group on its
     own (loop 0), or with `merge` (the JAX backends, where a small batch's time is the physics
     steps run one after another, not its size) every group of one body, Tc and length in one call
     of their merged Setup (model.params.merged), each group's runs taking its loop: a muscle-joint
-    generation is then 4 calls, one per body, where it is 9 setups."""
+    generation is then 4 calls, one per body, where it is 9 setups. With `unite` as well, the
+    bodies of one union body (model.union) share a call on it where more than one of them runs:
+    the muscle joint's three 310-step bodies one call, the obstacle's runs (80 steps) another."""
     if not merge:
         return [(setup, [(0, items)]) for setup, items in groups.items()]
     by_body = {}
     for setup, items in groups.items():
-        by_body.setdefault((setup.model, setup.n_steps, setup.tc), []).append((setup, items))
+        model = (union.union_of(setup.model) or setup.model) if unite else setup.model
+        by_body.setdefault((model, setup.n_steps, setup.tc), []).append((setup, items))
     calls = []
-    for members in by_body.values():
-        setup, loops = merged([s for s, _ in members])
+    for (model, _, _), members in by_body.items():
+        united = len({s.model for s, _ in members}) > 1      # one member's runs are faster on its own body
+        setup, loops = merged([s for s, _ in members], union=model if united else None)
         calls.append((setup, [(loop, items) for loop, (_, items) in zip(loops, members)]))
     return calls
+
+
+def unites(backend):
+    """Whether evaluate runs a union body's members as one call by default: on a JAX backend on an
+    accelerator, where a call's time is its physics steps one after another. On a CPU a call's time
+    is its instance-steps, and an instance on the union steps all 28 fibres where its body has 12-24."""
+    import jax
+    return backend in JAX_BACKENDS and jax.default_backend() != "cpu"
 
 
 def padded_size(n, compiled=()):
@@ -129,13 +142,15 @@ class Judged:
     nearness: float = float("nan")   # Claim.nearness (NaN where the claim has none)
 
 
-def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, workers=None, keep_workers=False):
+def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, workers=None, keep_workers=False,
+             unite=None):
     """Every claim under every candidate on ICs `seeds`: a list (one per candidate) of dicts
     claim key -> Judged. The predicates run in `workers` processes (default judging_workers), and
     on a JAX backend the candidates' instance models are built in the same processes; with
     keep_workers the same processes serve the next call (processes.pool's keep: a search). The host's
     work runs beside the device's: each call's models are built while the calls before it run,
-    and a claim is judged as soon as its runs are in, while the next calls run."""
+    and a claim is judged as soon as its runs are in, while the next calls run. unite: the bodies of
+    a union body as one call on it (engine_calls; on a JAX backend only), None for `unites`."""
     seeds = list(seeds)
     if not seeds:
         raise InputError("evaluate needs at least one seed")
@@ -153,7 +168,8 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
                 if role == "main":
                     setups[ci, k] = sweep.setup
     workers = judging_workers(len(candidates)) if workers is None else workers
-    calls = engine_calls(groups, merge=backend in JAX_BACKENDS)
+    unite = unites(backend) if unite is None else unite and backend in JAX_BACKENDS
+    calls = engine_calls(groups, merge=backend in JAX_BACKENDS, unite=unite)
     with processes.pool(workers, nice=processes.BESIDE_NICE, keep=keep_workers) if workers > 1 \
             else contextlib.nullcontext() as executor:
         run = executor.submit if executor else _now
@@ -167,12 +183,13 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
             for tasks, future in built:
                 _keep_built(tasks, future.result())
             body = load_body(setup.model, setup.tc)
-            items = [item for _, group in members for item in group]
-            plist = [dataclasses.replace(p, loop=loop) for loop, group in members for *_, plist in group for p in plist]
+            items = [(loop, item) for loop, group in members for item in group]
+            plist = call_params(body, setup, members)
             pad = padded_size(len(plist), compiled_batches(body, setup, backend)) if backend in JAX_BACKENDS else None
             trace = simulate(body, setup, plist, backend, pad_to=pad)
-            for j, (ci, role, k, _) in enumerate(items):
-                runs[ci, role, k] = [unstack_trace(trace, j * len(seeds) + i) for i in range(len(seeds))]
+            for j, (loop, (ci, role, k, _)) in enumerate(items):
+                runs[ci, role, k] = [_own_trace(body, setup, loop, unstack_trace(trace, j * len(seeds) + i))
+                                     for i in range(len(seeds))]
             # the claims whose runs are all in are judged while the device runs the next call
             ready = [ci for ci, claim in enumerate(claims) if ci not in judged and all(
                 (ci, role, k) in runs for k in range(len(candidates))
@@ -191,12 +208,24 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
              for ci, claim in enumerate(claims)} for k in range(len(candidates))]
 
 
+def call_params(body, setup, members):
+    """An engine call's instances: each group's runs with its loop, and on a union body as
+    instances of their loop's member (model.union.as_members)."""
+    plist = [dataclasses.replace(p, loop=loop) for loop, group in members for *_, plist in group for p in plist]
+    return union.as_members(body, setup, plist) if setup.members else plist
+
+
+def _own_trace(body, setup, loop, trace):
+    """A run's trace as its own body's: on a union body, its member's elements alone."""
+    return union.member_trace(body, setup.members[loop], trace) if setup.members else trace
+
+
 def _submit_builds(run, setup, members, workers, impl):
     """An engine call's instance-model builds on MJX implementation `impl` as (tasks, future) pairs
     (mjx_models.build_tasks)."""
     from cmsweep.engine import mjx_models
     body = load_body(setup.model, setup.tc)
-    keys = body_fields.keys(body, [p for _, group in members for *_, plist in group for p in plist])
+    keys = body_fields.keys(body, call_params(body, setup, members))
     tasks = mjx_models.build_tasks([(body, keys)], tasks_per_call=workers, impl=impl)
     return [([t], run(_build_all, [t])) for t in tasks]
 

@@ -101,6 +101,9 @@ class Body:
     # sensor kind -> interface.Gains for a run that names only the body, rule and sensor (its
     # [gains.KIND] tables)
     gains: dict = dataclasses.field(default_factory=dict)
+    # a union body (its description's [union], model.union): member body name -> the positions of
+    # that body's elements, in its own ring order, among this body's elements; {} for other bodies
+    members: dict = dataclasses.field(default_factory=dict)
 
     @property
     def n_elements(self):
@@ -225,8 +228,28 @@ def _load(name, tc, as_written, folder):
         gains[kind] = Gains(**{k: float(table[k]) for k in GAIN_NAMES})
     body = Body(name, model, tc, substeps, act_ids, low, high, sensors, gbody,
                 np.asarray(desc["global"].get("origin", [0.0, 0.0]), dtype=np.float64),
-                tuple(sorted(events, key=lambda e: e.t)), str(folder / desc["mjcf"]), goal, gains=gains)
+                tuple(sorted(events, key=lambda e: e.t)), str(folder / desc["mjcf"]), goal, gains=gains,
+                members=_members(name, desc, folder))
     return body if as_written else _with_chosen(body, _body_table(name, desc, folder))
+
+
+def _members(name, desc, folder):
+    """A union body's [union] members: name -> the positions of the member's elements (its own
+    [elements], in its ring order) among this body's. BodyError unless each member's elements
+    appear here in their own order (a subsequence: the instance's ring is then its body's)."""
+    own = list(desc["elements"]["actuators"])
+    out = {}
+    for member in desc.get("union", {}).get("members", []):
+        path = folder / f"{member}.toml"
+        if member == name or not path.exists():
+            raise BodyError(f"{name}: [union] member {member!r} is not another body description")
+        theirs = tomllib.loads(path.read_text())["elements"]["actuators"]
+        at = [own.index(a) if a in own else -1 for a in theirs]
+        if min(at, default=-1) < 0 or at != sorted(at):
+            raise BodyError(f"{name}: [union] member {member}'s elements {theirs} are not among this body's "
+                            f"elements in their own order")
+        out[member] = np.array(at)
+    return out
 
 
 def _body_table(name, desc, folder):

@@ -125,6 +125,10 @@ FIELDS = {f.name: f for f in (
           "actuator_gainprm[:, 1] = -kp of the lock actuators", "model", ">= 0", lambda v: v >= 0),
     Field("goal.lock_kd", "damping of those locks (N m s/rad; insect_goal 0.16)",
           "actuator_gainprm[:, 2] = -kd of the lock actuators", "model", ">= 0", lambda v: v >= 0),
+    Field("union.member", "which member of a union body (its [union] members, from 0) the instance is: the "
+          "fibres that member lacks give no force (model.union; set by the engine from the instance's loop)",
+          "actuator_gainprm[:, 2], actuator_biasprm[:, 2] = 0 (F0) of the other members' muscles", "model",
+          "a member's index", lambda v: v >= 0 and v == int(v)),
     Field("sensor.KIND.offset", "the number in the description's offset of sensor KIND: the offset, or its factor "
           "on the named quantity (1 for offset = \"lmax\")", "none (normalisation)", "sensor", "any",
           lambda v: True),
@@ -301,6 +305,8 @@ def _applies(body, name, field):
     if name.startswith("goal.") and goal_parts(body) is None:
         raise InputError(f"body field {name}: model {body.name} is no goal-directed robot (a [goal] with a weight "
                          f"sphere on its hinge)")
+    if name == "union.member" and not body.members:
+        raise InputError(f"body field {name}: model {body.name} is no union body (a [union] of members)")
     if name in ("damping", "stiffness") and not len(t["joints"]):
         raise InputError(f"body field {name}: model {body.name}'s elements move no joint")
     if field.stage == "sensor":
@@ -314,6 +320,9 @@ def _applies(body, name, field):
 
 
 def _check_together(body, values):
+    if "union.member" in values and values["union.member"] >= len(body.members):
+        raise InputError(f"body field union.member = {values['union.member']}: model {body.name} has "
+                         f"{len(body.members)} members")
     kinds = {n.split(".")[1] for n in values if n.startswith("sensor.")}
     for kind in kinds:
         if f"sensor.{kind}.zero" in values and f"sensor.{kind}.offset" in values:

@@ -139,6 +139,16 @@ def _lock_gain(column):
     return apply
 
 
+def _union_member(body, m, v):
+    # the muscles of the union's elements that member v's body lacks: peak force F0 zero takes away
+    # their active and passive force alike (MuJoCo's muscle gain and bias are both F0 times a curve)
+    members = list(body.members.values())
+    others = np.setdiff1d(np.arange(body.n_elements), members[int(v)])
+    ids = body.actuator_ids[others]
+    m.actuator_gainprm[ids, 2] = 0.0
+    m.actuator_biasprm[ids, 2] = 0.0
+
+
 APPLY = {"damping": _joints("dof_damping"), "stiffness": _joints("jnt_stiffness"), "mass_scale": _scale_mass,
          "inertia_scale": _scale_inertia, "gravity": _gravity, "muscle.force": _muscle(2),
          "muscle.range_lo": _muscle(0), "muscle.range_hi": _muscle(1), "muscle.lmin": _muscle(4),
@@ -147,7 +157,8 @@ APPLY = {"damping": _joints("dof_damping"), "stiffness": _joints("jnt_stiffness"
          "leg.length": _leg_shape, "leg.splay": _leg_shape, "leg.mass": _leg_mass, "leg.axis_angle": _leg_axis,
          "leg.armature": _leg_armature, "leg.limit": _leg_limit, "leg.gear": _leg_gear,
          "torso.mass": _torso_mass, "torso.radius": _torso_radius, "goal.weight_mass": _weight_mass,
-         "goal.weight_arm": _weight_arm, "goal.lock_kp": _lock_gain(1), "goal.lock_kd": _lock_gain(2)}
+         "goal.weight_arm": _weight_arm, "goal.lock_kp": _lock_gain(1), "goal.lock_kd": _lock_gain(2),
+         "union.member": _union_member}
 
 
 # Built instance models, (body, physical key) -> MjModel, least recently used first; bounded so
@@ -213,7 +224,8 @@ def build(body, key, edit_spec=None):
     else:
         m = copy.deepcopy(as_written(body))
     if stages["model"]:
-        for n, v in stages["model"]:
+        # union.member last: muscle.force sets every element muscle's F0, the member's own included
+        for n, v in sorted(stages["model"], key=lambda nv: nv[0] == "union.member"):
             APPLY[n](body, m, v)
         mujoco.mj_setConst(m, mujoco.MjData(m))
         _set_statistics(m)

@@ -61,6 +61,9 @@ class Setup:
     # a merged Setup (`merged`): the (rule, sensor, reading) of each loop it runs, its rule, sensor
     # and reading fields empty; () for a Setup of one loop
     variants: tuple = ()
+    # a Setup on a union body (model.union): the member body each loop's instances are, one per
+    # loop of `variants` (or the one loop of a Setup of one loop); () on any other body
+    members: tuple = ()
 
 
 READINGS = ("same", "older")
@@ -76,20 +79,29 @@ def sensor_kinds(setup):
     return tuple(dict.fromkeys(kind for _, kind, _ in variants(setup)))
 
 
-def merged(setups):
+def merged(setups, union=None):
     """One Setup for instances of several Setups of one body, Tc and length (a Setup of one loop
-    when they all share it), and the index of each given Setup's loop in it (Params.loop)."""
+    when they all share it), and the index of each given Setup's loop in it (Params.loop). With
+    `union`, a union body's name (model.union), the setups may be of its member bodies: a loop is
+    then a (rule, sensor, reading) of one member (Setup.members)."""
     setups = list(setups)
-    base = {(s.model, s.n_steps, s.tc) for s in setups}
+    base = {(union or s.model, s.n_steps, s.tc) for s in setups}
     if len(base) != 1:
         raise InputError(f"setups to merge differ in body, steps or Tc: {sorted(base, key=str)}")
-    loops = tuple(sorted({v for s in setups for v in variants(s)}))
-    if any(s.variants for s in setups):
+    if any(s.variants or s.members for s in setups):
         raise InputError("a merged setup cannot be merged again")
-    if len(loops) == 1:
-        return setups[0], [0] * len(setups)
     model, n_steps, tc = base.pop()
-    return Setup(model, "", "", n_steps, tc, "", variants=loops), [loops.index(variants(s)[0]) for s in setups]
+    if union is None:
+        loops = tuple(sorted({v for s in setups for v in variants(s)}))
+        if len(loops) == 1:
+            return setups[0], [0] * len(setups)
+        return Setup(model, "", "", n_steps, tc, "", variants=loops), [loops.index(variants(s)[0]) for s in setups]
+    loops = tuple(sorted({variants(s)[0] + (s.model,) for s in setups}))
+    index = [loops.index(variants(s)[0] + (s.model,)) for s in setups]
+    members = tuple(loop[3] for loop in loops)
+    if len(loops) == 1:
+        return Setup(model, *loops[0][:2], n_steps, tc, loops[0][2], members=members), index
+    return Setup(model, "", "", n_steps, tc, "", variants=tuple(loop[:3] for loop in loops), members=members), index
 
 
 @functools.lru_cache(maxsize=4096)
