@@ -64,7 +64,12 @@ Items:
              then the last generation's calls again, one after another with the search's workers
              idle ("alone": the calls' own cost, against their cost inside the generation), and
              beside a busy process per core for each of the search's two pools ("beside busy
-             processes"); GPU_RUN_SEARCHGEN_FIRST_ONLY=1 skips the next generation
+             processes"); GPU_RUN_SEARCHGEN_FIRST_ONLY=1 skips the next generation. On a GPU a
+             generation runs the union body's three bodies as one call (experiments.evaluate.unites);
+             before the next generation the same candidates run with each body its own call ("next,
+             bodies apart", compiling those programs), whose calls are replayed alone too: the
+             union's call and the three bodies' calls side by side in one run
+             (GPU_RUN_SEARCHGEN_UNITE=1 does the same on a CPU)
   searchwarp the same on warp (MuJoCo Warp's kernels), with the CUDA graphs warp captured in each
              call (warp_graph_captures) and one more replay with warp's graph caches unbounded
   warpcause  why warp's physics steps cost more in a search's calls than in bench's: the muscle
@@ -598,24 +603,32 @@ def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx
     opt = se.make_optimiser(space, population, 0)
     generations = {"first": se.ask_generation(opt, space, population, 0, 0)[1],      # compiles
                    "next": se.ask_generation(opt, space, population, 0, 1)[1]}       # new candidates, same shapes
+    # the next generation's candidates first with each body its own call, then as the search runs them
+    generations = {"first": generations["first"], "next, bodies apart": generations["next"], "next": generations["next"]}
+    # GPU_RUN_SEARCHGEN_UNITE=1: the union's call on a CPU too (a check of the script)
+    united = True if os.environ.get("GPU_RUN_SEARCHGEN_UNITE") else None
+    if not (united or ev.unites(backend)):       # a CPU: the search runs the bodies apart anyway
+        del generations["next, bodies apart"]
     if os.environ.get("GPU_RUN_SEARCHGEN_FIRST_ONLY"):       # the calls replayed are then the first's, compiled
-        del generations["next"]
+        generations = {"first": generations["first"]}
     calls, args_of_calls, real = [], [], ev.simulate
     captures = warp_graph_captures() if backend == "warp" else (lambda: 0)
 
     def timed(body, setup, params, backend, **kw):
         args_of_calls.append((body, setup, params, backend, kw))
         trace, record = timed_call(real, captures, (body, setup, params, backend, kw))
-        calls.append(record | {"loops": [list(v) for v in variants(setup)], "pad_to": kw.get("pad_to"),
+        calls.append(record | {"loops": [list(v) for v in variants(setup)], "members": list(setup.members),
+                               "pad_to": kw.get("pad_to"),
                                "since_start_s": time.time() - started[0]})
         print("SEARCHGEN call", json.dumps(calls[-1]), flush=True)     # as it goes: a cut call keeps these
         return trace
 
     evaluated = [0.0]                      # when evaluate returned: its claims judged (the rest states may still run)
     real_evaluate = se.evaluate
+    unite = [None]                         # evaluate's own choice, or False for the bodies apart
 
     def timed_evaluate(*a, **kw):
-        out = real_evaluate(*a, **kw)
+        out = real_evaluate(*a, **kw, unite=unite[0])
         evaluated[0] = time.time() - started[0]
         return out
 
@@ -624,9 +637,13 @@ def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx
     started = [time.time()]
     res = {"population": population, "seeds": n_seeds, "claims": len(claims), "host_cores": os.cpu_count()}
     try:
+        apart_calls = []
         for tag, generation in generations.items():
+            if tag == "next":
+                apart_calls = list(args_of_calls)
             calls.clear()
             args_of_calls.clear()
+            unite[0] = False if tag == "next, bodies apart" else united
             started[0] = t = time.time()
             judge(generation)
             total = time.time() - t
@@ -644,6 +661,8 @@ def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx
             print("SEARCHGEN", tag, json.dumps({k: v for k, v in res[tag].items() if k != "calls"}, default=str),
                   flush=True)
         res |= replay_calls(real, captures, args_of_calls, backend, left)
+        if apart_calls:
+            res |= replay_calls(real, captures, apart_calls, backend, left, settings=("bodies apart, alone",))
     finally:
         ev.simulate, se.evaluate = real, real_evaluate
     return res
@@ -659,17 +678,22 @@ def timed_call(simulate, captures, call):
                    "graph_captures": captures() - n}
 
 
-def replay_calls(simulate, captures, calls, backend, left):
+def replay_calls(simulate, captures, calls, backend, left, settings=None):
     """A generation's engine calls again, one after another with nothing else of the search
     running (its judging and rest-state workers idle): what the calls cost on their own; on warp
     then with its graph caches unbounded; then beside processes as busy as the search's two pools
-    (a core each), without their work. {setting: [record per call]}, cut where under 60 s are left."""
+    (a core each), without their work. settings: the names of those to run (the first alone is
+    "alone" or any other name), default all. {setting: [record per call]}, cut where under 60 s are
+    left."""
     from cmsweep.processes import BEHIND_NICE, BESIDE_NICE
-    settings = [("alone", contextlib.nullcontext())]
-    settings += [("warp graph caches unbounded", warp_graph_caches_unbounded())] if backend == "warp" else []
-    settings += [("beside busy processes", busy_processes((BESIDE_NICE, BEHIND_NICE)))]
+    every = [("alone", contextlib.nullcontext())]
+    every += [("warp graph caches unbounded", warp_graph_caches_unbounded())] if backend == "warp" else []
+    every += [("beside busy processes", busy_processes((BESIDE_NICE, BEHIND_NICE)))]
+    if settings is not None:
+        every = [(tag, beside) for tag, beside in every if tag in settings] + \
+            [(tag, contextlib.nullcontext()) for tag in settings if tag not in dict(every)]
     res = {}
-    for tag, beside in settings:
+    for tag, beside in every:
         res[tag] = []
         with beside:
             for call in calls:

@@ -103,7 +103,9 @@ def build_tasks(requests, tasks_per_call=1, impl="jax"):
         own = body_fields.physical(body.chosen)
         todo += [(body, k) for k in dict.fromkeys(map(body_fields.physical, keys))
                  if k and k != own and (body, k, impl) not in _LEAVES]
-    todo = list(dict.fromkeys(todo))
+    # keys that share a spec stage (one MJCF compile: a union body's members of one candidate) side
+    # by side, so that one task compiles it once and derives the rest (instance_models.build)
+    todo = sorted(dict.fromkeys(todo), key=lambda bk: (bk[0].name, body_fields.spec_stage(bk[1])))
     if not todo:
         return []
     graph_mode = warp_graph_mode() if impl == "warp" else None

@@ -170,6 +170,9 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
     workers = judging_workers(len(candidates)) if workers is None else workers
     unite = unites(backend) if unite is None else unite and backend in JAX_BACKENDS
     calls = engine_calls(groups, merge=backend in JAX_BACKENDS, unite=unite)
+    # the smallest call first: its instance models are built first, and it runs while the larger
+    # calls' are built (a muscle-joint generation's obstacle call, 2,048 runs, before the union's 20,480)
+    calls.sort(key=lambda call: sum(len(group) for _, group in call[1]))
     with processes.pool(workers, nice=processes.BESIDE_NICE, keep=keep_workers) if workers > 1 \
             else contextlib.nullcontext() as executor:
         run = executor.submit if executor else _now

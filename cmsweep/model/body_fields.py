@@ -352,3 +352,8 @@ def physical(key):
     return tuple((n, v) for n, v in key if template(n).stage != "sensor")
 
 
+def spec_stage(key):
+    """The part of a key that the MJCF's compile takes (spec stage)."""
+    return tuple((n, v) for n, v in key if template(n).stage == "spec")
+
+
