@@ -179,15 +179,15 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
         impl = BACKEND_TABLE[backend].impl
         # a JAX backend's new instance models and their MJX leaves, built over the host's cores while
         # the device runs the calls before theirs (a call waits only for its own body's)
-        builds = [_submit_builds(run, setup, members, workers, impl) for setup, members in calls] \
+        params = [call_params(load_body(setup.model, setup.tc), setup, members) for setup, members in calls]
+        builds = [_submit_builds(run, setup, plist, workers, impl) for (setup, _), plist in zip(calls, params)] \
             if backend in JAX_BACKENDS else [[] for _ in calls]
         runs, judging, judged = {}, [], set()
-        for (setup, members), built in zip(calls, builds):
+        for (setup, members), plist, built in zip(calls, params, builds):
             for tasks, future in built:
                 _keep_built(tasks, future.result())
             body = load_body(setup.model, setup.tc)
             items = [(loop, item) for loop, group in members for item in group]
-            plist = call_params(body, setup, members)
             pad = padded_size(len(plist), compiled_batches(body, setup, backend)) if backend in JAX_BACKENDS else None
             trace = simulate(body, setup, plist, backend, pad_to=pad)
             for j, (loop, (ci, role, k, _)) in enumerate(items):
@@ -223,12 +223,12 @@ def _own_trace(body, setup, loop, trace):
     return union.member_trace(body, setup.members[loop], trace) if setup.members else trace
 
 
-def _submit_builds(run, setup, members, workers, impl):
-    """An engine call's instance-model builds on MJX implementation `impl` as (tasks, future) pairs
-    (mjx_models.build_tasks)."""
+def _submit_builds(run, setup, plist, workers, impl):
+    """The instance-model builds of an engine call of `plist` on MJX implementation `impl` as
+    (tasks, future) pairs (mjx_models.build_tasks)."""
     from cmsweep.engine import mjx_models
     body = load_body(setup.model, setup.tc)
-    keys = body_fields.keys(body, call_params(body, setup, members))
+    keys = body_fields.keys(body, plist)
     tasks = mjx_models.build_tasks([(body, keys)], tasks_per_call=workers, impl=impl)
     return [([t], run(_build_all, [t])) for t in tasks]
 

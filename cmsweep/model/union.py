@@ -67,7 +67,7 @@ def as_members(body, setup, plist):
     already so are kept. InputError where an instance's u0 fits neither its member nor the union,
     or it names another member."""
     names = list(body.members)
-    out = []
+    out, spread_of = [], {}       # a generation's thousands of runs share a few ICs (model.params.initial_u)
     for p in plist:
         if not 0 <= p.loop < len(setup.members):
             raise InputError(f"an instance's loop {p.loop} is outside the setup's {len(setup.members)} members")
@@ -78,7 +78,9 @@ def as_members(body, setup, plist):
         u0 = np.asarray(p.u0)
         at = body.members[member]
         if u0.shape[-1] == len(at):
-            u0 = spread(u0, at, body.n_elements, np)
+            if (id(p.u0), member) not in spread_of:       # p.u0 lives as long as plist: its id is its own
+                spread_of[id(p.u0), member] = spread(u0, at, body.n_elements, np)
+            u0 = spread_of[id(p.u0), member]
         elif u0.shape[-1] != body.n_elements:
             raise InputError(f"an instance of {member} has {u0.shape[-1]} element states; expected {len(at)}")
         out.append(dataclasses.replace(p, u0=u0, body={**p.body, "union.member": float(k)}))
