@@ -105,6 +105,9 @@ def test_a_member_on_the_union_runs_as_on_its_own_body_in_float64():
     assert np.abs(all28.xy - simulate(None, setups[0], p, "reference").xy).max() > 1e-3
     with pytest.raises(InputError, match="element states"):
         simulate(u, Setup(UNION, "A", "tension", 3, members=(MEMBERS[1],)), p, "mujoco")
+    with pytest.raises(InputError, match="set from a union setup's loops"):
+        simulate(u, Setup(UNION, "A", "tension", 3), dataclasses.replace(p, u0=np.zeros(28), body={"union.member": 0}),
+                 "mujoco")
     with pytest.raises(InputError, match="names union.member"):
         simulate(u, Setup(UNION, "A", "tension", 3, members=(MEMBERS[0],)),
                  dataclasses.replace(p, body={"union.member": 2}), "mujoco")

@@ -128,6 +128,9 @@ def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, 
                              on_substep=on_substep, nthread=nthread)
     if setup.members:
         plist = union.as_members(body, setup, plist)
+    elif any("union.member" in p.body for p in plist):
+        raise InputError("body field union.member is set from a union setup's loops (model.union); "
+                         "to run a member body, name it as the model")
     keys = body_fields.keys(body, plist)
     keys = keys if any(keys) else None           # None: every instance is the body as compiled
     chosen = BACKEND_TABLE[backend]
