@@ -20,8 +20,8 @@ and length goes in one call of their merged Setup (engine_calls), so that a musc
 generation is one call per body, and on an accelerator the bodies of a union body (model.union:
 the muscle joint, askew and disproportionate) one call on it; each call padded (padded_size) to a
 size the search compiles once (a float32 run can depend on its batch's shape: there a
-candidate's shares are not independent of the others'). The predicates then judge each candidate apart, in worker processes for a large
-generation.
+candidate's shares are not independent of the others'). The predicates then judge each
+candidate apart, in worker processes for a large generation.
 """
 
 import concurrent.futures

@@ -355,5 +355,3 @@ def physical(key):
 def spec_stage(key):
     """The part of a key that the MJCF's compile takes (spec stage)."""
     return tuple((n, v) for n, v in key if template(n).stage == "spec")
-
-
