@@ -84,8 +84,9 @@ Items:
              step, in child processes: with XLA's default flags, with the command buffers widened to
              the loops (LOOPS), and three processes at 2,048 started together on the one GPU (can
              the latency-bound calls of a generation share the card?); with the default flags also
-             the askew body (24 fibres) at 20,480 runs, the three 310-step bodies' runs of a
-             generation: a floor for one call of them all on a union body
+             the union body (mjcf/muscle_joint_union, all 28 fibres) at 20,480 runs, the three
+             310-step bodies' runs of a generation: their one call's cost a physics step, without
+             the search's body fields
   search     the muscle joint's GPU search (GPU_SEARCHES: analysis/results/searches/muscle_joint_gpu_h100,
              sweeps/search/muscle_joint.toml at a population of 256 on 8 ICs, on mjx), resumed for
              as many generations as the time left allows (kept in /tmp between calls on a warm
@@ -405,11 +406,11 @@ def main():
         print(f"ANALYSESCALE rc {p.returncode}\n{p.stdout[-3000:]}{p.stderr[-1500:]}", flush=True)
 
     def callsize():
-        # the muscle joint at two search-call sizes; the askew body (24 fibres) at the three
-        # 310-step bodies' 20,480 runs of a generation: what one call of them all, on a body of
-        # the union of their fibres (28), would cost at least
+        # the muscle joint at two search-call sizes; the union body at the three 310-step bodies'
+        # 20,480 runs of a generation (its 28 fibres stepped whether they pull or not): what their
+        # one call costs a physics step
         sizes, n_steps, together = ((8, 16, 24), 2, 3) if small else ((2048, 10240, 20480), 20, 3)
-        batches = [("muscle_joint", sizes[0]), ("muscle_joint", sizes[1]), ("muscle_joint_askew", sizes[2])]
+        batches = [("muscle_joint", sizes[0]), ("muscle_joint", sizes[1]), ("muscle_joint_union", sizes[2])]
         res = notes["callsize"] = {"chaos_steps": n_steps}
         sync = f"/tmp/gpu_run_callsize_{os.getpid()}"
         os.makedirs(sync)
