@@ -111,3 +111,49 @@ def test_a_generation_judged_in_merged_calls_gets_the_verdicts_of_one_call_per_s
     assert len(calls) == 1 and len(calls[0].variants) == 5      # A on either sensor under either reading, and B
     assert [{k: (j.share, j.measured) for k, j in r.items()} for r in got] == \
         [{k: (j.share, j.measured) for k, j in r.items()} for r in want]
+
+
+def test_a_call_whose_loops_a_compiled_setup_holds_runs_on_that_setup():
+    """A generation whose candidates leave a loop out runs on the program of a setup that holds its
+    loops (no new compile), its groups' loops renumbered; with its own setup compiled, or none that
+    holds its loops at its length, it keeps its own."""
+    from cmsweep.experiments.evaluate import loops_of, onto_compiled
+    a, b = Setup("muscle_joint", "A", "tension", 5), Setup("muscle_joint", "B", "length", 5)
+    c = Setup("muscle_joint", "A", "length", 5, reading="older")
+    big, _ = merged([a, b, c])
+    call = engine_calls({b: ["b1"], a: ["a1"]}, merge=True)[0]
+    setup, members = onto_compiled(call, [big])
+    assert setup == big
+    assert sorted((loops_of(big)[loop][0], items) for loop, items in members) == \
+        [(variants(a)[0], ["a1"]), (variants(b)[0], ["b1"])]
+    assert onto_compiled(call, []) == call
+    assert onto_compiled(call, [call[0], big]) == call
+    assert onto_compiled(call, [dataclasses.replace(big, n_steps=6)]) == call
+    one = engine_calls({b: ["b1"]}, merge=True)[0]                  # a setup of one loop moves too
+    assert onto_compiled(one, [big])[0] == big
+
+
+def test_a_generation_on_a_compiled_setup_gets_the_verdicts_of_one_call_per_setup(monkeypatch):
+    """evaluate on a JAX backend with a compiled setup of more loops than its candidates take (the
+    calls handed to MuJoCo C): the call runs on that setup and every run comes back to its claim."""
+    from cmsweep.experiments import evaluate as ev
+    from cmsweep.experiments.claims import CLAIMS
+    claims = [c for c in CLAIMS if c.key in ("fig4", "fig5")]
+    cands = [{"reading": "same"}, {"reading": "same", "body.damping": 0.3}]
+    want = ev.evaluate(claims, cands, [3], "mujoco", workers=1)
+    extra = Setup("muscle_joint", "A", "length", 310, reading="older")
+    calls = []
+
+    def on_mujoco(body, setup, plist, backend, **_):
+        calls.append(setup)
+        return simulate(body, setup, plist, "mujoco", nthread=2)
+
+    own = ev.engine_calls({ev.run_setup(ev.configure(c, {}).setup): [] for c in claims}, merge=True)[0][0]
+    big, _ = merged([Setup(own.model, rule, sensor, own.n_steps, own.tc, reading)
+                      for rule, sensor, reading in own.variants] + [extra])
+    monkeypatch.setattr(ev, "simulate", on_mujoco)
+    monkeypatch.setattr(ev, "compiled_setups", lambda body, backend: [big])
+    got = ev.evaluate(claims, cands, [3], "mjx", workers=1)
+    assert calls == [big] and len(big.variants) == 3
+    assert [{k: (j.share, j.measured) for k, j in r.items()} for r in got] == \
+        [{k: (j.share, j.measured) for k, j in r.items()} for r in want]

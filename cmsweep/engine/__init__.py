@@ -92,6 +92,17 @@ def compiled_batches(body, setup, backend, tangent=False):
     return frozenset(COMPILED_BATCHES.get((body, setup, tangent, BACKEND_TABLE[backend].impl), ()))
 
 
+def compiled_setups(body, backend, tangent=False):
+    """The setups this process has compiled `backend`'s rollout for on this body (any batch size):
+    none for a backend that does not compile."""
+    backend = resolve_backend(backend)
+    if not BACKEND_TABLE[backend].jax:
+        return []
+    from cmsweep.engine.mjx import COMPILED_BATCHES
+    impl = BACKEND_TABLE[backend].impl
+    return [s for (b, s, t, i) in COMPILED_BATCHES if b is body and t == tangent and i == impl]
+
+
 def simulate(body, setup, params, backend="mjx", tangent=False, *, pad_to=None, timings=None,
              on_substep=None, nthread=None):
     """Run instances of the closed loop.
@@ -161,5 +172,5 @@ def _per_loop(body, setup, plist, backend, single, **options):
     return unstack_trace(trace, 0) if single else trace
 
 
-__all__ = ["BACKENDS", "BACKEND_TABLE", "Backend", "JAX_BACKENDS", "Trace", "compiled_batches", "resolve_backend",
-           "simulate"]
+__all__ = ["BACKENDS", "BACKEND_TABLE", "Backend", "JAX_BACKENDS", "Trace", "compiled_batches", "compiled_setups",
+           "resolve_backend", "simulate"]

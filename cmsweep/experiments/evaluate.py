@@ -32,12 +32,12 @@ import numpy as np
 
 from cmsweep import processes
 from cmsweep.config.spec import resolve
-from cmsweep.engine import BACKEND_TABLE, JAX_BACKENDS, compiled_batches, resolve_backend, simulate
+from cmsweep.engine import BACKEND_TABLE, JAX_BACKENDS, compiled_batches, compiled_setups, resolve_backend, simulate
 from cmsweep.engine.loop import OLDER_RULES
 from cmsweep.errors import InputError
 from cmsweep.model import body_fields, union
 from cmsweep.model.body import load_body
-from cmsweep.model.params import merged
+from cmsweep.model.params import merged, variants
 from cmsweep.model.trace import unstack_trace
 
 CLAIM_SETTINGS = ("rule", "eps", "a")
@@ -111,6 +111,29 @@ def engine_calls(groups, merge, unite=False):
     return calls
 
 
+def loops_of(setup):
+    """A setup's loops as (rule, sensor, reading) with the member body each runs (None off a union)."""
+    return list(zip(variants(setup), setup.members or [None] * len(variants(setup))))
+
+
+def onto_compiled(call, compiled):
+    """An engine call moved onto the smallest compiled setup (`compiled`, engine.compiled_setups) of
+    its body, length and Tc that holds all its loops, its groups' loops renumbered; the call itself
+    where none does. A generation whose candidates leave a loop out (no candidate reads "same" under
+    rule A, say: the search's categorical choices narrow as it converges) so runs on a program it
+    has, where its own loop set would compile another (10-30 s on a GPU). The loops it does not use
+    cost each physics step nothing; their chaos updates are a few elementwise operations."""
+    setup, members = call
+    mine = loops_of(setup)
+    fits = [s for s in compiled if (s.model, s.n_steps, s.tc) == (setup.model, setup.n_steps, setup.tc)
+            and set(mine) <= set(loops_of(s)) and s != setup]
+    if not fits or setup in compiled:
+        return call
+    best = min(fits, key=lambda s: (len(loops_of(s)), str(s)))
+    theirs = loops_of(best)
+    return best, [(theirs.index(mine[loop]), items) for loop, items in members]
+
+
 def unites(backend):
     """Whether evaluate runs a union body's members as one call by default: on a JAX backend on an
     accelerator, where a call's time is its physics steps one after another. On a CPU a call's time
@@ -173,6 +196,8 @@ def evaluate(claims, candidates, seeds, backend="mujoco", keep_runs=False, worke
     # the smallest call first: its instance models are built first, and it runs while the larger
     # calls' are built (a muscle-joint generation's obstacle call, 2,048 runs, before the union's 20,480)
     calls.sort(key=lambda call: sum(len(group) for _, group in call[1]))
+    if backend in JAX_BACKENDS:
+        calls = [onto_compiled(call, compiled_setups(load_body(call[0].model, call[0].tc), backend)) for call in calls]
     with processes.pool(workers, nice=processes.BESIDE_NICE, keep=keep_workers) if workers > 1 \
             else contextlib.nullcontext() as executor:
         run = executor.submit if executor else _now
