@@ -164,3 +164,21 @@ def test_a_united_generation_gets_the_verdicts_of_one_call_per_setup(monkeypatch
     assert [s.model for s in calls] == [UNION]
     assert [{k: (j.share, j.measured) for k, j in r.items()} for r in got] == \
         [{k: (j.share, j.measured) for k, j in r.items()} for r in want]
+
+
+def test_a_union_whose_member_rings_are_not_subsequences_is_refused(tmp_path, monkeypatch):
+    """A union description (here a researcher's own, in $CMSWEEP_BODIES, of a shipped member) lists
+    its members' elements in their own ring orders, each a subsequence of its own; one that does
+    not (here m1 before m0) or names no such body is a one-line BodyError at load."""
+    from cmsweep.errors import BodyError
+    from cmsweep.model.body import MJCF_DIR
+    (tmp_path / "muscle_joint_union.xml").write_text((MJCF_DIR / "muscle_joint_union.xml").read_text())
+    desc = (MJCF_DIR / "muscle_joint_union.toml").read_text()
+    monkeypatch.setenv("CMSWEEP_BODIES", str(tmp_path))
+    (tmp_path / "swapped_union.toml").write_text(desc.replace('["m0", "ma0", "m1",', '["m1", "ma0", "m0",').replace(
+        'members = ["muscle_joint", "muscle_joint_askew", "muscle_joint_disproportionate"]', 'members = ["muscle_joint"]'))
+    with pytest.raises(BodyError, match="muscle_joint's elements .* are not among this body's elements in their own order"):
+        load_body("swapped_union")
+    (tmp_path / "missing_union.toml").write_text(desc.replace('members = ["muscle_joint",', 'members = ["no_such_body",'))
+    with pytest.raises(BodyError, match="member 'no_such_body' is not another body description"):
+        load_body("missing_union")

@@ -240,8 +240,11 @@ def _members(name, desc, folder):
     own = list(desc["elements"]["actuators"])
     out = {}
     for member in desc.get("union", {}).get("members", []):
-        path = folder / f"{member}.toml"
-        if member == name or not path.exists():
+        try:            # looked up as load_body looks a body up: a researcher's union may name shipped bodies
+            path = _folder_of(member) / f"{member}.toml"
+        except BodyError:
+            path = None
+        if member == name or path is None:
             raise BodyError(f"{name}: [union] member {member!r} is not another body description")
         theirs = tomllib.loads(path.read_text())["elements"]["actuators"]
         at = [own.index(a) if a in own else -1 for a in theirs]
