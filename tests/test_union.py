@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from divergence import PRECISION_SEED, assert_within_envelope, rounding_envelope
+from divergence import FLOAT64_SEED, PRECISION_SEED, assert_within_envelope, rounding_envelope
 
 from cmsweep.config.presets import PRESETS
 from cmsweep.engine import simulate
@@ -86,7 +86,7 @@ def _member_setups(rule_sensor=(("A", "tension"), ("B", "length"))):
 def test_a_member_on_the_union_runs_as_on_its_own_body_in_float64():
     """MuJoCo C, float64, one instance at a time: a member's run on the union, its loop's member
     given by the merged setup, is its run on its own body (its elements' outputs and the global
-    variable), to rounding; on the union with all 28 fibres pulling the same instance moves
+    variable), to float64 rounding; on the union with all 28 fibres pulling the same instance moves
     otherwise (the member's field is what makes it the member)."""
     u = load_body(UNION)
     setups, plists = _member_setups()
@@ -97,8 +97,10 @@ def test_a_member_on_the_union_runs_as_on_its_own_body_in_float64():
     for j, (own, (p,)) in enumerate(zip(setups, plists)):
         want = simulate(None, own, p, "reference")
         run = union.member_trace(u, own.model, unstack_trace(got, j))
-        np.testing.assert_allclose(run.u_out, want.u_out, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(run.xy, want.xy, rtol=0, atol=1e-9)
+        # two float64 programs (28 fibres against 12-24, batched against one at a time): within
+        # the envelope that float64 rounding grows to over the run's own stretch, at every step
+        envelope = rounding_envelope(load_body(own.model), own, p, FLOAT64_SEED)
+        assert_within_envelope(run, want, envelope, min_horizon=STEPS)
     p = plists[0][0]
     all28 = simulate(u, Setup(UNION, "A", "tension", STEPS), dataclasses.replace(
         p, u0=union.spread(np.asarray(p.u0), u.members[MEMBERS[0]], 28, np)), "mujoco", nthread=2)
