@@ -602,16 +602,18 @@ def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx
     if steps:
         claims = [dataclasses.replace(c, steps=steps) for c in claims]
     opt = se.make_optimiser(space, population, 0)
-    generations = {"first": se.ask_generation(opt, space, population, 0, 0)[1],      # compiles
-                   "next": se.ask_generation(opt, space, population, 0, 1)[1]}       # new candidates, same shapes
-    # the next generation's candidates first with each body its own call, then as the search runs them
-    generations = {"first": generations["first"], "next, bodies apart": generations["next"], "next": generations["next"]}
-    # GPU_RUN_SEARCHGEN_UNITE=1: the union's call on a CPU too (a check of the script)
+    first = se.ask_generation(opt, space, population, 0, 0)[1]      # compiles
+    following = se.ask_generation(opt, space, population, 0, 1)[1]  # new candidates, same shapes
+    # GPU_RUN_SEARCHGEN_UNITE=1: the union's call on a CPU too (a check of the script); None:
+    # evaluate's own choice
     united = True if os.environ.get("GPU_RUN_SEARCHGEN_UNITE") else None
-    if not (united or ev.unites(backend)):       # a CPU: the search runs the bodies apart anyway
-        del generations["next, bodies apart"]
-    if os.environ.get("GPU_RUN_SEARCHGEN_FIRST_ONLY"):       # the calls replayed are then the first's, compiled
-        generations = {"first": generations["first"]}
+    # (tag, candidates, evaluate's unite): the next generation's candidates first with each body its
+    # own call (where the search would unite them), then as the search runs them
+    generations = [("first", first, united)]
+    if not os.environ.get("GPU_RUN_SEARCHGEN_FIRST_ONLY"):    # else the calls replayed are the first's, compiled
+        if united or ev.unites(backend):
+            generations.append(("next, bodies apart", following, False))
+        generations.append(("next", following, united))
     calls, args_of_calls, real = [], [], ev.simulate
     captures = warp_graph_captures() if backend == "warp" else (lambda: 0)
 
@@ -626,7 +628,7 @@ def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx
 
     evaluated = [0.0]                      # when evaluate returned: its claims judged (the rest states may still run)
     real_evaluate = se.evaluate
-    unite = [None]                         # evaluate's own choice, or False for the bodies apart
+    unite = [None]                         # this generation's
 
     def timed_evaluate(*a, **kw):
         out = real_evaluate(*a, **kw, unite=unite[0])
@@ -638,13 +640,11 @@ def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx
     started = [time.time()]
     res = {"population": population, "seeds": n_seeds, "claims": len(claims), "host_cores": os.cpu_count()}
     try:
-        apart_calls = []
-        for tag, generation in generations.items():
-            if tag == "next":
-                apart_calls = list(args_of_calls)
+        args_by_tag = {}
+        for tag, generation, choice in generations:
+            unite[0] = choice
             calls.clear()
             args_of_calls.clear()
-            unite[0] = False if tag == "next, bodies apart" else united
             started[0] = t = time.time()
             judge(generation)
             total = time.time() - t
@@ -661,9 +661,11 @@ def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx
                         "rest_states_after_judged_s": total - evaluated[0], "calls": list(calls)}
             print("SEARCHGEN", tag, json.dumps({k: v for k, v in res[tag].items() if k != "calls"}, default=str),
                   flush=True)
-        res |= replay_calls(real, captures, args_of_calls, backend, left)
-        if apart_calls:
-            res |= replay_calls(real, captures, apart_calls, backend, left, settings=("bodies apart, alone",))
+            args_by_tag[tag] = list(args_of_calls)
+        res |= replay_calls(real, captures, args_by_tag[generations[-1][0]], left, replay_settings(backend))
+        if "next, bodies apart" in args_by_tag:
+            res |= replay_calls(real, captures, args_by_tag["next, bodies apart"], left,
+                                [("bodies apart, alone", contextlib.nullcontext())])
     finally:
         ev.simulate, se.evaluate = real, real_evaluate
     return res
@@ -679,22 +681,22 @@ def timed_call(simulate, captures, call):
                    "graph_captures": captures() - n}
 
 
-def replay_calls(simulate, captures, calls, backend, left, settings=None):
-    """A generation's engine calls again, one after another with nothing else of the search
-    running (its judging and rest-state workers idle): what the calls cost on their own; on warp
-    then with its graph caches unbounded; then beside processes as busy as the search's two pools
-    (a core each), without their work. settings: the names of those to run (the first alone is
-    "alone" or any other name), default all. {setting: [record per call]}, cut where under 60 s are
-    left."""
+def replay_settings(backend):
+    """What a generation's calls are replayed beside, [(tag, context)]: nothing else of the search
+    running (its judging and rest-state workers idle), their own cost; on warp then with its graph
+    caches unbounded; then processes as busy as the search's two pools (a core each), without their
+    work."""
     from cmsweep.processes import BEHIND_NICE, BESIDE_NICE
-    every = [("alone", contextlib.nullcontext())]
-    every += [("warp graph caches unbounded", warp_graph_caches_unbounded())] if backend == "warp" else []
-    every += [("beside busy processes", busy_processes((BESIDE_NICE, BEHIND_NICE)))]
-    if settings is not None:
-        every = [(tag, beside) for tag, beside in every if tag in settings] + \
-            [(tag, contextlib.nullcontext()) for tag in settings if tag not in dict(every)]
+    settings = [("alone", contextlib.nullcontext())]
+    settings += [("warp graph caches unbounded", warp_graph_caches_unbounded())] if backend == "warp" else []
+    return settings + [("beside busy processes", busy_processes((BESIDE_NICE, BEHIND_NICE)))]
+
+
+def replay_calls(simulate, captures, calls, left, settings):
+    """A generation's engine calls again, one after another, in each of `settings` (replay_settings):
+    {setting: [record per call]}, cut where under 60 s are left."""
     res = {}
-    for tag, beside in every:
+    for tag, beside in settings:
         res[tag] = []
         with beside:
             for call in calls:
