@@ -77,6 +77,9 @@ def as_members(body, setup, plist):
             raise InputError(f"an instance of loop {p.loop} ({member}) names union.member = {p.body['union.member']}")
         u0 = np.asarray(p.u0)
         at = body.members[member]
+        if "union.member" in p.body and u0.shape[-1] == body.n_elements:
+            out.append(p)               # a member already (evaluate's call_params, then simulate)
+            continue
         if u0.shape[-1] == len(at):
             if (id(p.u0), member) not in spread_of:       # p.u0 lives as long as plist: its id is its own
                 spread_of[id(p.u0), member] = spread(u0, at, body.n_elements, np)
