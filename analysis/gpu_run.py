@@ -662,10 +662,14 @@ def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx
             print("SEARCHGEN", tag, json.dumps({k: v for k, v in res[tag].items() if k != "calls"}, default=str),
                   flush=True)
             args_by_tag[tag] = list(args_of_calls)
-        res |= replay_calls(real, captures, args_by_tag[generations[-1][0]], left, replay_settings(backend))
+        # the last generation's calls alone and the same candidates' calls with the bodies apart alone
+        # first, side by side, so that a call cut at its limit keeps the pair; then the other settings
+        last, settings = args_by_tag[generations[-1][0]], replay_settings(backend)
+        res |= replay_calls(real, captures, last, left, settings[:1])
         if "next, bodies apart" in args_by_tag:
             res |= replay_calls(real, captures, args_by_tag["next, bodies apart"], left,
                                 [("bodies apart, alone", contextlib.nullcontext())])
+        res |= replay_calls(real, captures, last, left, settings[1:])
     finally:
         ev.simulate, se.evaluate = real, real_evaluate
     return res
