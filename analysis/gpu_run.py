@@ -84,9 +84,11 @@ Items:
              step, in child processes: with XLA's default flags, with the command buffers widened to
              the loops (LOOPS), and three processes at 2,048 started together on the one GPU (can
              the latency-bound calls of a generation share the card?); with the default flags also
-             the union body (mjcf/muscle_joint_union, all 28 fibres) at 20,480 runs, the three
-             310-step bodies' runs of a generation: their one call's cost a physics step, without
-             the search's body fields
+             the askew body at 8,192 and the disproportionate body at 2,048 (with the muscle joint
+             at 10,240, the three 310-step bodies' calls of a generation) and the union body
+             (mjcf/muscle_joint_union, all 28 fibres) at their 20,480 runs: their one call's cost a
+             physics step against the three calls', side by side in one process, without the
+             search's body fields
   search     the muscle joint's GPU search (GPU_SEARCHES: analysis/results/searches/muscle_joint_gpu_h100,
              sweeps/search/muscle_joint.toml at a population of 256 on 8 ICs, on mjx), resumed for
              as many generations as the time left allows (kept in /tmp between calls on a warm
@@ -406,11 +408,13 @@ def main():
         print(f"ANALYSESCALE rc {p.returncode}\n{p.stdout[-3000:]}{p.stderr[-1500:]}", flush=True)
 
     def callsize():
-        # the muscle joint at two search-call sizes; the union body at the three 310-step bodies'
-        # 20,480 runs of a generation (its 28 fibres stepped whether they pull or not): what their
-        # one call costs a physics step
-        sizes, n_steps, together = ((8, 16, 24), 2, 3) if small else ((2048, 10240, 20480), 20, 3)
-        batches = [("muscle_joint", sizes[0]), ("muscle_joint", sizes[1]), ("muscle_joint_union", sizes[2])]
+        # the muscle joint at two search-call sizes; the askew and disproportionate bodies at their
+        # calls' sizes in a generation, and the union body at the three 310-step bodies' 20,480 runs
+        # (its 28 fibres stepped whether they pull or not): what their one call costs a physics step
+        # against their three calls (the muscle joint's the one at 10,240)
+        sizes, n_steps, together = ((8, 16, 8, 8, 32), 2, 3) if small else ((2048, 10240, 8192, 2048, 20480), 20, 3)
+        batches = [("muscle_joint", sizes[0]), ("muscle_joint", sizes[1]), ("muscle_joint_askew", sizes[2]),
+                   ("muscle_joint_disproportionate", sizes[3]), ("muscle_joint_union", sizes[4])]
         res = notes["callsize"] = {"chaos_steps": n_steps}
         sync = f"/tmp/gpu_run_callsize_{os.getpid()}"
         os.makedirs(sync)
