@@ -666,14 +666,8 @@ def search_generation_stages(population, n_seeds, left, steps=None, backend="mjx
             print("SEARCHGEN", tag, json.dumps({k: v for k, v in res[tag].items() if k != "calls"}, default=str),
                   flush=True)
             args_by_tag[tag] = list(args_of_calls)
-        # the last generation's calls alone and the same candidates' calls with the bodies apart alone
-        # first, side by side, so that a call cut at its limit keeps the pair; then the other settings
-        last, settings = args_by_tag[generations[-1][0]], replay_settings(backend)
-        res |= replay_calls(real, captures, last, left, settings[:1])
-        if "next, bodies apart" in args_by_tag:
-            res |= replay_calls(real, captures, args_by_tag["next, bodies apart"], left,
-                                [("bodies apart, alone", contextlib.nullcontext())])
-        res |= replay_calls(real, captures, last, left, settings[1:])
+        res |= replay_calls(real, captures, replay_plan(backend, args_by_tag[generations[-1][0]],
+                                                         args_by_tag.get("next, bodies apart")), left)
     finally:
         ev.simulate, se.evaluate = real, real_evaluate
     return res
@@ -689,22 +683,25 @@ def timed_call(simulate, captures, call):
                    "graph_captures": captures() - n}
 
 
-def replay_settings(backend):
-    """What a generation's calls are replayed beside, [(tag, context)]: nothing else of the search
-    running (its judging and rest-state workers idle), their own cost; on warp then with its graph
-    caches unbounded; then processes as busy as the search's two pools (a core each), without their
-    work."""
+def replay_plan(backend, calls, apart=None):
+    """The replays after the generations, [(tag, calls, context)] in their order: the last
+    generation's `calls` with nothing else of the search running (its judging and rest-state
+    workers idle), their own cost; the same candidates' calls with the bodies apart (`apart`,
+    where they ran so), alone too, right after, so that a call cut at its limit keeps the pair;
+    on warp the last calls with its graph caches unbounded; then beside processes as busy as the
+    search's two pools (a core each), without their work."""
     from cmsweep.processes import BEHIND_NICE, BESIDE_NICE
-    settings = [("alone", contextlib.nullcontext())]
-    settings += [("warp graph caches unbounded", warp_graph_caches_unbounded())] if backend == "warp" else []
-    return settings + [("beside busy processes", busy_processes((BESIDE_NICE, BEHIND_NICE)))]
+    plan = [("alone", calls, contextlib.nullcontext())]
+    plan += [("bodies apart, alone", apart, contextlib.nullcontext())] if apart else []
+    plan += [("warp graph caches unbounded", calls, warp_graph_caches_unbounded())] if backend == "warp" else []
+    return plan + [("beside busy processes", calls, busy_processes((BESIDE_NICE, BEHIND_NICE)))]
 
 
-def replay_calls(simulate, captures, calls, left, settings):
-    """A generation's engine calls again, one after another, in each of `settings` (replay_settings):
-    {setting: [record per call]}, cut where under 60 s are left."""
+def replay_calls(simulate, captures, plan, left):
+    """Engine calls again, one after another, for each (tag, calls, context) of `plan`
+    (replay_plan): {tag: [record per call]}, cut where under 60 s are left."""
     res = {}
-    for tag, beside in settings:
+    for tag, calls, beside in plan:
         res[tag] = []
         with beside:
             for call in calls:
