@@ -412,9 +412,9 @@ def main():
         # calls' sizes in a generation, and the union body at the three 310-step bodies' 20,480 runs
         # (its 28 fibres stepped whether they pull or not): what their one call costs a physics step
         # against their three calls (the muscle joint's the one at 10,240)
+        models = ("muscle_joint", "muscle_joint", "muscle_joint_askew", "muscle_joint_disproportionate", "muscle_joint_union")
         sizes, n_steps, together = ((8, 16, 8, 8, 32), 2, 3) if small else ((2048, 10240, 8192, 2048, 20480), 20, 3)
-        batches = [("muscle_joint", sizes[0]), ("muscle_joint", sizes[1]), ("muscle_joint_askew", sizes[2]),
-                   ("muscle_joint_disproportionate", sizes[3]), ("muscle_joint_union", sizes[4])]
+        batches = list(zip(models, sizes))
         res = notes["callsize"] = {"chaos_steps": n_steps}
         sync = f"/tmp/gpu_run_callsize_{os.getpid()}"
         os.makedirs(sync)
